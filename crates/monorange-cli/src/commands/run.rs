@@ -1,0 +1,274 @@
+//! `monorange run`: detect and measure over images, directories, videos and cameras.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use clap::Args;
+
+use monorange::backend::{OrtBackend, OrtOptions};
+use monorange::camera::{CameraModel, DEFAULT_HFOV_DEG};
+use monorange::distance::{estimator_by_name, ClassSizes, ESTIMATOR_NAMES};
+use monorange::pipeline::Event;
+use monorange::sink::{AnnotatedDir, JsonLines, Sink, VideoEncoder};
+use monorange::{assets, Camera, DetectorConfig, Input, Pipeline, YoloDetector};
+
+use crate::config::RunConfig;
+use crate::progress::frame_bar;
+
+const VIDEO_EXTENSIONS: &[&str] = &["mp4", "mkv", "mov", "avi", "webm", "m4v"];
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// Images, directories of images, video files or a camera (/dev/videoN).
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// Annotated output: a folder (images and videos named after their inputs) or a
+    /// video file such as out.mp4 (every frame into that one video).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write one JSON object per frame to this file, or `-` for standard output.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Detector model (ONNX). Default: yolov12n.onnx installed by scripts/setup.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Inference runtime: auto or onnxruntime.
+    #[arg(long)]
+    pub backend: Option<String>,
+    /// Camera TOML file, or a KITTI calibration file (its P2 row is used).
+    #[arg(long)]
+    pub camera: Option<PathBuf>,
+    /// Horizontal field of view in degrees, when there is no camera file [default: 65.5].
+    #[arg(long, value_name = "DEG")]
+    pub hfov: Option<f64>,
+    /// Distance estimator: pinhole (default), pinhole-height, pinhole-width, paper-eq2.
+    #[arg(long, value_name = "NAME")]
+    pub estimator: Option<String>,
+    /// Comma-separated classes to detect, or `all` [default: car,truck,bus,motorcycle,bicycle,person].
+    #[arg(long, value_name = "LIST")]
+    pub classes: Option<String>,
+    /// Minimum detection score [default: 0.25].
+    #[arg(long, value_name = "F")]
+    pub conf: Option<f32>,
+    /// NMS IoU threshold [default: 0.45].
+    #[arg(long, value_name = "F")]
+    pub iou: Option<f32>,
+    /// Real size of a class, CLASS=HEIGHTxWIDTH in metres (repeatable), e.g. car=1.50x1.80.
+    #[arg(long = "size", value_name = "SPEC")]
+    pub sizes: Vec<String>,
+    /// Inference threads (0 = one per core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Read settings from a TOML file; flags override it.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Print the effective configuration as TOML and exit.
+    #[arg(long)]
+    pub print_config: bool,
+    /// No progress bar and no summary.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+impl RunArgs {
+    fn flag_config(&self) -> RunConfig {
+        RunConfig {
+            model: self.model.clone(),
+            backend: self.backend.clone(),
+            camera: self.camera.clone(),
+            hfov_deg: self.hfov,
+            estimator: self.estimator.clone(),
+            classes: self
+                .classes
+                .as_ref()
+                .map(|c| c.split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect()),
+            conf: self.conf,
+            iou: self.iou,
+            sizes: (!self.sizes.is_empty()).then(|| self.sizes.clone()),
+            threads: self.threads,
+        }
+    }
+}
+
+fn is_video_path(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| VIDEO_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+}
+
+fn check_unit_interval(name: &str, v: Option<f32>) -> anyhow::Result<()> {
+    match v {
+        Some(x) if !(0.0..=1.0).contains(&x) => bail!("--{name} {x} is outside 0..1"),
+        _ => Ok(()),
+    }
+}
+
+fn camera_model(cfg: &RunConfig) -> anyhow::Result<CameraModel> {
+    Ok(match (&cfg.camera, cfg.hfov_deg) {
+        (Some(path), _) => CameraModel::Calibrated(Camera::from_file(path)?),
+        (None, Some(hfov_deg)) => {
+            // Validate now rather than on the first frame.
+            Camera::from_hfov(640, 480, hfov_deg)?;
+            CameraModel::FieldOfView { hfov_deg }
+        }
+        (None, None) => CameraModel::FieldOfView {
+            hfov_deg: DEFAULT_HFOV_DEG,
+        },
+    })
+}
+
+fn detector_config(cfg: &RunConfig) -> DetectorConfig {
+    let defaults = DetectorConfig::default();
+    DetectorConfig {
+        conf: cfg.conf.unwrap_or(defaults.conf),
+        iou: cfg.iou.unwrap_or(defaults.iou),
+        classes: match &cfg.classes {
+            Some(list) if list.iter().any(|c| c == "all") => None,
+            Some(list) => Some(list.clone()),
+            None => defaults.classes,
+        },
+        ..defaults
+    }
+}
+
+pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
+    let file_cfg = match &args.config {
+        Some(p) => RunConfig::from_file(p)?,
+        None => RunConfig::default(),
+    };
+    let cfg = file_cfg.merged(args.flag_config());
+    if args.print_config {
+        print!("{}", cfg.to_toml());
+        return Ok(ExitCode::SUCCESS);
+    }
+    check_unit_interval("conf", cfg.conf)?;
+    check_unit_interval("iou", cfg.iou)?;
+
+    // Classify every input before loading the model, so typos fail fast.
+    let mut failures = 0u64;
+    let mut inputs = Vec::new();
+    for path in &args.inputs {
+        match Input::from_path(path) {
+            Ok(input) => inputs.push(input),
+            Err(e) => {
+                eprintln!("monorange: error: {e}");
+                failures += 1;
+            }
+        }
+    }
+    if inputs.is_empty() {
+        return Ok(ExitCode::FAILURE);
+    }
+
+    let camera = camera_model(&cfg)?;
+    let mut sizes = ClassSizes::default();
+    for spec in cfg.sizes.iter().flatten() {
+        sizes = sizes.with_override(spec).map_err(anyhow::Error::msg)?;
+    }
+    let estimator_name = cfg.estimator.as_deref().unwrap_or("pinhole");
+    let estimator = estimator_by_name(estimator_name, &sizes).with_context(|| {
+        let known: Vec<&str> = ESTIMATOR_NAMES.iter().map(|(n, _)| *n).collect();
+        format!("unknown --estimator '{estimator_name}'; known: {}", known.join(", "))
+    })?;
+
+    match cfg.backend.as_deref().unwrap_or("auto") {
+        "auto" | "onnxruntime" | "ort" => {}
+        other => bail!("unknown --backend '{other}'; available: auto, onnxruntime"),
+    }
+    let model_path = match &cfg.model {
+        Some(p) => p.clone(),
+        None => assets::default_model()?,
+    };
+    let library = assets::onnxruntime_library()?;
+    let backend = OrtBackend::load(
+        &model_path,
+        &library,
+        &OrtOptions {
+            intra_threads: cfg.threads.unwrap_or(0),
+        },
+    )?;
+    let detector = YoloDetector::new(backend, detector_config(&cfg), &model_path.display().to_string())?;
+
+    let mut pipeline = Pipeline::new(Box::new(detector), estimator, camera);
+    let mut outputs: Vec<String> = Vec::new();
+    if let Some(out) = &args.out {
+        if is_video_path(out) {
+            pipeline = pipeline.with_sink(Box::new(VideoEncoder::to_file(out)));
+        } else {
+            pipeline = pipeline.with_sink(Box::new(AnnotatedDir::new(out)?) as Box<dyn Sink + Send>);
+        }
+        outputs.push(out.display().to_string());
+    }
+    if let Some(json) = &args.json {
+        pipeline = pipeline.with_sink(Box::new(JsonLines::create(json)?));
+        if json.as_os_str() != "-" {
+            outputs.push(json.display().to_string());
+        }
+    }
+
+    let started = Instant::now();
+    let mut total = monorange::RunStats::default();
+    let mut nearest: Option<(f64, String, String)> = None;
+    for input in &inputs {
+        let mut source = match input.open() {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("monorange: error: {e}");
+                failures += 1;
+                continue;
+            }
+        };
+        let bar = if args.quiet {
+            indicatif::ProgressBar::hidden()
+        } else {
+            frame_bar(source.len_hint())
+        };
+        let mut on_event = |event: Event| match event {
+            Event::Frame { frame, result } => {
+                bar.inc(1);
+                for o in &result.objects {
+                    if let Some(d) = &o.distance {
+                        if nearest.as_ref().is_none_or(|(m, _, _)| d.meters < *m) {
+                            nearest = Some((d.meters, o.detection.class_name.to_string(), frame.source.clone()));
+                        }
+                    }
+                }
+            }
+            Event::SourceError(e) => {
+                bar.suspend(|| eprintln!("monorange: error: {e}"));
+            }
+        };
+        let outcome = pipeline.run(source.as_mut(), &mut on_event);
+        bar.finish_and_clear();
+        let stats = outcome?;
+        failures += stats.source_errors;
+        total.frames += stats.frames;
+        total.objects += stats.objects;
+        total.objects_with_distance += stats.objects_with_distance;
+    }
+
+    if !args.quiet {
+        let secs = started.elapsed().as_secs_f64();
+        eprintln!(
+            "monorange: {} frame(s), {} object(s), {} with a distance, in {:.1} s ({:.1} frames/s)",
+            total.frames,
+            total.objects,
+            total.objects_with_distance,
+            secs,
+            total.frames as f64 / secs.max(1e-9)
+        );
+        if let Some((m, class, source)) = &nearest {
+            eprintln!("monorange: nearest: {class} at {m:.1} m in {source}");
+        }
+        if !outputs.is_empty() {
+            eprintln!("monorange: wrote {}", outputs.join(", "));
+        }
+    }
+    if failures > 0 {
+        eprintln!("monorange: {failures} input problem(s) reported above; everything else was processed");
+        return Ok(ExitCode::FAILURE);
+    }
+    Ok(ExitCode::SUCCESS)
+}

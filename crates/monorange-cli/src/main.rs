@@ -1,0 +1,34 @@
+//! `monorange`: distances to road users from one camera.
+
+mod commands;
+mod config;
+mod progress;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "monorange", version, about = "Distance to cars, trucks, people and cyclists from one ordinary camera")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Detect road users in images, directories, videos or a camera, and measure their distance.
+    Run(commands::run::RunArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let outcome = match cli.command {
+        Command::Run(args) => commands::run::run(args),
+    };
+    match outcome {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("monorange: error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,72 @@
+//! Finds the files that `scripts/setup` installs: the ONNX Runtime library and the
+//! default detector. Lookup order, first hit wins:
+//! 1. an explicit environment variable (`MONORANGE_ORT_LIB` or `ORT_DYLIB_PATH`,
+//!    `MONORANGE_MODEL`),
+//! 2. `$MONORANGE_HOME`,
+//! 3. a `.monorange/` folder in the current directory or any parent,
+//! 4. a `.monorange/` folder beside the executable or any parent (a cargo build in the
+//!    checkout finds the checkout's folder).
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+
+/// File name of the default detector inside `<home>/models/`.
+pub const DEFAULT_MODEL_FILE: &str = "yolov12n.onnx";
+
+const SETUP_HINT: &str = "run scripts/setup in the monorange checkout";
+
+fn home_candidates() -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    if let Some(home) = std::env::var_os("MONORANGE_HOME") {
+        out.push(PathBuf::from(home));
+    }
+    let mut push_ancestors = |start: &Path| {
+        for dir in start.ancestors() {
+            let candidate = dir.join(".monorange");
+            if candidate.is_dir() {
+                out.push(candidate);
+            }
+        }
+    };
+    if let Ok(cwd) = std::env::current_dir() {
+        push_ancestors(&cwd);
+    }
+    if let Ok(exe) = std::env::current_exe() {
+        if let Some(dir) = exe.parent() {
+            push_ancestors(dir);
+        }
+    }
+    out
+}
+
+fn find_in_homes(relative: &str) -> Option<PathBuf> {
+    home_candidates()
+        .into_iter()
+        .map(|home| home.join(relative))
+        .find(|p| p.exists())
+}
+
+/// Path of the ONNX Runtime shared library.
+pub fn onnxruntime_library() -> Result<PathBuf> {
+    for var in ["MONORANGE_ORT_LIB", "ORT_DYLIB_PATH"] {
+        if let Some(p) = std::env::var_os(var) {
+            return Ok(PathBuf::from(p));
+        }
+    }
+    find_in_homes("lib/libonnxruntime.so").ok_or_else(|| Error::MissingAsset {
+        what: "ONNX Runtime library (libonnxruntime.so)".into(),
+        hint: format!("{SETUP_HINT}, or set MONORANGE_ORT_LIB=/path/to/libonnxruntime.so"),
+    })
+}
+
+/// Path of the default detector model.
+pub fn default_model() -> Result<PathBuf> {
+    if let Some(p) = std::env::var_os("MONORANGE_MODEL") {
+        return Ok(PathBuf::from(p));
+    }
+    find_in_homes(&format!("models/{DEFAULT_MODEL_FILE}")).ok_or_else(|| Error::MissingAsset {
+        what: format!("default detector model ({DEFAULT_MODEL_FILE})"),
+        hint: format!("{SETUP_HINT}, or pass --model PATH / set MONORANGE_MODEL"),
+    })
+}

@@ -1,0 +1,166 @@
+//! ONNX Runtime through the `ort` crate, loading `libonnxruntime.so` at run time.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use ort::environment::Environment;
+use ort::session::builder::GraphOptimizationLevel;
+use ort::session::Session;
+use ort::value::TensorRef;
+
+use super::{parse_imgsz, Backend, ModelInfo, Tensor};
+use crate::error::{Error, Result};
+
+/// ONNX Runtime allows one environment per process; the first library loaded wins.
+static ENVIRONMENT: OnceLock<std::result::Result<Environment, String>> = OnceLock::new();
+
+fn environment(library: &Path) -> Result<&'static Environment> {
+    let env = ENVIRONMENT.get_or_init(|| {
+        if !library.exists() {
+            return Err("file not found; run scripts/setup, or set MONORANGE_ORT_LIB".into());
+        }
+        ort::init_from(library)
+            .map_err(|e| format!("cannot load it ({e}); run scripts/setup to install onnxruntime 1.31"))?
+            .with_name("monorange")
+            .build()
+            .map_err(|e| e.to_string())
+    });
+    env.as_ref().map_err(|reason| Error::Runtime {
+        path: library.to_path_buf(),
+        reason: reason.clone(),
+    })
+}
+
+/// Session settings.
+#[derive(Debug, Clone, Default)]
+pub struct OrtOptions {
+    /// Threads for one inference; 0 lets ONNX Runtime choose (one per core).
+    pub intra_threads: usize,
+}
+
+pub struct OrtBackend {
+    session: Session,
+    input_name: String,
+    info: ModelInfo,
+}
+
+impl OrtBackend {
+    /// Loads `model` with the ONNX Runtime library at `library`.
+    pub fn load(model: &Path, library: &Path, options: &OrtOptions) -> Result<OrtBackend> {
+        let env = environment(library)?;
+        let model_err = |reason: String| Error::Model {
+            path: model.to_path_buf(),
+            reason,
+        };
+        if !model.exists() {
+            return Err(model_err(
+                "file not found; run scripts/setup for the default model, or pass --model PATH"
+                    .into(),
+            ));
+        }
+        let mut builder = Session::builder(env)
+            .map_err(|e| model_err(e.to_string()))?
+            .with_optimization_level(GraphOptimizationLevel::Level3)
+            .map_err(|e| model_err(e.to_string()))?;
+        if options.intra_threads > 0 {
+            builder = builder
+                .with_intra_threads(options.intra_threads)
+                .map_err(|e| model_err(e.to_string()))?;
+        }
+        let session = builder
+            .commit_from_file(model)
+            .map_err(|e| model_err(format!("not a valid ONNX model ({e})")))?;
+        let (input_name, info) = read_model_info(&session).map_err(model_err)?;
+        Ok(OrtBackend {
+            session,
+            input_name,
+            info,
+        })
+    }
+
+    /// Path-free constructor for callers that located files themselves.
+    pub fn load_default(model: &Path) -> Result<OrtBackend> {
+        let library: PathBuf = crate::assets::onnxruntime_library()?;
+        Self::load(model, &library, &OrtOptions::default())
+    }
+}
+
+fn read_model_info(session: &Session) -> std::result::Result<(String, ModelInfo), String> {
+    let input = session.inputs().first().ok_or("the model has no inputs")?;
+    let output = session.outputs().first().ok_or("the model has no outputs")?;
+    let mut metadata = HashMap::new();
+    if let Ok(meta) = session.metadata() {
+        for key in meta.custom_keys().unwrap_or_default() {
+            if let Some(value) = meta.custom(&key) {
+                metadata.insert(key, value);
+            }
+        }
+    }
+    let in_shape: Vec<i64> = input
+        .dtype()
+        .tensor_shape()
+        .map(|s| s.to_vec())
+        .ok_or("the model's input is not a tensor")?;
+    if in_shape.len() != 4 {
+        return Err(format!(
+            "expected an image input [N, 3, H, W], got shape {in_shape:?}"
+        ));
+    }
+    let (meta_h, meta_w) = metadata
+        .get("imgsz")
+        .and_then(|s| parse_imgsz(s))
+        .unwrap_or((640, 640));
+    let dim = |v: i64, fallback: usize| if v > 0 { v as usize } else { fallback };
+    let input_shape = [
+        dim(in_shape[0], 1),
+        dim(in_shape[1], 3),
+        dim(in_shape[2], meta_h),
+        dim(in_shape[3], meta_w),
+    ];
+    if input_shape[0] != 1 || input_shape[1] != 3 {
+        return Err(format!(
+            "expected an input of batch 1 with 3 channels, got shape {in_shape:?}"
+        ));
+    }
+    let output_shape = output
+        .dtype()
+        .tensor_shape()
+        .map(|s| s.iter().map(|&d| (d > 0).then_some(d as usize)).collect())
+        .ok_or("the model's output is not a tensor")?;
+    Ok((
+        input.name().to_string(),
+        ModelInfo {
+            input_shape,
+            output_shape,
+            metadata,
+        },
+    ))
+}
+
+impl Backend for OrtBackend {
+    fn name(&self) -> &str {
+        "onnxruntime"
+    }
+
+    fn model_info(&self) -> &ModelInfo {
+        &self.info
+    }
+
+    fn infer(&mut self, input: &[f32], output: &mut Tensor) -> Result<()> {
+        let tensor = TensorRef::from_array_view((self.info.input_shape, input))
+            .map_err(|e| Error::Inference(e.to_string()))?;
+        let outputs = self
+            .session
+            .run(ort::inputs![self.input_name.as_str() => tensor])
+            .map_err(|e| Error::Inference(e.to_string()))?;
+        let (shape, data) = outputs[0]
+            .try_extract_tensor::<f32>()
+            .map_err(|e| Error::Inference(format!("output is not an f32 tensor: {e}")))?;
+        output.shape.clear();
+        output.shape.extend(shape.iter().map(|&d| d.max(0) as usize));
+        output.data.clear();
+        output.data.extend_from_slice(data);
+        Ok(())
+    }
+}

@@ -1,0 +1,174 @@
+//! Letterbox: scale an image to fit the network input keeping its aspect ratio, pad
+//! the rest with grey (114, as the YOLO exports were trained), and remember the
+//! transform so boxes can be mapped back to the original frame.
+
+use fast_image_resize::images::{Image, ImageRef};
+use fast_image_resize::{FilterType, PixelType, ResizeAlg, ResizeOptions, Resizer};
+
+use crate::error::{Error, Result};
+use crate::geometry::BBox;
+use crate::source::RgbImage;
+
+const PAD_VALUE: f32 = 114.0 / 255.0;
+
+/// Maps network-input pixels back to original-frame pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LetterboxTransform {
+    /// Network pixels per original pixel.
+    pub scale: f32,
+    pub pad_x: f32,
+    pub pad_y: f32,
+    pub src_width: u32,
+    pub src_height: u32,
+}
+
+impl LetterboxTransform {
+    /// The transform for fitting `src` into `dst` (width, height).
+    pub fn fit(src_width: u32, src_height: u32, dst_width: u32, dst_height: u32) -> Self {
+        let scale = (dst_width as f32 / src_width as f32).min(dst_height as f32 / src_height as f32);
+        let (new_w, new_h) = Self::scaled_size(src_width, src_height, scale);
+        LetterboxTransform {
+            scale,
+            pad_x: ((dst_width - new_w) / 2) as f32,
+            pad_y: ((dst_height - new_h) / 2) as f32,
+            src_width,
+            src_height,
+        }
+    }
+
+    fn scaled_size(w: u32, h: u32, scale: f32) -> (u32, u32) {
+        (
+            ((w as f32 * scale).round() as u32).max(1),
+            ((h as f32 * scale).round() as u32).max(1),
+        )
+    }
+
+    /// Size of the resized image inside the padding.
+    pub fn inner_size(&self) -> (u32, u32) {
+        Self::scaled_size(self.src_width, self.src_height, self.scale)
+    }
+
+    /// Original-frame box of a network-input box, clamped to the frame.
+    pub fn to_original(&self, b: &BBox) -> BBox {
+        BBox::new(
+            (b.x1 - self.pad_x) / self.scale,
+            (b.y1 - self.pad_y) / self.scale,
+            (b.x2 - self.pad_x) / self.scale,
+            (b.y2 - self.pad_y) / self.scale,
+        )
+        .clamped(self.src_width, self.src_height)
+    }
+
+    /// Network-input box of an original-frame box (the inverse of `to_original`).
+    pub fn to_network(&self, b: &BBox) -> BBox {
+        BBox::new(
+            b.x1 * self.scale + self.pad_x,
+            b.y1 * self.scale + self.pad_y,
+            b.x2 * self.scale + self.pad_x,
+            b.y2 * self.scale + self.pad_y,
+        )
+    }
+}
+
+/// Reusable letterbox buffers: one per detector, so the frame loop does not allocate.
+pub struct Letterboxer {
+    dst_width: u32,
+    dst_height: u32,
+    resizer: Resizer,
+    resized: Option<Image<'static>>,
+    /// The network input, CHW f32 in [0, 1].
+    pub tensor: Vec<f32>,
+}
+
+impl Letterboxer {
+    pub fn new(dst_width: u32, dst_height: u32) -> Self {
+        Letterboxer {
+            dst_width,
+            dst_height,
+            resizer: Resizer::new(),
+            resized: None,
+            tensor: vec![PAD_VALUE; 3 * dst_width as usize * dst_height as usize],
+        }
+    }
+
+    /// Fills `self.tensor` from `image` and returns the transform.
+    pub fn apply(&mut self, image: &RgbImage) -> Result<LetterboxTransform> {
+        let t = LetterboxTransform::fit(image.width(), image.height(), self.dst_width, self.dst_height);
+        let (new_w, new_h) = t.inner_size();
+        let src = ImageRef::new(image.width(), image.height(), image.as_raw(), PixelType::U8x3)
+            .map_err(|e| Error::InvalidArgument(format!("letterbox source: {e}")))?;
+        let dst = match &mut self.resized {
+            Some(img) if img.width() == new_w && img.height() == new_h => img,
+            slot => slot.insert(Image::new(new_w, new_h, PixelType::U8x3)),
+        };
+        let options = ResizeOptions::new().resize_alg(ResizeAlg::Convolution(FilterType::Bilinear));
+        self.resizer
+            .resize(&src, dst, &options)
+            .map_err(|e| Error::InvalidArgument(format!("letterbox resize: {e}")))?;
+
+        self.tensor.fill(PAD_VALUE);
+        let plane = self.dst_width as usize * self.dst_height as usize;
+        let (pad_x, pad_y) = (t.pad_x as usize, t.pad_y as usize);
+        let pixels = dst.buffer();
+        for y in 0..new_h as usize {
+            let row = &pixels[y * new_w as usize * 3..(y + 1) * new_w as usize * 3];
+            let base = (y + pad_y) * self.dst_width as usize + pad_x;
+            for (x, rgb) in row.chunks_exact(3).enumerate() {
+                self.tensor[base + x] = rgb[0] as f32 / 255.0;
+                self.tensor[plane + base + x] = rgb[1] as f32 / 255.0;
+                self.tensor[2 * plane + base + x] = rgb[2] as f32 / 255.0;
+            }
+        }
+        Ok(t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn kitti_frame_fits_width() {
+        let t = LetterboxTransform::fit(1242, 375, 640, 640);
+        assert!((t.scale - 640.0 / 1242.0).abs() < 1e-6);
+        assert_eq!(t.pad_x, 0.0);
+        assert_eq!(t.inner_size(), (640, 193));
+        assert_eq!(t.pad_y, ((640 - 193) / 2) as f32);
+    }
+
+    proptest! {
+        #[test]
+        fn inverse_is_identity(
+            w in 16u32..4000, h in 16u32..4000,
+            x in 0f32..1.0, y in 0f32..1.0, bw in 0f32..1.0, bh in 0f32..1.0,
+        ) {
+            let t = LetterboxTransform::fit(w, h, 640, 640);
+            let x1 = x * w as f32;
+            let y1 = y * h as f32;
+            let b = BBox::new(x1, y1, x1 + bw * (w as f32 - x1), y1 + bh * (h as f32 - y1));
+            let back = t.to_original(&t.to_network(&b));
+            let tol = 1e-3 * w.max(h) as f32;
+            prop_assert!((back.x1 - b.x1).abs() < tol && (back.y1 - b.y1).abs() < tol);
+            prop_assert!((back.x2 - b.x2).abs() < tol && (back.y2 - b.y2).abs() < tol);
+        }
+    }
+
+    #[test]
+    fn tensor_holds_image_inside_padding() {
+        let mut img = RgbImage::new(200, 100);
+        for p in img.pixels_mut() {
+            *p = image::Rgb([255, 0, 0]);
+        }
+        let mut lb = Letterboxer::new(64, 64);
+        let t = lb.apply(&img).unwrap();
+        assert_eq!(t.inner_size(), (64, 32));
+        let plane = 64 * 64;
+        // Top padding row is grey, centre is red.
+        assert!((lb.tensor[0] - PAD_VALUE).abs() < 1e-6);
+        let centre = 32 * 64 + 32;
+        assert!((lb.tensor[centre] - 1.0).abs() < 1e-6);
+        assert!(lb.tensor[plane + centre].abs() < 1e-6);
+        assert!(lb.tensor[2 * plane + centre].abs() < 1e-6);
+    }
+}

@@ -1,0 +1,192 @@
+//! Object detection: a `Detector` trait, and a YOLO detector that runs any backend.
+//!
+//! The YOLO detector is three pure steps around one inference: letterbox (with its
+//! own inverse transform), `decode` for the model's output layout, class-aware NMS.
+
+pub mod classes;
+pub mod decode;
+pub mod layout;
+pub mod letterbox;
+pub mod nms;
+
+use std::sync::Arc;
+
+use serde::Serialize;
+
+use crate::backend::{Backend, Tensor};
+use crate::error::{Error, Result};
+use crate::geometry::BBox;
+use crate::source::Frame;
+pub use layout::OutputLayout;
+use letterbox::{LetterboxTransform, Letterboxer};
+
+/// One detected object, its box in original-frame pixels.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Detection {
+    pub bbox: BBox,
+    pub score: f32,
+    pub class_id: usize,
+    pub class_name: Arc<str>,
+}
+
+/// Finds objects in a frame.
+pub trait Detector {
+    fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>>;
+}
+
+/// Thresholds and the class filter.
+#[derive(Debug, Clone)]
+pub struct DetectorConfig {
+    /// Minimum score a box needs, 0..1.
+    pub conf: f32,
+    /// IoU above which NMS drops the lower-scoring of two same-class boxes.
+    pub iou: f32,
+    /// Class names to keep; `None` keeps every class.
+    pub classes: Option<Vec<String>>,
+    /// At most this many boxes per frame.
+    pub max_detections: usize,
+}
+
+impl Default for DetectorConfig {
+    fn default() -> Self {
+        DetectorConfig {
+            conf: 0.25,
+            iou: 0.45,
+            classes: Some(classes::DEFAULT_ROAD_USERS.iter().map(|s| s.to_string()).collect()),
+            max_detections: 300,
+        }
+    }
+}
+
+/// A YOLO-family detector on any backend.
+pub struct YoloDetector<B: Backend> {
+    backend: B,
+    layout: OutputLayout,
+    names: Vec<Arc<str>>,
+    keep: Vec<bool>,
+    config: DetectorConfig,
+    letterboxer: Letterboxer,
+    output: Tensor,
+}
+
+impl<B: Backend> YoloDetector<B> {
+    /// Wraps a loaded model. Class names come from the model's `names` metadata, or
+    /// COCO-80 when it has none and scores 80 classes. `model_label` names the model
+    /// in errors.
+    pub fn new(backend: B, config: DetectorConfig, model_label: &str) -> Result<Self> {
+        let info = backend.model_info().clone();
+        let model_err = |reason: String| Error::Model {
+            path: model_label.into(),
+            reason,
+        };
+        let meta_names = info.metadata.get("names").and_then(|s| classes::parse_names(s));
+        let declared: Option<Vec<usize>> = info.output_shape.iter().copied().collect();
+        let layout = match &declared {
+            Some(shape) => OutputLayout::from_shape(shape, meta_names.as_ref().map(Vec::len)).map_err(model_err)?,
+            // Dynamic output dimensions: learn the layout from the first inference.
+            None => OutputLayout::EndToEnd,
+        };
+        let names: Vec<Arc<str>> = match (meta_names, layout.num_classes()) {
+            (Some(n), _) => n.into_iter().map(Arc::from).collect(),
+            (None, Some(80)) | (None, None) => classes::COCO80.iter().map(|s| Arc::from(*s)).collect(),
+            (None, Some(c)) => (0..c).map(|i| Arc::from(format!("class{i}"))).collect(),
+        };
+        if let Some(wanted) = &config.classes {
+            let unknown: Vec<&String> = wanted.iter().filter(|w| !names.iter().any(|n| &**n == w.as_str())).collect();
+            if !unknown.is_empty() {
+                return Err(Error::InvalidArgument(format!(
+                    "--classes names {unknown:?}, which the model {model_label} does not detect; it knows: {}",
+                    names.iter().map(|n| &**n).collect::<Vec<_>>().join(", ")
+                )));
+            }
+        }
+        let keep = names
+            .iter()
+            .map(|n| config.classes.as_ref().is_none_or(|w| w.iter().any(|c| c == &**n)))
+            .collect();
+        let (h, w) = info.input_hw();
+        let mut detector = YoloDetector {
+            backend,
+            layout,
+            names,
+            keep,
+            config,
+            letterboxer: Letterboxer::new(w as u32, h as u32),
+            output: Tensor::default(),
+        };
+        if declared.is_none() {
+            detector.learn_layout(model_label)?;
+        }
+        Ok(detector)
+    }
+
+    /// For models with dynamic output shapes: one inference on a blank input.
+    fn learn_layout(&mut self, model_label: &str) -> Result<()> {
+        self.backend.infer(&self.letterboxer.tensor, &mut self.output)?;
+        self.layout = OutputLayout::from_shape(&self.output.shape, Some(self.names.len())).map_err(|reason| {
+            Error::Model {
+                path: model_label.into(),
+                reason,
+            }
+        })?;
+        Ok(())
+    }
+
+    pub fn layout(&self) -> OutputLayout {
+        self.layout
+    }
+
+    pub fn class_names(&self) -> &[Arc<str>] {
+        &self.names
+    }
+
+    pub fn backend(&self) -> &B {
+        &self.backend
+    }
+
+    /// Letterboxes the frame into the detector's input buffer.
+    pub fn preprocess(&mut self, frame: &Frame) -> Result<LetterboxTransform> {
+        self.letterboxer.apply(&frame.image)
+    }
+
+    /// Runs the model on the prepared input.
+    pub fn infer(&mut self) -> Result<()> {
+        self.backend.infer(&self.letterboxer.tensor, &mut self.output)
+    }
+
+    /// Decodes the last output, applies NMS, and maps boxes to the original frame.
+    pub fn postprocess(&self, transform: &LetterboxTransform) -> Vec<Detection> {
+        let keep = |c: usize| self.keep.get(c).copied().unwrap_or(false);
+        let candidates = decode::decode(
+            self.layout,
+            &self.output.data,
+            &self.output.shape,
+            self.config.conf,
+            &keep,
+        );
+        let kept = if self.layout == OutputLayout::EndToEnd {
+            let mut c = candidates;
+            c.truncate(self.config.max_detections);
+            c
+        } else {
+            nms::nms(candidates, self.config.iou, self.config.max_detections)
+        };
+        kept.into_iter()
+            .map(|c| Detection {
+                bbox: transform.to_original(&c.bbox),
+                score: c.score,
+                class_id: c.class_id,
+                class_name: self.names.get(c.class_id).cloned().unwrap_or_else(|| Arc::from("unknown")),
+            })
+            .filter(|d| d.bbox.area_px() > 0.0)
+            .collect()
+    }
+}
+
+impl<B: Backend> Detector for YoloDetector<B> {
+    fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>> {
+        let t = self.preprocess(frame)?;
+        self.infer()?;
+        Ok(self.postprocess(&t))
+    }
+}

@@ -1,0 +1,63 @@
+//! One error type for the library. Every variant says what went wrong, where
+//! (path, frame, line) and, where there is one, what to do about it.
+
+use std::path::PathBuf;
+
+/// Library result.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+
+    #[error("{path}: not a readable image ({reason})")]
+    Image { path: PathBuf, reason: String },
+
+    #[error("{path}: {reason}")]
+    Video { path: PathBuf, reason: String },
+
+    #[error("{path}: no images found in this directory (looked for .png, .jpg, .jpeg, .bmp)")]
+    EmptyDirectory { path: PathBuf },
+
+    #[error("{path}: no such file or directory")]
+    NotFound { path: PathBuf },
+
+    #[error("{path}: {reason}")]
+    Camera { path: PathBuf, reason: String },
+
+    #[error("invalid camera: {0}")]
+    InvalidCamera(String),
+
+    #[error("{what} not found; {hint}")]
+    MissingAsset { what: String, hint: String },
+
+    #[error("ONNX Runtime library {path}: {reason}")]
+    Runtime { path: PathBuf, reason: String },
+
+    #[error("model {path}: {reason}")]
+    Model { path: PathBuf, reason: String },
+
+    #[error("inference failed: {0}")]
+    Inference(String),
+
+    #[error("{path}: {reason}")]
+    Output { path: PathBuf, reason: String },
+
+    #[error("invalid argument: {0}")]
+    InvalidArgument(String),
+}
+
+impl Error {
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}

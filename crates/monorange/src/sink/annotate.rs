@@ -1,0 +1,103 @@
+//! Draws boxes and labels (class, score, distance in metres) onto a frame.
+
+use image::Rgb;
+
+use super::font::{draw_text, text_width, GLYPH_PX};
+use super::{FrameResult, MeasuredObject};
+use crate::source::RgbImage;
+
+fn class_color(class_name: &str) -> Rgb<u8> {
+    match class_name {
+        "car" => Rgb([0, 200, 255]),
+        "truck" => Rgb([255, 160, 0]),
+        "bus" => Rgb([255, 220, 0]),
+        "person" => Rgb([255, 60, 60]),
+        "bicycle" => Rgb([80, 255, 80]),
+        "motorcycle" => Rgb([200, 80, 255]),
+        _ => Rgb([220, 220, 220]),
+    }
+}
+
+/// The label above a box: `car 0.91 12.3 m`.
+pub fn label_text(object: &MeasuredObject) -> String {
+    let d = &object.detection;
+    match &object.distance {
+        Some(dist) => format!("{} {:.2} {:.1} m", d.class_name, d.score, dist.meters),
+        None => format!("{} {:.2}", d.class_name, d.score),
+    }
+}
+
+fn fill_rect(image: &mut RgbImage, x1: i64, y1: i64, x2: i64, y2: i64, color: Rgb<u8>) {
+    let (w, h) = (image.width() as i64, image.height() as i64);
+    for y in y1.max(0)..y2.min(h) {
+        for x in x1.max(0)..x2.min(w) {
+            image.put_pixel(x as u32, y as u32, color);
+        }
+    }
+}
+
+/// Text scale for a frame: 16 px glyphs up to 720 rows, 24 px at 1080.
+fn text_scale(height: u32) -> u32 {
+    (height / 360).max(2)
+}
+
+/// Draws every object of `result` onto `image`.
+pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
+    let scale = text_scale(image.height());
+    let thickness = (image.height() as i64 / 250).max(2);
+    let pad = scale as i64;
+    for object in &result.objects {
+        let b = &object.detection.bbox;
+        let color = class_color(&object.detection.class_name);
+        let (x1, y1, x2, y2) = (b.x1 as i64, b.y1 as i64, b.x2 as i64, b.y2 as i64);
+        fill_rect(image, x1, y1, x2, y1 + thickness, color);
+        fill_rect(image, x1, y2 - thickness, x2, y2, color);
+        fill_rect(image, x1, y1, x1 + thickness, y2, color);
+        fill_rect(image, x2 - thickness, y1, x2, y2, color);
+
+        let text = label_text(object);
+        let tw = text_width(&text, scale) as i64 + 2 * pad;
+        let th = (GLYPH_PX * scale) as i64 + 2 * pad;
+        // Above the box when there is room, else just inside its top edge.
+        let ty = if y1 - th >= 0 { y1 - th } else { y1 };
+        let tx = x1.min(image.width() as i64 - tw).max(0);
+        fill_rect(image, tx, ty, tx + tw, ty + th, color);
+        draw_text(image, tx + pad, ty + pad, &text, scale, Rgb([0, 0, 0]));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::detect::Detection;
+    use crate::distance::Distance;
+    use crate::geometry::BBox;
+    use std::sync::Arc;
+
+    #[test]
+    fn label_carries_distance() {
+        let object = MeasuredObject {
+            detection: Detection {
+                bbox: BBox::new(10.0, 40.0, 60.0, 80.0),
+                score: 0.914,
+                class_id: 2,
+                class_name: Arc::from("car"),
+            },
+            distance: Some(Distance {
+                meters: 12.34,
+                sigma_m: None,
+                method: "pinhole-height",
+            }),
+        };
+        assert_eq!(label_text(&object), "car 0.91 12.3 m");
+        let mut img = RgbImage::new(200, 100);
+        draw_frame(
+            &mut img,
+            &FrameResult {
+                objects: vec![object],
+                ..Default::default()
+            },
+        );
+        assert_eq!(img.get_pixel(30, 40).0, [0, 200, 255]);
+    }
+}

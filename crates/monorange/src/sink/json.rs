@@ -1,0 +1,119 @@
+//! One JSON object per frame, in the schema of the command-line contract.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use serde::Serialize;
+
+use super::{FrameResult, Sink};
+use crate::error::{Error, Result};
+use crate::source::Frame;
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ObjectRecord {
+    pub class: String,
+    pub class_id: usize,
+    pub score: f64,
+    #[serde(rename = "box")]
+    pub bbox: [f64; 4],
+    pub distance_m: Option<f64>,
+    pub distance_sigma_m: Option<f64>,
+    pub method: Option<String>,
+    pub track_id: Option<u64>,
+    pub closing_speed_mps: Option<f64>,
+    pub ttc_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct FrameRecord {
+    pub source: String,
+    pub frame: u64,
+    pub ts_ms: f64,
+    pub width: u32,
+    pub height: u32,
+    pub objects: Vec<ObjectRecord>,
+    pub warnings: Vec<String>,
+    pub description: Option<String>,
+}
+
+fn round(v: f64, decimals: i32) -> f64 {
+    let p = 10f64.powi(decimals);
+    (v * p).round() / p
+}
+
+impl FrameRecord {
+    pub fn new(frame: &Frame, result: &FrameResult) -> Self {
+        let objects = result
+            .objects
+            .iter()
+            .map(|o| {
+                let d = &o.detection;
+                ObjectRecord {
+                    class: d.class_name.to_string(),
+                    class_id: d.class_id,
+                    score: round(d.score as f64, 3),
+                    bbox: d.bbox.as_array().map(|v| round(v as f64, 1)),
+                    distance_m: o.distance.as_ref().map(|x| round(x.meters, 2)),
+                    distance_sigma_m: o.distance.as_ref().and_then(|x| x.sigma_m).map(|s| round(s, 2)),
+                    method: o.distance.as_ref().map(|x| x.method.to_string()),
+                    track_id: None,
+                    closing_speed_mps: None,
+                    ttc_s: None,
+                }
+            })
+            .collect();
+        FrameRecord {
+            source: frame.source.clone(),
+            frame: frame.index,
+            ts_ms: round(frame.ts_ms, 3),
+            width: frame.width(),
+            height: frame.height(),
+            objects,
+            warnings: result.warnings.clone(),
+            description: result.description.clone(),
+        }
+    }
+}
+
+/// Writes JSON lines to a file or to standard output.
+pub struct JsonLines {
+    out: Box<dyn Write + Send>,
+    label: PathBuf,
+}
+
+impl JsonLines {
+    /// `-` means standard output.
+    pub fn create(path: &std::path::Path) -> Result<JsonLines> {
+        if path.as_os_str() == "-" {
+            return Ok(JsonLines {
+                out: Box::new(std::io::BufWriter::new(std::io::stdout())),
+                label: path.to_path_buf(),
+            });
+        }
+        if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+        }
+        let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
+        Ok(JsonLines {
+            out: Box::new(std::io::BufWriter::new(file)),
+            label: path.to_path_buf(),
+        })
+    }
+}
+
+impl Sink for JsonLines {
+    fn write(&mut self, frame: &Frame, result: &FrameResult) -> Result<()> {
+        let record = FrameRecord::new(frame, result);
+        let line = serde_json::to_string(&record).map_err(|e| Error::Output {
+            path: self.label.clone(),
+            reason: e.to_string(),
+        })?;
+        writeln!(self.out, "{line}").map_err(|e| Error::io(&self.label, e))?;
+        // Flush per frame so a reader (or a crash) sees every finished frame.
+        self.out.flush().map_err(|e| Error::io(&self.label, e))
+    }
+
+    fn finish(&mut self) -> Result<()> {
+        self.out.flush().map_err(|e| Error::io(&self.label, e))
+    }
+}

@@ -1,0 +1,44 @@
+//! Where results go: JSON lines, annotated images, annotated videos.
+
+mod annotate;
+mod font;
+mod images;
+mod json;
+mod routed;
+mod video;
+
+pub use annotate::{draw_frame, label_text};
+pub use images::AnnotatedImages;
+pub use json::{FrameRecord, JsonLines, ObjectRecord};
+pub use routed::AnnotatedDir;
+pub use video::{VideoEncoder, IMAGE_SEQUENCE_FPS};
+
+use crate::detect::Detection;
+use crate::distance::Distance;
+use crate::error::Result;
+use crate::source::Frame;
+
+/// One detected object with what was measured about it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeasuredObject {
+    pub detection: Detection,
+    pub distance: Option<Distance>,
+}
+
+/// Everything a frame yields.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FrameResult {
+    pub objects: Vec<MeasuredObject>,
+    pub warnings: Vec<String>,
+    pub description: Option<String>,
+}
+
+/// Receives each frame with its result, in order.
+pub trait Sink {
+    fn write(&mut self, frame: &Frame, result: &FrameResult) -> Result<()>;
+
+    /// Flushes and closes outputs; called once after the last frame.
+    fn finish(&mut self) -> Result<()> {
+        Ok(())
+    }
+}

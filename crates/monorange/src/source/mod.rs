@@ -1,0 +1,157 @@
+//! Frame sources: still images, directories of images, video files and cameras.
+//!
+//! A source yields frames in order. A source may return `Err` for one item (a corrupt
+//! image, damaged video data) and still yield further frames on the next call: the
+//! caller reports the error and goes on, so work already done is never lost.
+
+mod images;
+mod video;
+
+use std::path::{Path, PathBuf};
+
+pub use images::ImageFiles;
+pub use video::{probe_video, VideoInfo, VideoSource};
+
+use crate::error::{Error, Result};
+
+/// An RGB frame with 8 bits per channel.
+pub type RgbImage = image::RgbImage;
+
+/// Where a frame came from, so sinks can write a video back as a video.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SourceKind {
+    Image,
+    Video { fps: f64 },
+}
+
+/// One frame: its pixels, its index within its source and its timestamp from the
+/// source itself (never the wall clock, so tests can drive time).
+#[derive(Debug, Clone)]
+pub struct Frame {
+    pub image: RgbImage,
+    /// Path or device the frame came from.
+    pub source: String,
+    /// Index of the frame within its source, from 0.
+    pub index: u64,
+    /// Presentation time within the source, milliseconds.
+    pub ts_ms: f64,
+    pub kind: SourceKind,
+}
+
+impl Frame {
+    pub fn width(&self) -> u32 {
+        self.image.width()
+    }
+    pub fn height(&self) -> u32 {
+        self.image.height()
+    }
+}
+
+/// Yields frames one at a time.
+pub trait FrameSource {
+    /// The next frame, `Ok(None)` at the end. An `Err` concerns one item; calling
+    /// again continues after it.
+    fn next_frame(&mut self) -> Result<Option<Frame>>;
+
+    /// Number of frames still expected, when known (for progress bars).
+    fn len_hint(&self) -> Option<u64> {
+        None
+    }
+}
+
+const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "bmp"];
+
+fn is_image_path(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .map(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+        .unwrap_or(false)
+}
+
+fn is_camera_device(path: &Path) -> bool {
+    path.to_str().is_some_and(|p| p.starts_with("/dev/video"))
+}
+
+/// What one command-line input is.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Input {
+    /// One or more still images (a file, or a directory's images in name order).
+    Images(Vec<PathBuf>),
+    /// A video file, decoded through ffmpeg.
+    Video(PathBuf),
+    /// A V4L2 camera device.
+    Camera(PathBuf),
+}
+
+impl Input {
+    /// Classifies a path: a directory of images, an image file, a camera device or
+    /// (anything else that exists) a video for ffmpeg.
+    pub fn from_path(path: &Path) -> Result<Input> {
+        if is_camera_device(path) {
+            return Ok(Input::Camera(path.to_path_buf()));
+        }
+        let meta = std::fs::metadata(path).map_err(|e| match e.kind() {
+            std::io::ErrorKind::NotFound => Error::NotFound {
+                path: path.to_path_buf(),
+            },
+            _ => Error::io(path, e),
+        })?;
+        if meta.is_dir() {
+            let mut files: Vec<PathBuf> = std::fs::read_dir(path)
+                .map_err(|e| Error::io(path, e))?
+                .filter_map(|entry| entry.ok().map(|e| e.path()))
+                .filter(|p| p.is_file() && is_image_path(p))
+                .collect();
+            if files.is_empty() {
+                return Err(Error::EmptyDirectory {
+                    path: path.to_path_buf(),
+                });
+            }
+            files.sort();
+            Ok(Input::Images(files))
+        } else if is_image_path(path) {
+            Ok(Input::Images(vec![path.to_path_buf()]))
+        } else {
+            Ok(Input::Video(path.to_path_buf()))
+        }
+    }
+
+    /// Opens the input as a frame source.
+    pub fn open(&self) -> Result<Box<dyn FrameSource + Send>> {
+        Ok(match self {
+            Input::Images(paths) => Box::new(ImageFiles::new(paths.clone())),
+            Input::Video(path) => Box::new(VideoSource::open(path)?),
+            Input::Camera(path) => Box::new(VideoSource::open_camera(path)?),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn classifies_inputs() {
+        let dir = tempfile::tempdir().unwrap();
+        let err = Input::from_path(dir.path()).unwrap_err();
+        assert!(matches!(err, Error::EmptyDirectory { .. }));
+        std::fs::write(dir.path().join("b.png"), b"x").unwrap();
+        std::fs::write(dir.path().join("a.JPG"), b"x").unwrap();
+        std::fs::write(dir.path().join("notes.txt"), b"x").unwrap();
+        match Input::from_path(dir.path()).unwrap() {
+            Input::Images(files) => {
+                let names: Vec<_> = files.iter().map(|p| p.file_name().unwrap()).collect();
+                assert_eq!(names, ["a.JPG", "b.png"]);
+            }
+            other => panic!("expected images, got {other:?}"),
+        }
+        assert!(matches!(
+            Input::from_path(&dir.path().join("missing.png")),
+            Err(Error::NotFound { .. })
+        ));
+        assert_eq!(
+            Input::from_path(&dir.path().join("notes.txt")).unwrap(),
+            Input::Video(dir.path().join("notes.txt"))
+        );
+    }
+}

@@ -1,0 +1,255 @@
+//! Video files and V4L2 cameras, decoded by the ffmpeg command-line tool into raw RGB
+//! frames on a pipe. ffmpeg conceals or drops damaged frames itself; what it reports
+//! on stderr is collected and returned as one error after the last good frame, so a
+//! damaged file still yields every frame that could be decoded.
+
+use std::io::{BufRead, BufReader, Read};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdout, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+
+use super::{Frame, FrameSource, RgbImage, SourceKind};
+use crate::error::{Error, Result};
+
+const FFMPEG_HINT: &str = "install ffmpeg (scripts/setup does it with apt-get)";
+
+/// Stream facts from ffprobe.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VideoInfo {
+    pub width: u32,
+    pub height: u32,
+    pub fps: f64,
+    /// Frame count from the container, when it states one.
+    pub frames: Option<u64>,
+}
+
+/// Reads width, height, frame rate and frame count of the first video stream.
+pub fn probe_video(path: &Path) -> Result<VideoInfo> {
+    let out = Command::new("ffprobe")
+        .args(["-v", "error", "-select_streams", "v:0", "-show_entries"])
+        .arg("stream=width,height,avg_frame_rate,r_frame_rate,nb_frames")
+        .args(["-of", "default=noprint_wrappers=1"])
+        .arg(path)
+        .stdin(Stdio::null())
+        .output()
+        .map_err(|e| Error::MissingAsset {
+            what: format!("ffprobe ({e})"),
+            hint: FFMPEG_HINT.into(),
+        })?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    let field = |name: &str| {
+        text.lines()
+            .find_map(|l| l.strip_prefix(name).and_then(|r| r.strip_prefix('=')))
+            .map(str::trim)
+    };
+    let dim = |name: &str| field(name).and_then(|v| v.parse::<u32>().ok()).filter(|&v| v > 0);
+    let (Some(width), Some(height)) = (dim("width"), dim("height")) else {
+        let why = String::from_utf8_lossy(&out.stderr);
+        let why = why.lines().last().unwrap_or("no video stream");
+        return Err(Error::Video {
+            path: path.to_path_buf(),
+            reason: format!("not an image or a video that ffmpeg can read ({why})"),
+        });
+    };
+    let fps = field("avg_frame_rate")
+        .and_then(parse_rate)
+        .or_else(|| field("r_frame_rate").and_then(parse_rate))
+        .unwrap_or(30.0);
+    let frames = field("nb_frames").and_then(|v| v.parse::<u64>().ok());
+    Ok(VideoInfo {
+        width,
+        height,
+        fps,
+        frames,
+    })
+}
+
+/// "30000/1001" -> 29.97; None for "0/0" or junk.
+fn parse_rate(text: &str) -> Option<f64> {
+    let (num, den) = text.split_once('/').unwrap_or((text, "1"));
+    let (num, den) = (num.parse::<f64>().ok()?, den.parse::<f64>().ok()?);
+    (num > 0.0 && den > 0.0).then_some(num / den)
+}
+
+/// Frames of one video or camera, in decode order.
+pub struct VideoSource {
+    path: PathBuf,
+    info: VideoInfo,
+    child: Option<Child>,
+    stdout: Option<ChildStdout>,
+    stderr_lines: Arc<Mutex<Vec<String>>>,
+    stderr_thread: Option<JoinHandle<()>>,
+    next_index: u64,
+    finished: bool,
+}
+
+impl VideoSource {
+    /// Opens a video file.
+    pub fn open(path: &Path) -> Result<VideoSource> {
+        let info = probe_video(path)?;
+        Self::spawn(path, info, &[])
+    }
+
+    /// Opens a V4L2 camera such as `/dev/video0`.
+    pub fn open_camera(path: &Path) -> Result<VideoSource> {
+        if !path.exists() {
+            return Err(Error::NotFound {
+                path: path.to_path_buf(),
+            });
+        }
+        let info = probe_video(path)?;
+        Self::spawn(path, info, &["-f", "v4l2"])
+    }
+
+    pub fn info(&self) -> &VideoInfo {
+        &self.info
+    }
+
+    fn spawn(path: &Path, info: VideoInfo, input_args: &[&str]) -> Result<VideoSource> {
+        let mut child = Command::new("ffmpeg")
+            .args(["-nostdin", "-hide_banner", "-v", "error"])
+            .args(input_args)
+            .arg("-i")
+            .arg(path)
+            .args(["-map", "0:v:0", "-fps_mode", "passthrough"])
+            .args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-"])
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|e| Error::MissingAsset {
+                what: format!("ffmpeg ({e})"),
+                hint: FFMPEG_HINT.into(),
+            })?;
+        let stdout = child.stdout.take();
+        let stderr_lines = Arc::new(Mutex::new(Vec::new()));
+        let stderr_thread = child.stderr.take().map(|stderr| {
+            let lines = Arc::clone(&stderr_lines);
+            std::thread::spawn(move || {
+                for line in BufReader::new(stderr).lines().map_while(|l| l.ok()) {
+                    if let Ok(mut v) = lines.lock() {
+                        v.push(line);
+                    }
+                }
+            })
+        });
+        Ok(VideoSource {
+            path: path.to_path_buf(),
+            info,
+            child: Some(child),
+            stdout,
+            stderr_lines,
+            stderr_thread,
+            next_index: 0,
+            finished: false,
+        })
+    }
+
+    /// Waits for ffmpeg and turns what it reported into one error, if anything.
+    fn finish(&mut self, partial_bytes: usize) -> Result<Option<Frame>> {
+        self.finished = true;
+        self.stdout = None;
+        let status = self.child.take().map(|mut c| c.wait());
+        if let Some(t) = self.stderr_thread.take() {
+            let _ = t.join();
+        }
+        let lines = self
+            .stderr_lines
+            .lock()
+            .map(|v| v.clone())
+            .unwrap_or_default();
+        let failed = !matches!(status, Some(Ok(s)) if s.success());
+        if lines.is_empty() && !failed && partial_bytes == 0 {
+            return Ok(None);
+        }
+        let mut reason = format!(
+            "the video is damaged or truncated: ffmpeg decoded {} good frame(s)",
+            self.next_index
+        );
+        if partial_bytes > 0 {
+            reason.push_str(", and the last frame was cut short");
+        }
+        if !lines.is_empty() {
+            let first = lines.first().map(String::as_str).unwrap_or_default();
+            reason.push_str(&format!(
+                "; ffmpeg reported {} problem(s), first: {first}",
+                lines.len()
+            ));
+        }
+        if self.next_index == 0 {
+            reason.push_str("; check that the file is a complete video");
+        }
+        Err(Error::Video {
+            path: self.path.clone(),
+            reason,
+        })
+    }
+}
+
+impl FrameSource for VideoSource {
+    fn next_frame(&mut self) -> Result<Option<Frame>> {
+        if self.finished {
+            return Ok(None);
+        }
+        let frame_bytes = self.info.width as usize * self.info.height as usize * 3;
+        let mut buf = vec![0u8; frame_bytes];
+        let mut filled = 0;
+        if let Some(stdout) = self.stdout.as_mut() {
+            while filled < frame_bytes {
+                match stdout.read(&mut buf[filled..]) {
+                    Ok(0) => break,
+                    Ok(n) => filled += n,
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                    Err(e) => return Err(Error::io(&self.path, e)),
+                }
+            }
+        }
+        if filled < frame_bytes {
+            return self.finish(filled);
+        }
+        let image = RgbImage::from_raw(self.info.width, self.info.height, buf).ok_or_else(|| {
+            Error::Video {
+                path: self.path.clone(),
+                reason: "frame buffer size mismatch".into(),
+            }
+        })?;
+        let index = self.next_index;
+        self.next_index += 1;
+        Ok(Some(Frame {
+            image,
+            source: self.path.display().to_string(),
+            index,
+            ts_ms: index as f64 * 1000.0 / self.info.fps,
+            kind: SourceKind::Video { fps: self.info.fps },
+        }))
+    }
+
+    fn len_hint(&self) -> Option<u64> {
+        self.info
+            .frames
+            .map(|n| n.saturating_sub(self.next_index))
+    }
+}
+
+impl Drop for VideoSource {
+    fn drop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_rates() {
+        assert_eq!(parse_rate("25/1"), Some(25.0));
+        assert!((parse_rate("30000/1001").unwrap() - 29.97).abs() < 0.01);
+        assert_eq!(parse_rate("0/0"), None);
+        assert_eq!(parse_rate("abc"), None);
+    }
+}
