@@ -28,10 +28,10 @@ pub struct RunConfig {
     pub classes: Option<Vec<String>>,
     /// Minimum detection score.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub conf: Option<f32>,
+    pub conf: Option<f64>,
     /// NMS IoU threshold.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub iou: Option<f32>,
+    pub iou: Option<f64>,
     /// Real-size overrides, `CLASS=HEIGHTxWIDTH` in metres.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sizes: Option<Vec<String>>,

@@ -7,7 +7,11 @@ mod progress;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "monorange", version, about = "Distance to cars, trucks, people and cyclists from one ordinary camera")]
+#[command(
+    name = "monorange",
+    version,
+    about = "Distance to cars, trucks, people and cyclists from one ordinary camera"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -46,9 +46,7 @@ impl Camera {
             )));
         }
         if width == 0 || height == 0 {
-            return Err(Error::InvalidCamera(format!(
-                "image size {width}x{height} is empty"
-            )));
+            return Err(Error::InvalidCamera(format!("image size {width}x{height} is empty")));
         }
         let fx = (width as f64 / 2.0) / (hfov_deg.to_radians() / 2.0).tan();
         Ok(Camera {
@@ -220,7 +218,11 @@ P2: 7.215377e+02 0.000000e+00 6.095593e+02 4.485728e+01 0.000000e+00 7.215377e+0
         let p = dir.path().join("cam.toml");
         std::fs::write(&p, c.to_toml()).unwrap();
         assert_eq!(Camera::from_file(&p).unwrap(), c);
-        std::fs::write(&p, "fx = 1.0\nfy = 1.0\ncx = 0\ncy = 0\nwidth = 10\nheight = 10\nfocal = 3\n").unwrap();
+        std::fs::write(
+            &p,
+            "fx = 1.0\nfy = 1.0\ncx = 0\ncy = 0\nwidth = 10\nheight = 10\nfocal = 3\n",
+        )
+        .unwrap();
         let err = Camera::from_file(&p).unwrap_err().to_string();
         assert!(err.contains("focal"), "{err}");
     }

@@ -113,8 +113,7 @@ mod tests {
     }
 
     fn any_box() -> impl Strategy<Value = BBox> {
-        (0f32..1000.0, 0f32..1000.0, 0f32..500.0, 0f32..500.0)
-            .prop_map(|(x, y, w, h)| BBox::new(x, y, x + w, y + h))
+        (0f32..1000.0, 0f32..1000.0, 0f32..500.0, 0f32..500.0).prop_map(|(x, y, w, h)| BBox::new(x, y, x + w, y + h))
     }
 
     proptest! {

@@ -34,11 +34,7 @@ pub struct Pipeline {
 }
 
 impl Pipeline {
-    pub fn new(
-        detector: Box<dyn Detector + Send>,
-        estimator: Box<dyn DistanceEstimator>,
-        camera: CameraModel,
-    ) -> Self {
+    pub fn new(detector: Box<dyn Detector + Send>, estimator: Box<dyn DistanceEstimator>, camera: CameraModel) -> Self {
         Pipeline {
             detector,
             estimator,

@@ -51,10 +51,10 @@ pub struct RunArgs {
     pub classes: Option<String>,
     /// Minimum detection score [default: 0.25].
     #[arg(long, value_name = "F")]
-    pub conf: Option<f32>,
+    pub conf: Option<f64>,
     /// NMS IoU threshold [default: 0.45].
     #[arg(long, value_name = "F")]
-    pub iou: Option<f32>,
+    pub iou: Option<f64>,
     /// Real size of a class, CLASS=HEIGHTxWIDTH in metres (repeatable), e.g. car=1.50x1.80.
     #[arg(long = "size", value_name = "SPEC")]
     pub sizes: Vec<String>,
@@ -80,10 +80,12 @@ impl RunArgs {
             camera: self.camera.clone(),
             hfov_deg: self.hfov,
             estimator: self.estimator.clone(),
-            classes: self
-                .classes
-                .as_ref()
-                .map(|c| c.split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect()),
+            classes: self.classes.as_ref().map(|c| {
+                c.split(',')
+                    .map(|s| s.trim().to_string())
+                    .filter(|s| !s.is_empty())
+                    .collect()
+            }),
             conf: self.conf,
             iou: self.iou,
             sizes: (!self.sizes.is_empty()).then(|| self.sizes.clone()),
@@ -98,7 +100,7 @@ fn is_video_path(path: &Path) -> bool {
         .is_some_and(|e| VIDEO_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
 }
 
-fn check_unit_interval(name: &str, v: Option<f32>) -> anyhow::Result<()> {
+fn check_unit_interval(name: &str, v: Option<f64>) -> anyhow::Result<()> {
     match v {
         Some(x) if !(0.0..=1.0).contains(&x) => bail!("--{name} {x} is outside 0..1"),
         _ => Ok(()),
@@ -122,8 +124,8 @@ fn camera_model(cfg: &RunConfig) -> anyhow::Result<CameraModel> {
 fn detector_config(cfg: &RunConfig) -> DetectorConfig {
     let defaults = DetectorConfig::default();
     DetectorConfig {
-        conf: cfg.conf.unwrap_or(defaults.conf),
-        iou: cfg.iou.unwrap_or(defaults.iou),
+        conf: cfg.conf.map_or(defaults.conf, |v| v as f32),
+        iou: cfg.iou.map_or(defaults.iou, |v| v as f32),
         classes: match &cfg.classes {
             Some(list) if list.iter().any(|c| c == "all") => None,
             Some(list) => Some(list.clone()),

@@ -55,8 +55,7 @@ impl OrtBackend {
         };
         if !model.exists() {
             return Err(model_err(
-                "file not found; run scripts/setup for the default model, or pass --model PATH"
-                    .into(),
+                "file not found; run scripts/setup for the default model, or pass --model PATH".into(),
             ));
         }
         let mut builder = Session::builder(env)
@@ -103,14 +102,9 @@ fn read_model_info(session: &Session) -> std::result::Result<(String, ModelInfo)
         .map(|s| s.to_vec())
         .ok_or("the model's input is not a tensor")?;
     if in_shape.len() != 4 {
-        return Err(format!(
-            "expected an image input [N, 3, H, W], got shape {in_shape:?}"
-        ));
+        return Err(format!("expected an image input [N, 3, H, W], got shape {in_shape:?}"));
     }
-    let (meta_h, meta_w) = metadata
-        .get("imgsz")
-        .and_then(|s| parse_imgsz(s))
-        .unwrap_or((640, 640));
+    let (meta_h, meta_w) = metadata.get("imgsz").and_then(|s| parse_imgsz(s)).unwrap_or((640, 640));
     let dim = |v: i64, fallback: usize| if v > 0 { v as usize } else { fallback };
     let input_shape = [
         dim(in_shape[0], 1),
@@ -148,8 +142,8 @@ impl Backend for OrtBackend {
     }
 
     fn infer(&mut self, input: &[f32], output: &mut Tensor) -> Result<()> {
-        let tensor = TensorRef::from_array_view((self.info.input_shape, input))
-            .map_err(|e| Error::Inference(e.to_string()))?;
+        let tensor =
+            TensorRef::from_array_view((self.info.input_shape, input)).map_err(|e| Error::Inference(e.to_string()))?;
         let outputs = self
             .session
             .run(ort::inputs![self.input_name.as_str() => tensor])

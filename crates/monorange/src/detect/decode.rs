@@ -52,7 +52,11 @@ pub fn decode(
             }
         }
         OutputLayout::ChannelsLast { num_classes } | OutputLayout::WithObjectness { num_classes } => {
-            let first = if matches!(layout, OutputLayout::WithObjectness { .. }) { 5 } else { 4 };
+            let first = if matches!(layout, OutputLayout::WithObjectness { .. }) {
+                5
+            } else {
+                4
+            };
             for row in data.chunks_exact(cols).take(rows) {
                 let objectness = if first == 5 { row[4] } else { 1.0 };
                 if objectness < conf {
@@ -67,7 +71,11 @@ pub fn decode(
                 let score = best.0 * objectness;
                 if score >= conf {
                     let bbox = BBox::from_center_size(row[0], row[1], row[2], row[3]);
-                    out.push(Candidate { bbox, score, class_id: best.1 });
+                    out.push(Candidate {
+                        bbox,
+                        score,
+                        class_id: best.1,
+                    });
                 }
             }
         }
@@ -125,7 +133,13 @@ mod tests {
     fn class_filter_picks_best_allowed_class() {
         let (data, shape) = channels_first(&[[100.0, 50.0, 20.0, 10.0, 0.3, 0.9, 0.2]]);
         let only_zero = |c: usize| c == 0;
-        let out = decode(OutputLayout::ChannelsFirst { num_classes: 3 }, &data, &shape, 0.25, &only_zero);
+        let out = decode(
+            OutputLayout::ChannelsFirst { num_classes: 3 },
+            &data,
+            &shape,
+            0.25,
+            &only_zero,
+        );
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].class_id, 0);
         assert!((out[0].score - 0.3).abs() < 1e-6);
@@ -134,7 +148,13 @@ mod tests {
     #[test]
     fn decodes_channels_last() {
         let data = vec![100.0, 50.0, 20.0, 10.0, 0.1, 0.9, 0.2];
-        let out = decode(OutputLayout::ChannelsLast { num_classes: 3 }, &data, &[1, 1, 7], 0.25, ALL);
+        let out = decode(
+            OutputLayout::ChannelsLast { num_classes: 3 },
+            &data,
+            &[1, 1, 7],
+            0.25,
+            ALL,
+        );
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].class_id, 1);
     }
@@ -146,7 +166,13 @@ mod tests {
             100.0, 50.0, 20.0, 10.0, 0.8, 0.1, 0.5, //
             10.0, 10.0, 4.0, 4.0, 0.2, 0.9, 0.9, // objectness below threshold
         ];
-        let out = decode(OutputLayout::WithObjectness { num_classes: 2 }, &data, &[1, 2, 7], 0.25, ALL);
+        let out = decode(
+            OutputLayout::WithObjectness { num_classes: 2 },
+            &data,
+            &[1, 2, 7],
+            0.25,
+            ALL,
+        );
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].class_id, 1);
         assert!((out[0].score - 0.4).abs() < 1e-6);

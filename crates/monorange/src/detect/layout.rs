@@ -75,11 +75,26 @@ mod tests {
     #[test]
     fn recognises_common_exports() {
         use OutputLayout::*;
-        assert_eq!(OutputLayout::from_shape(&[1, 84, 8400], Some(80)), Ok(ChannelsFirst { num_classes: 80 }));
-        assert_eq!(OutputLayout::from_shape(&[1, 84, 8400], None), Ok(ChannelsFirst { num_classes: 80 }));
-        assert_eq!(OutputLayout::from_shape(&[1, 8400, 84], Some(80)), Ok(ChannelsLast { num_classes: 80 }));
-        assert_eq!(OutputLayout::from_shape(&[1, 25200, 85], Some(80)), Ok(WithObjectness { num_classes: 80 }));
-        assert_eq!(OutputLayout::from_shape(&[1, 25200, 85], None), Ok(WithObjectness { num_classes: 80 }));
+        assert_eq!(
+            OutputLayout::from_shape(&[1, 84, 8400], Some(80)),
+            Ok(ChannelsFirst { num_classes: 80 })
+        );
+        assert_eq!(
+            OutputLayout::from_shape(&[1, 84, 8400], None),
+            Ok(ChannelsFirst { num_classes: 80 })
+        );
+        assert_eq!(
+            OutputLayout::from_shape(&[1, 8400, 84], Some(80)),
+            Ok(ChannelsLast { num_classes: 80 })
+        );
+        assert_eq!(
+            OutputLayout::from_shape(&[1, 25200, 85], Some(80)),
+            Ok(WithObjectness { num_classes: 80 })
+        );
+        assert_eq!(
+            OutputLayout::from_shape(&[1, 25200, 85], None),
+            Ok(WithObjectness { num_classes: 80 })
+        );
         assert_eq!(OutputLayout::from_shape(&[1, 300, 6], Some(80)), Ok(EndToEnd));
         assert_eq!(OutputLayout::from_shape(&[1, 300, 6], None), Ok(EndToEnd));
     }

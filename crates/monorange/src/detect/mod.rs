@@ -92,7 +92,10 @@ impl<B: Backend> YoloDetector<B> {
             (None, Some(c)) => (0..c).map(|i| Arc::from(format!("class{i}"))).collect(),
         };
         if let Some(wanted) = &config.classes {
-            let unknown: Vec<&String> = wanted.iter().filter(|w| !names.iter().any(|n| &**n == w.as_str())).collect();
+            let unknown: Vec<&String> = wanted
+                .iter()
+                .filter(|w| !names.iter().any(|n| &**n == w.as_str()))
+                .collect();
             if !unknown.is_empty() {
                 return Err(Error::InvalidArgument(format!(
                     "--classes names {unknown:?}, which the model {model_label} does not detect; it knows: {}",
@@ -123,12 +126,11 @@ impl<B: Backend> YoloDetector<B> {
     /// For models with dynamic output shapes: one inference on a blank input.
     fn learn_layout(&mut self, model_label: &str) -> Result<()> {
         self.backend.infer(&self.letterboxer.tensor, &mut self.output)?;
-        self.layout = OutputLayout::from_shape(&self.output.shape, Some(self.names.len())).map_err(|reason| {
-            Error::Model {
+        self.layout =
+            OutputLayout::from_shape(&self.output.shape, Some(self.names.len())).map_err(|reason| Error::Model {
                 path: model_label.into(),
                 reason,
-            }
-        })?;
+            })?;
         Ok(())
     }
 
@@ -176,7 +178,11 @@ impl<B: Backend> YoloDetector<B> {
                 bbox: transform.to_original(&c.bbox),
                 score: c.score,
                 class_id: c.class_id,
-                class_name: self.names.get(c.class_id).cloned().unwrap_or_else(|| Arc::from("unknown")),
+                class_name: self
+                    .names
+                    .get(c.class_id)
+                    .cloned()
+                    .unwrap_or_else(|| Arc::from("unknown")),
             })
             .filter(|d| d.bbox.area_px() > 0.0)
             .collect()

@@ -37,7 +37,16 @@ mod tests {
 
     #[test]
     fn suppresses_same_class_overlaps_only() {
-        let out = nms(vec![cand(0.0, 0.8, 0), cand(1.0, 0.9, 0), cand(1.0, 0.7, 1), cand(50.0, 0.6, 0)], 0.5, 100);
+        let out = nms(
+            vec![
+                cand(0.0, 0.8, 0),
+                cand(1.0, 0.9, 0),
+                cand(1.0, 0.7, 1),
+                cand(50.0, 0.6, 0),
+            ],
+            0.5,
+            100,
+        );
         let kept: Vec<_> = out.iter().map(|c| (c.score, c.class_id)).collect();
         assert_eq!(kept, [(0.9, 0), (0.7, 1), (0.6, 0)]);
     }

@@ -36,9 +36,15 @@ pub trait DistanceEstimator: Send + Sync {
 
 /// Names accepted by `--estimator`, with a line on each.
 pub const ESTIMATOR_NAMES: &[(&str, &str)] = &[
-    ("pinhole", "triangle similarity on box height, width only where the height is cut off (default)"),
+    (
+        "pinhole",
+        "triangle similarity on box height, width only where the height is cut off (default)",
+    ),
     ("pinhole-height", "triangle similarity on box height only"),
-    ("pinhole-width", "triangle similarity on box width only (the second seed paper's form)"),
+    (
+        "pinhole-width",
+        "triangle similarity on box width only (the second seed paper's form)",
+    ),
     ("paper-eq2", "the first seed paper's equation (2), as printed, for cars"),
 ];
 

@@ -118,7 +118,9 @@ mod tests {
     fn height_cue_matches_the_formula() {
         // KITTI frame 000003's car: box height 102.99 px, true depth 13.22 m.
         let est = PinholeEstimator::new(SizeCue::Auto, ClassSizes::default());
-        let d = est.estimate(&car(BBox::new(614.24, 181.78, 727.31, 284.77)), &kitti_camera()).unwrap();
+        let d = est
+            .estimate(&car(BBox::new(614.24, 181.78, 727.31, 284.77)), &kitti_camera())
+            .unwrap();
         let expected = 1.53 * 721.5377 / (284.77 - 181.78);
         assert!((d.meters - expected).abs() < 1e-3, "{d:?}");
         assert!((d.meters - 13.22).abs() / 13.22 < 0.2);
@@ -129,7 +131,9 @@ mod tests {
     #[test]
     fn box_cut_at_the_bottom_uses_width() {
         let est = PinholeEstimator::new(SizeCue::Auto, ClassSizes::default());
-        let d = est.estimate(&car(BBox::new(500.0, 250.0, 800.0, 375.0)), &kitti_camera()).unwrap();
+        let d = est
+            .estimate(&car(BBox::new(500.0, 250.0, 800.0, 375.0)), &kitti_camera())
+            .unwrap();
         assert_eq!(d.method, "pinhole-width");
         assert!((d.meters - 1.62 * 721.5377 / 300.0).abs() < 1e-3);
     }

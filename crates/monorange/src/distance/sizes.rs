@@ -84,7 +84,12 @@ impl ClassSizes {
             None => (parse(dims)?, base.width_m),
         };
         // Keep the relative spread of the default.
-        let size = ObjectSize::new(h, w, base.height_sd_m / base.height_m * h, base.width_sd_m / base.width_m * w);
+        let size = ObjectSize::new(
+            h,
+            w,
+            base.height_sd_m / base.height_m * h,
+            base.width_sd_m / base.width_m * w,
+        );
         Ok(self.with_size(class.trim(), size))
     }
 }

@@ -41,6 +41,46 @@ fn text_scale(height: u32) -> u32 {
     (height / 360).max(2)
 }
 
+/// A label's rectangle, for keeping labels apart.
+#[derive(Clone, Copy)]
+struct Rect {
+    x1: i64,
+    y1: i64,
+    x2: i64,
+    y2: i64,
+}
+
+impl Rect {
+    fn overlaps(&self, o: &Rect) -> bool {
+        self.x1 < o.x2 && o.x1 < self.x2 && self.y1 < o.y2 && o.y1 < self.y2
+    }
+}
+
+/// Where a label goes: above its box, else stacked higher, else just inside the
+/// box's top edge, choosing the first place that hides no earlier label.
+fn place_label(placed: &[Rect], box_x1: i64, box_y1: i64, tw: i64, th: i64, image_w: i64) -> Rect {
+    let x1 = box_x1.min(image_w - tw).max(0);
+    let at = |y: i64| Rect {
+        x1,
+        y1: y,
+        x2: x1 + tw,
+        y2: y + th,
+    };
+    let candidates = (1..=3)
+        .map(|k| box_y1 - k * th)
+        .filter(|y| *y >= 0)
+        .chain([box_y1, box_y1 + th]);
+    let mut first = None;
+    for y in candidates {
+        let r = at(y);
+        if !placed.iter().any(|p| p.overlaps(&r)) {
+            return r;
+        }
+        first.get_or_insert(r);
+    }
+    first.unwrap_or_else(|| at(box_y1.max(0)))
+}
+
 /// Draws every object of `result` onto `image`.
 pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
     let scale = text_scale(image.height());
@@ -54,15 +94,24 @@ pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
         fill_rect(image, x1, y2 - thickness, x2, y2, color);
         fill_rect(image, x1, y1, x1 + thickness, y2, color);
         fill_rect(image, x2 - thickness, y1, x2, y2, color);
-
+    }
+    // Labels after all boxes, nearest objects first so theirs get the best places.
+    let mut order: Vec<&MeasuredObject> = result.objects.iter().collect();
+    order.sort_by(|a, b| {
+        let d = |o: &MeasuredObject| o.distance.as_ref().map_or(f64::INFINITY, |d| d.meters);
+        d(a).total_cmp(&d(b))
+    });
+    let mut placed: Vec<Rect> = Vec::new();
+    for object in order {
+        let b = &object.detection.bbox;
+        let color = class_color(&object.detection.class_name);
         let text = label_text(object);
         let tw = text_width(&text, scale) as i64 + 2 * pad;
         let th = (GLYPH_PX * scale) as i64 + 2 * pad;
-        // Above the box when there is room, else just inside its top edge.
-        let ty = if y1 - th >= 0 { y1 - th } else { y1 };
-        let tx = x1.min(image.width() as i64 - tw).max(0);
-        fill_rect(image, tx, ty, tx + tw, ty + th, color);
-        draw_text(image, tx + pad, ty + pad, &text, scale, Rgb([0, 0, 0]));
+        let r = place_label(&placed, b.x1 as i64, b.y1 as i64, tw, th, image.width() as i64);
+        fill_rect(image, r.x1, r.y1, r.x2, r.y2, color);
+        draw_text(image, r.x1 + pad, r.y1 + pad, &text, scale, Rgb([0, 0, 0]));
+        placed.push(r);
     }
 }
 
@@ -99,5 +148,14 @@ mod tests {
             },
         );
         assert_eq!(img.get_pixel(30, 40).0, [0, 200, 255]);
+    }
+
+    #[test]
+    fn labels_of_neighbouring_boxes_do_not_overlap() {
+        let first = place_label(&[], 100, 100, 200, 20, 1280);
+        let second = place_label(&[first], 150, 100, 200, 20, 1280);
+        assert!(!first.overlaps(&second));
+        assert_eq!(first.y1, 80);
+        assert_eq!(second.y1, 60);
     }
 }

@@ -22,7 +22,12 @@ impl AnnotatedDir {
 
     /// Every file written so far.
     pub fn written(&self) -> Vec<PathBuf> {
-        self.images.written.iter().chain(&self.videos.written).cloned().collect()
+        self.images
+            .written
+            .iter()
+            .chain(&self.videos.written)
+            .cloned()
+            .collect()
     }
 }
 

@@ -154,17 +154,13 @@ impl VideoSource {
         if let Some(t) = self.stderr_thread.take() {
             let _ = t.join();
         }
-        let lines = self
-            .stderr_lines
-            .lock()
-            .map(|v| v.clone())
-            .unwrap_or_default();
+        let lines = self.stderr_lines.lock().map(|v| v.clone()).unwrap_or_default();
         let failed = !matches!(status, Some(Ok(s)) if s.success());
         if lines.is_empty() && !failed && partial_bytes == 0 {
             return Ok(None);
         }
         let mut reason = format!(
-            "the video is damaged or truncated: ffmpeg decoded {} good frame(s)",
+            "the video is damaged or truncated: ffmpeg decoded {} frame(s), concealing or dropping damaged ones",
             self.next_index
         );
         if partial_bytes > 0 {
@@ -172,10 +168,7 @@ impl VideoSource {
         }
         if !lines.is_empty() {
             let first = lines.first().map(String::as_str).unwrap_or_default();
-            reason.push_str(&format!(
-                "; ffmpeg reported {} problem(s), first: {first}",
-                lines.len()
-            ));
+            reason.push_str(&format!("; ffmpeg reported {} problem(s), first: {first}", lines.len()));
         }
         if self.next_index == 0 {
             reason.push_str("; check that the file is a complete video");
@@ -208,11 +201,9 @@ impl FrameSource for VideoSource {
         if filled < frame_bytes {
             return self.finish(filled);
         }
-        let image = RgbImage::from_raw(self.info.width, self.info.height, buf).ok_or_else(|| {
-            Error::Video {
-                path: self.path.clone(),
-                reason: "frame buffer size mismatch".into(),
-            }
+        let image = RgbImage::from_raw(self.info.width, self.info.height, buf).ok_or_else(|| Error::Video {
+            path: self.path.clone(),
+            reason: "frame buffer size mismatch".into(),
         })?;
         let index = self.next_index;
         self.next_index += 1;
@@ -226,9 +217,7 @@ impl FrameSource for VideoSource {
     }
 
     fn len_hint(&self) -> Option<u64> {
-        self.info
-            .frames
-            .map(|n| n.saturating_sub(self.next_index))
+        self.info.frames.map(|n| n.saturating_sub(self.next_index))
     }
 }
 

@@ -1,0 +1,376 @@
+//! Runs the real `monorange` binary with the real model and ONNX Runtime (installed
+//! by scripts/setup) on the committed road photos and video.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn fixtures() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures")
+}
+
+fn monorange(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_monorange"))
+        .args(args)
+        .output()
+        .expect("the monorange binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn json_lines(path: &Path) -> Vec<Value> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("each line is JSON"))
+        .collect()
+}
+
+fn fixture(rel: &str) -> String {
+    fixtures().join(rel).display().to_string()
+}
+
+/// A KITTI label row: class, truncation, box, depth.
+struct Label {
+    class: String,
+    truncated: f64,
+    bbox: [f64; 4],
+    z_m: f64,
+}
+
+fn kitti_labels(frame: &str) -> Vec<Label> {
+    std::fs::read_to_string(fixtures().join(format!("kitti/label_2/{frame}.txt")))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let f: Vec<&str> = l.split_whitespace().collect();
+            let n = |i: usize| f[i].parse::<f64>().unwrap();
+            Label {
+                class: f[0].to_string(),
+                truncated: n(1),
+                bbox: [n(4), n(5), n(6), n(7)],
+                z_m: n(13),
+            }
+        })
+        .collect()
+}
+
+fn iou(a: [f64; 4], b: [f64; 4]) -> f64 {
+    let ix = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
+    let iy = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
+    let inter = ix * iy;
+    inter / ((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter)
+}
+
+fn bbox_of(o: &Value) -> [f64; 4] {
+    let b = o["box"].as_array().unwrap();
+    [0, 1, 2, 3].map(|i| b[i].as_f64().unwrap())
+}
+
+/// Asserts a failed run printed one clear error line naming `needle`, without a panic.
+fn assert_clear_failure(o: &Output, needle: &str) {
+    let err = stderr(o);
+    assert!(!o.status.success(), "expected failure, got success; stderr: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("monorange: error:"))
+        .unwrap_or_else(|| panic!("no error line in: {err}"));
+    assert!(line.contains(needle), "error line {line:?} does not name {needle:?}");
+}
+
+#[test]
+fn kitti_cars_are_found_with_distances_close_to_the_labels() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("d.jsonl");
+    let o = monorange(&[
+        "run",
+        &fixture("kitti/image_2/000010.png"),
+        "--camera",
+        &fixture("kitti/calib/000010.txt"),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let frames = json_lines(&json);
+    assert_eq!(frames.len(), 1);
+    let objects = frames[0]["objects"].as_array().unwrap();
+    let clear_cars: Vec<Label> = kitti_labels("000010")
+        .into_iter()
+        .filter(|l| l.class == "Car" && l.truncated == 0.0 && l.bbox[3] - l.bbox[1] >= 25.0)
+        .collect();
+    assert!(clear_cars.len() >= 5);
+    let mut matched = 0;
+    for label in &clear_cars {
+        let best = objects
+            .iter()
+            .filter(|o| o["class"] == "car")
+            .max_by(|a, b| iou(bbox_of(a), label.bbox).total_cmp(&iou(bbox_of(b), label.bbox)));
+        if let Some(o) = best.filter(|o| iou(bbox_of(o), label.bbox) >= 0.5) {
+            matched += 1;
+            let d = o["distance_m"].as_f64().expect("a matched car has a distance");
+            let rel = (d - label.z_m).abs() / label.z_m;
+            assert!(rel < 0.3, "car at {} m measured {d} m", label.z_m);
+        }
+    }
+    assert!(
+        matched * 10 >= clear_cars.len() * 8,
+        "matched {matched} of {}",
+        clear_cars.len()
+    );
+}
+
+#[test]
+fn dashcam_still_gives_cars_at_plausible_distances_and_an_annotated_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = monorange(&[
+        "run",
+        &fixture("udacity/test1.jpg"),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+        "-",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let line: Value = serde_json::from_slice(&o.stdout).unwrap();
+    for key in [
+        "source",
+        "frame",
+        "ts_ms",
+        "width",
+        "height",
+        "objects",
+        "warnings",
+        "description",
+    ] {
+        assert!(line.get(key).is_some(), "missing {key}");
+    }
+    assert_eq!(
+        (line["width"].as_u64(), line["height"].as_u64()),
+        (Some(1280), Some(720))
+    );
+    let cars: Vec<&Value> = line["objects"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|o| o["class"] == "car")
+        .collect();
+    assert!(!cars.is_empty());
+    for car in cars {
+        let d = car["distance_m"].as_f64().unwrap();
+        assert!((3.0..120.0).contains(&d), "implausible distance {d}");
+        assert!(car["distance_sigma_m"].as_f64().unwrap() > 0.0);
+        for key in [
+            "class_id",
+            "score",
+            "box",
+            "method",
+            "track_id",
+            "closing_speed_mps",
+            "ttc_s",
+        ] {
+            assert!(car.get(key).is_some(), "missing {key}");
+        }
+    }
+    let annotated = image::open(out.join("test1.jpg")).unwrap();
+    assert_eq!((annotated.width(), annotated.height()), (1280, 720));
+}
+
+#[test]
+fn a_directory_gives_one_json_line_and_one_image_per_photo() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let json = dir.path().join("d.jsonl");
+    let o = monorange(&[
+        "run",
+        &fixture("kitti/image_2"),
+        "--camera",
+        &fixture("kitti/calib/000010.txt"),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let frames = json_lines(&json);
+    assert_eq!(frames.len(), 3);
+    for name in ["000010.png", "000142.png", "006211.png"] {
+        assert!(out.join(name).is_file(), "{name} not written");
+    }
+    assert!(frames.iter().all(|f| !f["objects"].as_array().unwrap().is_empty()));
+}
+
+fn count_video_frames(path: &Path) -> u64 {
+    let o = Command::new("ffprobe")
+        .args(["-v", "error", "-count_frames", "-select_streams", "v:0"])
+        .args(["-show_entries", "stream=nb_read_frames", "-of", "csv=p=0"])
+        .arg(path)
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&o.stdout).trim().parse().unwrap()
+}
+
+#[test]
+fn a_video_comes_out_with_as_many_frames_and_json_lines_as_it_has_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = fixtures().join("udacity/test_video.mp4");
+    let frames_in = count_video_frames(&input);
+    assert_eq!(frames_in, 38);
+    let out = dir.path().join("annotated.mp4");
+    let json = dir.path().join("d.jsonl");
+    let o = monorange(&[
+        "run",
+        input.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lines = json_lines(&json);
+    assert_eq!(lines.len() as u64, frames_in);
+    assert_eq!(count_video_frames(&out), frames_in);
+    // Frame indices and timestamps follow the source: 25 FPS.
+    assert_eq!(lines[10]["frame"], 10);
+    assert!((lines[10]["ts_ms"].as_f64().unwrap() - 400.0).abs() < 1e-6);
+    let with_car = lines
+        .iter()
+        .filter(|l| l["objects"].as_array().unwrap().iter().any(|o| o["class"] == "car"))
+        .count();
+    assert!(with_car * 10 >= lines.len() * 9, "cars in only {with_car} frames");
+}
+
+#[test]
+fn a_video_made_from_photos_keeps_its_frame_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let video = dir.path().join("kitti.mp4");
+    let made = Command::new("ffmpeg")
+        .args(["-v", "error", "-y", "-framerate", "10", "-pattern_type", "glob", "-i"])
+        .arg(fixtures().join("kitti/image_2/*.png"))
+        .args([
+            "-vf",
+            "crop=trunc(iw/2)*2:trunc(ih/2)*2",
+            "-c:v",
+            "libx264",
+            "-pix_fmt",
+            "yuv420p",
+        ])
+        .arg(&video)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    let out_dir = dir.path().join("out");
+    let json = dir.path().join("d.jsonl");
+    let o = monorange(&[
+        "run",
+        video.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(json_lines(&json).len(), 3);
+    assert_eq!(count_video_frames(&out_dir.join("kitti.mp4")), 3);
+}
+
+#[test]
+fn a_truncated_video_reports_the_damage_and_keeps_the_good_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let bytes = std::fs::read(fixtures().join("udacity/test_video.mp4")).unwrap();
+    let truncated = dir.path().join("truncated.mp4");
+    std::fs::write(&truncated, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let json = dir.path().join("d.jsonl");
+    let out = dir.path().join("out.mp4");
+    let o = monorange(&[
+        "run",
+        truncated.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_clear_failure(&o, "truncated.mp4");
+    assert!(stderr(&o).contains("damaged or truncated"));
+    let good = json_lines(&json).len() as u64;
+    assert!(good >= 10, "only {good} frames survived");
+    assert_eq!(count_video_frames(&out), good);
+}
+
+#[test]
+fn bad_inputs_get_one_clear_error_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |name: &str| dir.path().join(name).display().to_string();
+    std::fs::write(p("notes.jpg"), "not an image").unwrap();
+    std::fs::write(p("notes.txt"), "not a video").unwrap();
+    std::fs::write(p("model.onnx"), "not a model").unwrap();
+    std::fs::create_dir(p("empty")).unwrap();
+    let photo = fixture("udacity/test1.jpg");
+
+    assert_clear_failure(&monorange(&["run", &p("missing.png")]), "missing.png");
+    assert_clear_failure(&monorange(&["run", &p("notes.jpg")]), "notes.jpg");
+    assert_clear_failure(&monorange(&["run", &p("notes.txt")]), "notes.txt");
+    assert_clear_failure(&monorange(&["run", &p("empty")]), "empty");
+    assert_clear_failure(&monorange(&["run", &photo, "--model", &p("model.onnx")]), "model.onnx");
+    assert_clear_failure(&monorange(&["run", &photo, "--camera", &p("notes.txt")]), "notes.txt");
+    assert_clear_failure(&monorange(&["run", &photo, "--classes", "car,unicorn"]), "unicorn");
+    assert_clear_failure(&monorange(&["run", &photo, "--conf", "1.5"]), "--conf");
+    assert_clear_failure(&monorange(&["run", &photo, "--estimator", "magic"]), "magic");
+
+    let o = Command::new(env!("CARGO_BIN_EXE_monorange"))
+        .args(["run", &photo])
+        .env("MONORANGE_ORT_LIB", p("libonnxruntime.so"))
+        .output()
+        .unwrap();
+    assert_clear_failure(&o, "libonnxruntime.so");
+    assert!(stderr(&o).contains("scripts/setup"));
+}
+
+#[test]
+fn one_bad_file_among_good_ones_does_not_lose_the_good_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("broken.png");
+    std::fs::write(&bad, "garbage").unwrap();
+    let json = dir.path().join("d.jsonl");
+    let o = monorange(&[
+        "run",
+        bad.to_str().unwrap(),
+        &fixture("udacity/test1.jpg"),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert_clear_failure(&o, "broken.png");
+    assert_eq!(json_lines(&json).len(), 1);
+}
+
+#[test]
+fn print_config_merges_file_and_flags() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("run.toml");
+    std::fs::write(&cfg, "conf = 0.5\niou = 0.6\nestimator = \"pinhole-height\"\n").unwrap();
+    let o = monorange(&[
+        "run",
+        "x.png",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--conf",
+        "0.3",
+        "--print-config",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let printed: toml::Value = toml::from_str(&String::from_utf8_lossy(&o.stdout)).unwrap();
+    assert_eq!(printed["conf"].as_float(), Some(0.3));
+    assert_eq!(printed["iou"].as_float(), Some(0.6));
+    assert_eq!(printed["estimator"].as_str(), Some("pinhole-height"));
+
+    std::fs::write(&cfg, "confidence = 0.5\n").unwrap();
+    assert_clear_failure(
+        &monorange(&["run", "x.png", "--config", cfg.to_str().unwrap()]),
+        "confidence",
+    );
+}
