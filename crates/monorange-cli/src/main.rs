@@ -21,12 +21,18 @@ struct Cli {
 enum Command {
     /// Detect road users in images, directories, videos or a camera, and measure their distance.
     Run(commands::run::RunArgs),
+    /// Score distance estimators on boxes with true distances.
+    Eval(commands::eval::EvalArgs),
+    /// Fit a distance model (regression forms with full statistics, or the learned form).
+    Fit(commands::fit::FitArgs),
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let outcome = match cli.command {
         Command::Run(args) => commands::run::run(args),
+        Command::Eval(args) => commands::eval::eval(args),
+        Command::Fit(args) => commands::fit::fit(args),
     };
     match outcome {
         Ok(code) => code,

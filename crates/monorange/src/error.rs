@@ -49,6 +49,17 @@ pub enum Error {
     #[error("{path}: {reason}")]
     Output { path: PathBuf, reason: String },
 
+    #[error("{path}: line {line}, column {column}: {reason}")]
+    Dataset {
+        path: PathBuf,
+        line: usize,
+        column: String,
+        reason: String,
+    },
+
+    #[error("{path}: {reason}")]
+    ModelFile { path: PathBuf, reason: String },
+
     #[error("invalid argument: {0}")]
     InvalidArgument(String),
 }

@@ -22,6 +22,8 @@ pub mod camera;
 pub mod detect;
 pub mod distance;
 pub mod error;
+pub mod eval;
+pub mod fit;
 pub mod geometry;
 pub mod pipeline;
 pub mod sink;

@@ -4,16 +4,16 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::{bail, Context};
+use anyhow::bail;
 use clap::Args;
 
-use monorange::backend::{OrtBackend, OrtOptions};
 use monorange::camera::{CameraModel, DEFAULT_HFOV_DEG};
-use monorange::distance::{estimator_by_name, ClassSizes, ESTIMATOR_NAMES};
+use monorange::distance::{estimator_from_spec, ClassSizes, DEFAULT_ESTIMATOR};
 use monorange::pipeline::Event;
 use monorange::sink::{AnnotatedDir, JsonLines, Sink, VideoEncoder};
-use monorange::{assets, Camera, DetectorConfig, Input, Pipeline, YoloDetector};
+use monorange::{Camera, DetectorConfig, Input, Pipeline};
 
+use super::detector::load_detector;
 use crate::config::RunConfig;
 use crate::progress::frame_bar;
 
@@ -43,8 +43,9 @@ pub struct RunArgs {
     /// Horizontal field of view in degrees, when there is no camera file [default: 65.5].
     #[arg(long, value_name = "DEG")]
     pub hfov: Option<f64>,
-    /// Distance estimator: pinhole (default), pinhole-height, pinhole-width, paper-eq2.
-    #[arg(long, value_name = "NAME")]
+    /// Distance estimator name or model file: learned (default), pinhole, pinhole-height,
+    /// pinhole-width, ground, paper-eq2, paper-t1-m1..m6, or a file written by `monorange fit`.
+    #[arg(long, value_name = "NAME|FILE")]
     pub estimator: Option<String>,
     /// Comma-separated classes to detect, or `all` [default: car,truck,bus,motorcycle,bicycle,person].
     #[arg(long, value_name = "LIST")]
@@ -169,29 +170,14 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     for spec in cfg.sizes.iter().flatten() {
         sizes = sizes.with_override(spec).map_err(anyhow::Error::msg)?;
     }
-    let estimator_name = cfg.estimator.as_deref().unwrap_or("pinhole");
-    let estimator = estimator_by_name(estimator_name, &sizes).with_context(|| {
-        let known: Vec<&str> = ESTIMATOR_NAMES.iter().map(|(n, _)| *n).collect();
-        format!("unknown --estimator '{estimator_name}'; known: {}", known.join(", "))
-    })?;
+    let estimator = estimator_from_spec(cfg.estimator.as_deref().unwrap_or(DEFAULT_ESTIMATOR), &sizes)?;
 
-    match cfg.backend.as_deref().unwrap_or("auto") {
-        "auto" | "onnxruntime" | "ort" => {}
-        other => bail!("unknown --backend '{other}'; available: auto, onnxruntime"),
-    }
-    let model_path = match &cfg.model {
-        Some(p) => p.clone(),
-        None => assets::default_model()?,
-    };
-    let library = assets::onnxruntime_library()?;
-    let backend = OrtBackend::load(
-        &model_path,
-        &library,
-        &OrtOptions {
-            intra_threads: cfg.threads.unwrap_or(0),
-        },
+    let detector = load_detector(
+        cfg.model.as_deref(),
+        cfg.backend.as_deref(),
+        cfg.threads.unwrap_or(0),
+        detector_config(&cfg),
     )?;
-    let detector = YoloDetector::new(backend, detector_config(&cfg), &model_path.display().to_string())?;
 
     let mut pipeline = Pipeline::new(Box::new(detector), estimator, camera);
     let mut outputs: Vec<String> = Vec::new();

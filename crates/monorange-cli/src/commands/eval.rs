@@ -1,0 +1,235 @@
+//! `monorange eval`: score distance estimators on labelled boxes (a CSV), or end to
+//! end on labelled photos (a KITTI-layout folder): detect, match detections to the
+//! labels, and score the distances of the detector's own boxes.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use clap::Args;
+use monorange::distance::{estimator_from_spec, ClassSizes, DistanceEstimator, DEFAULT_ESTIMATOR};
+use monorange::eval::dataset::{fold_of, Sample};
+use monorange::eval::labelled_images::read_dir;
+use monorange::eval::matching::match_boxes;
+use monorange::eval::metrics::{Metrics, Report, Scored, RANGE_BANDS};
+use monorange::eval::score::score;
+use monorange::source::ImageFiles;
+use monorange::{Detector, DetectorConfig, FrameSource};
+use serde::Serialize;
+
+use super::detector::load_detector;
+use super::{load_dataset, parse_fold, select_fold};
+
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    /// A CSV of boxes with true distances (the KITTI layout, or class,x1,y1,x2,y2,distance_m),
+    /// or a folder of labelled photos in the KITTI layout (image_2/, label_2/, calib/),
+    /// which is scored end to end on the detector's boxes.
+    pub dataset: PathBuf,
+    /// Estimator names or model files to score, side by side (repeatable) [default: learned].
+    #[arg(long = "estimator", value_name = "NAME|FILE")]
+    pub estimators: Vec<String>,
+    /// Camera for CSVs without intrinsics columns.
+    #[arg(long)]
+    pub camera: Option<PathBuf>,
+    /// Score only fold K of N (frames grouped in blocks of 100 ids), e.g. 0/5: the rows
+    /// that `monorange fit --fold 0/5` left out.
+    #[arg(long, value_name = "K/N")]
+    pub fold: Option<String>,
+    /// Detector model for photo folders (ONNX). Default: the installed yolov12n.onnx.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Minimum detection score for photo folders.
+    #[arg(long, default_value_t = 0.25)]
+    pub conf: f32,
+    /// IoU a detection needs with a label to be matched to it.
+    #[arg(long, default_value_t = 0.5)]
+    pub min_iou: f32,
+    /// Print the figures as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn row(name: &str, m: Option<&Metrics>, coverage: &str) -> String {
+    match m {
+        Some(m) => format!(
+            "{name:<22} {:>6} {coverage:>7} {:>6.3} {:>6.3} {:>6.3} {:>7.3} {:>7.3} {:>7.2} {:>7.3} {:>6.2}",
+            m.n, m.delta1, m.delta2, m.delta3, m.abs_rel, m.sq_rel, m.rmse, m.rmse_log, m.mae
+        ),
+        None => format!("{name:<22} {:>6} {coverage:>7}", 0),
+    }
+}
+
+const HEADER: &str =
+    "estimator                   n   cover  d<1.25 d<1.56 d<1.95  AbsRel   SqRel    RMSE RMSElog    MAE";
+
+/// How many labelled objects of a class the detector found.
+#[derive(Debug, Default, Clone, Copy, Serialize)]
+struct Recall {
+    labelled: usize,
+    matched: usize,
+    /// Labels that are not truncated, not occluded and at least 25 px tall.
+    clear_labelled: usize,
+    clear_matched: usize,
+}
+
+fn is_clear(s: &Sample) -> bool {
+    s.is_clean() && s.bbox.height_px() >= 25.0
+}
+
+pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
+    let fold = args.fold.as_deref().map(parse_fold).transpose()?;
+    let names = if args.estimators.is_empty() {
+        vec![DEFAULT_ESTIMATOR.to_string()]
+    } else {
+        args.estimators.clone()
+    };
+    let sizes = ClassSizes::default();
+    let estimators: Vec<Box<dyn DistanceEstimator>> = names
+        .iter()
+        .map(|n| estimator_from_spec(n, &sizes))
+        .collect::<Result<_, _>>()?;
+
+    let (reports, recall, rows) = if args.dataset.is_dir() {
+        let (reports, recall, rows) = eval_photos(&args, fold, &estimators)?;
+        (reports, Some(recall), rows)
+    } else {
+        let dataset = load_dataset(&args.dataset, args.camera.as_deref())?;
+        let samples = select_fold(&dataset.samples, fold, true);
+        anyhow::ensure!(!samples.is_empty(), "{}: no rows to score", args.dataset.display());
+        let reports: Vec<Report> = estimators.iter().map(|e| score(e.as_ref(), &samples)).collect();
+        (reports, None, samples.len())
+    };
+
+    if args.json {
+        let by_name: BTreeMap<&String, &Report> = names.iter().zip(&reports).collect();
+        let mut json = serde_json::json!({
+            "dataset": args.dataset.display().to_string(),
+            "fold": args.fold,
+            "estimators": by_name,
+        });
+        if let Some(recall) = &recall {
+            json["detection"] = serde_json::json!({ "min_iou": args.min_iou, "conf": args.conf, "by_class": recall });
+        }
+        println!("{}", serde_json::to_string_pretty(&json)?);
+        return Ok(std::process::ExitCode::SUCCESS);
+    }
+    let fold_note = args.fold.as_ref().map(|f| format!(" (fold {f})")).unwrap_or_default();
+    match &recall {
+        None => println!("{}: {rows} rows scored{fold_note}", args.dataset.display()),
+        Some(recall) => {
+            println!(
+                "{}: {rows} photos{fold_note}; distances scored on detector boxes matched at IoU >= {}",
+                args.dataset.display(),
+                args.min_iou
+            );
+            println!("\nDetected (matched / labelled; clear = not truncated, not occluded, >= 25 px tall)");
+            for (class, r) in recall {
+                println!(
+                    "  {class:<15} all {:>3}/{:<3}  clear {:>3}/{:<3}",
+                    r.matched, r.labelled, r.clear_matched, r.clear_labelled
+                );
+            }
+        }
+    }
+    print_tables(&names, &reports);
+    Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// Detects on every photo of the folder (in the fold, if one is given), matches the
+/// detections to the labels and scores each estimator on the matched detector boxes.
+fn eval_photos(
+    args: &EvalArgs,
+    fold: Option<(u32, u32)>,
+    estimators: &[Box<dyn DistanceEstimator>],
+) -> anyhow::Result<(Vec<Report>, BTreeMap<String, Recall>, usize)> {
+    let photos: Vec<_> = read_dir(&args.dataset)?
+        .into_iter()
+        .filter(|p| fold.is_none_or(|(k, n)| fold_of(&p.frame, n) == k))
+        .collect();
+    anyhow::ensure!(
+        !photos.is_empty(),
+        "{}: no photos in fold {:?}",
+        args.dataset.display(),
+        args.fold
+    );
+    let config = DetectorConfig {
+        conf: args.conf,
+        ..DetectorConfig::default()
+    };
+    let mut detector = load_detector(args.model.as_deref(), None, 0, config)?;
+    let mut scored: Vec<Vec<Scored>> = vec![Vec::new(); estimators.len()];
+    let mut recall: BTreeMap<String, Recall> = BTreeMap::new();
+    for photo in &photos {
+        let Some(frame) = ImageFiles::new(vec![photo.image.clone()]).next_frame()? else {
+            continue;
+        };
+        let camera = photo.camera_for(frame.width(), frame.height());
+        let detections = detector.detect(&frame)?;
+        let det_boxes: Vec<_> = detections.iter().map(|d| d.bbox).collect();
+        let label_boxes: Vec<_> = photo.labels.iter().map(|s| s.bbox).collect();
+        let matches = match_boxes(&det_boxes, &label_boxes, args.min_iou);
+        for (l, label) in photo.labels.iter().enumerate() {
+            let r = recall.entry(label.dataset_class.clone()).or_default();
+            let found = matches.iter().find(|(_, ml)| *ml == l);
+            r.labelled += 1;
+            r.matched += found.is_some() as usize;
+            if is_clear(label) {
+                r.clear_labelled += 1;
+                r.clear_matched += found.is_some() as usize;
+            }
+            let (Some(&(d, _)), Some(_)) = (found, label.class) else {
+                continue;
+            };
+            for (e, estimator) in estimators.iter().enumerate() {
+                scored[e].push(Scored {
+                    class: label.dataset_class.clone(),
+                    truth_m: label.distance_m,
+                    estimate_m: estimator.estimate(&detections[d], &camera).map(|x| x.meters),
+                    clean: label.is_clean(),
+                });
+            }
+        }
+    }
+    Ok((scored.iter().map(|s| Report::of(s)).collect(), recall, photos.len()))
+}
+
+fn print_tables(names: &[String], reports: &[Report]) {
+    let coverage = |r: &Report| format!("{:.0}%", 100.0 * r.estimated as f64 / r.scored.max(1) as f64);
+    println!("\nAll objects\n{HEADER}");
+    for (name, r) in names.iter().zip(reports) {
+        println!("{}", row(name, r.overall.as_ref(), &coverage(r)));
+    }
+    println!("\nNon-truncated, fully visible objects\n{HEADER}");
+    for (name, r) in names.iter().zip(reports) {
+        println!("{}", row(name, r.clean.overall.as_ref(), ""));
+    }
+    let classes: std::collections::BTreeSet<&String> = reports.iter().flat_map(|r| r.by_class.keys()).collect();
+    let class_keys: Vec<String> = classes.iter().map(|s| s.to_string()).collect();
+    let band_keys: Vec<String> = RANGE_BANDS.iter().map(|b| b.0.to_string()).collect();
+    for (title, keys, by_class) in [
+        ("AbsRel / d<1.25 (n) by class, all objects", class_keys, true),
+        (
+            "AbsRel / d<1.25 (n) by true distance in metres, all objects",
+            band_keys,
+            false,
+        ),
+    ] {
+        println!("\n{title}");
+        print!("{:<22}", "estimator");
+        for k in &keys {
+            print!(" {k:>19}");
+        }
+        println!();
+        for (name, r) in names.iter().zip(reports) {
+            let table = if by_class { &r.by_class } else { &r.by_range };
+            print!("{name:<22}");
+            for k in &keys {
+                match table.get(k) {
+                    Some(m) => print!(" {:>19}", format!("{:.3}/{:.2} ({})", m.abs_rel, m.delta1, m.n)),
+                    None => print!(" {:>19}", "-"),
+                }
+            }
+            println!();
+        }
+    }
+}

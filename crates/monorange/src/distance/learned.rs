@@ -1,0 +1,189 @@
+//! The learned estimator: gradient-boosted trees (trained with the `forust-ml` crate,
+//! an XGBoost-style booster in pure Rust, and stored in the compact form of `trees`) that correct the box-height triangle-similarity
+//! distance from box features that carry over between cameras.
+//!
+//! Why trees, and why this crate: the inputs are a dozen tabular features with sharp
+//! regimes (a box cut off by the frame edge, a car seen side-on), which boosted trees
+//! model well from 15k rows with no tuning of network shapes; `forust-ml` builds on
+//! stable Rust with no C library, trains in seconds on two cores, and serialises to
+//! JSON, so a fitted model is an ordinary file.
+//!
+//! The trees predict `ln(true distance / pinhole distance)`: the answer stays anchored
+//! to the geometry, and features outside the training data can only nudge it.
+
+use serde::{Deserialize, Serialize};
+
+use super::trees::TreeEnsemble;
+use super::{ClassSizes, Distance, DistanceEstimator};
+use crate::camera::Camera;
+use crate::detect::Detection;
+use crate::geometry::{BBox, BorderContact};
+
+/// Feature names, in column order.
+pub const FEATURE_NAMES: [&str; 14] = [
+    "ln_pinhole_m",
+    "height_over_fy",
+    "width_over_fx",
+    "bottom_over_fy_per_mount",
+    "top_over_fy",
+    "center_x_over_fx",
+    "left_over_fx",
+    "right_over_fx",
+    "touches_left",
+    "touches_top",
+    "touches_right",
+    "touches_bottom",
+    "class_code",
+    "aspect_w_over_h",
+];
+
+/// Mount height assumed for cameras that do not state theirs (KITTI's).
+pub const DEFAULT_MOUNT_HEIGHT_M: f64 = 1.65;
+
+/// Class codes for the trees. Buses share trucks' code and motorcycles bicycles':
+/// the training data has no buses or motorcycles of their own.
+pub fn class_code(class_name: &str) -> Option<f64> {
+    Some(match class_name {
+        "car" => 0.0,
+        "truck" | "bus" => 1.0,
+        "person" => 2.0,
+        "bicycle" | "motorcycle" => 3.0,
+        _ => return None,
+    })
+}
+
+/// Reference heights for the `ln_pinhole_m` anchor. The cyclist figure is KITTI's
+/// box height of bicycle and rider together (1.72 m), because KITTI's Cyclist boxes
+/// hold both.
+pub fn anchor_sizes() -> ClassSizes {
+    use super::ObjectSize;
+    ClassSizes::default()
+        .with_size("bicycle", ObjectSize::new(1.72, 0.57, 0.10, 0.14))
+        .with_size("motorcycle", ObjectSize::new(1.72, 0.80, 0.15, 0.10))
+}
+
+/// The features of one box seen by one camera; `None` for an unknown class or an
+/// empty box.
+pub fn features(bbox: &BBox, class_name: &str, camera: &Camera, anchors: &ClassSizes) -> Option<[f64; 14]> {
+    let code = class_code(class_name)?;
+    let size = anchors.get(class_name)?;
+    let (h, w) = (bbox.height_px() as f64, bbox.width_px() as f64);
+    if h < 1.0 || w < 1.0 {
+        return None;
+    }
+    let mount = camera.mount_height_m.unwrap_or(DEFAULT_MOUNT_HEIGHT_M);
+    let contact = BorderContact::of(bbox, camera.width, camera.height, 2.0);
+    let flag = |b: bool| b as u8 as f64;
+    Some([
+        (size.height_m * camera.fy / h).ln(),
+        h / camera.fy,
+        w / camera.fx,
+        (bbox.y2 as f64 - camera.cy) / camera.fy * DEFAULT_MOUNT_HEIGHT_M / mount,
+        (bbox.y1 as f64 - camera.cy) / camera.fy,
+        (bbox.center_x() as f64 - camera.cx) / camera.fx,
+        (bbox.x1 as f64 - camera.cx) / camera.fx,
+        (bbox.x2 as f64 - camera.cx) / camera.fx,
+        flag(contact.left),
+        flag(contact.top),
+        flag(contact.right),
+        flag(contact.bottom),
+        code,
+        w / h,
+    ])
+}
+
+/// A trained booster with what it needs to make its features.
+#[derive(Serialize, Deserialize)]
+pub struct LearnedModel {
+    pub name: String,
+    pub feature_names: Vec<String>,
+    /// Spread of ln(true / estimated) on held-out data, per class: the relative
+    /// one-sigma uncertainty of an estimate.
+    pub log_sigma_by_class: std::collections::BTreeMap<String, f64>,
+    /// What the model was trained on, for the record.
+    pub trained_on: String,
+    pub trees: TreeEnsemble,
+}
+
+impl std::fmt::Debug for LearnedModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LearnedModel")
+            .field("name", &self.name)
+            .field("trained_on", &self.trained_on)
+            .finish()
+    }
+}
+
+impl LearnedModel {
+    /// Predicted distance for one row of features.
+    pub fn predict(&self, row: &[f64; 14]) -> f64 {
+        (row[0] + self.trees.predict(row)).exp()
+    }
+}
+
+/// Wraps a model for use in the frame loop.
+pub struct LearnedEstimator {
+    model: LearnedModel,
+    anchors: ClassSizes,
+}
+
+impl LearnedEstimator {
+    pub fn new(model: LearnedModel) -> Self {
+        LearnedEstimator {
+            model,
+            anchors: anchor_sizes(),
+        }
+    }
+
+    pub fn model(&self) -> &LearnedModel {
+        &self.model
+    }
+}
+
+impl DistanceEstimator for LearnedEstimator {
+    fn name(&self) -> &str {
+        &self.model.name
+    }
+
+    fn estimate(&self, det: &Detection, camera: &Camera) -> Option<Distance> {
+        let row = features(&det.bbox, &det.class_name, camera, &self.anchors)?;
+        let meters = self.model.predict(&row);
+        let log_sigma = self.model.log_sigma_by_class.get(&*det.class_name).copied();
+        (meters.is_finite() && meters > 0.0).then(|| Distance {
+            meters,
+            sigma_m: log_sigma.map(|s| meters * s),
+            method: "learned",
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn features_are_normalised_by_the_intrinsics() {
+        let cam = Camera::from_hfov(1242, 375, 81.0).unwrap();
+        let b = BBox::new(600.0, 180.0, 700.0, 280.0);
+        let f = features(&b, "car", &cam, &anchor_sizes()).unwrap();
+        // The same box in a camera with twice the resolution: the same features.
+        let cam2 = cam.for_image_size(2484, 750);
+        let b2 = BBox::new(1200.0, 360.0, 1400.0, 560.0);
+        let f2 = features(&b2, "car", &cam2, &anchor_sizes()).unwrap();
+        for (a, b) in f.iter().zip(f2.iter()) {
+            assert!((a - b).abs() < 1e-9, "{f:?} vs {f2:?}");
+        }
+        assert!(features(&b, "dog", &cam, &anchor_sizes()).is_none());
+    }
+
+    #[test]
+    fn mount_height_scales_the_ground_feature() {
+        let mut cam = Camera::from_hfov(1242, 375, 81.0).unwrap();
+        let b = BBox::new(600.0, 180.0, 700.0, 280.0);
+        cam.mount_height_m = Some(1.65);
+        let at_kitti = features(&b, "car", &cam, &anchor_sizes()).unwrap()[3];
+        cam.mount_height_m = Some(3.3);
+        let high = features(&b, "car", &cam, &anchor_sizes()).unwrap()[3];
+        assert!((at_kitti - 2.0 * high).abs() < 1e-12);
+    }
+}

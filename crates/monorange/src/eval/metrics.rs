@@ -1,0 +1,212 @@
+//! The standard monocular-distance metrics, and reports grouped by class and range.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+/// Metrics over pairs of (true, estimated) distances.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Metrics {
+    pub n: usize,
+    /// Share with max(est/true, true/est) < 1.25.
+    pub delta1: f64,
+    /// ... < 1.25².
+    pub delta2: f64,
+    /// ... < 1.25³.
+    pub delta3: f64,
+    /// Mean |est − true| / true.
+    pub abs_rel: f64,
+    /// Mean (est − true)² / true.
+    pub sq_rel: f64,
+    /// Root mean squared error, metres.
+    pub rmse: f64,
+    /// Root mean squared error of ln distances.
+    pub rmse_log: f64,
+    /// Mean absolute error, metres.
+    pub mae: f64,
+}
+
+impl Metrics {
+    /// `None` for an empty set.
+    pub fn of(pairs: &[(f64, f64)]) -> Option<Metrics> {
+        if pairs.is_empty() {
+            return None;
+        }
+        let n = pairs.len() as f64;
+        let mut m = Metrics {
+            n: pairs.len(),
+            delta1: 0.0,
+            delta2: 0.0,
+            delta3: 0.0,
+            abs_rel: 0.0,
+            sq_rel: 0.0,
+            rmse: 0.0,
+            rmse_log: 0.0,
+            mae: 0.0,
+        };
+        for &(t, e) in pairs {
+            let ratio = (e / t).max(t / e);
+            m.delta1 += (ratio < 1.25) as u8 as f64;
+            m.delta2 += (ratio < 1.25f64.powi(2)) as u8 as f64;
+            m.delta3 += (ratio < 1.25f64.powi(3)) as u8 as f64;
+            m.abs_rel += (e - t).abs() / t;
+            m.sq_rel += (e - t).powi(2) / t;
+            m.rmse += (e - t).powi(2);
+            m.rmse_log += (e.ln() - t.ln()).powi(2);
+            m.mae += (e - t).abs();
+        }
+        m.delta1 /= n;
+        m.delta2 /= n;
+        m.delta3 /= n;
+        m.abs_rel /= n;
+        m.sq_rel /= n;
+        m.rmse = (m.rmse / n).sqrt();
+        m.rmse_log = (m.rmse_log / n).sqrt();
+        m.mae /= n;
+        Some(m)
+    }
+}
+
+/// Distance bands of the reports, by true distance.
+pub const RANGE_BANDS: [(&str, f64, f64); 4] = [
+    ("0-10", 0.0, 10.0),
+    ("10-20", 10.0, 20.0),
+    ("20-40", 20.0, 40.0),
+    ("40+", 40.0, f64::INFINITY),
+];
+
+pub fn range_band(distance_m: f64) -> &'static str {
+    RANGE_BANDS
+        .iter()
+        .find(|(_, lo, hi)| distance_m >= *lo && distance_m < *hi)
+        .map_or("40+", |(name, _, _)| name)
+}
+
+/// One scored object: its class, its truth, the estimate (if any), whether it is clean.
+#[derive(Debug, Clone)]
+pub struct Scored {
+    pub class: String,
+    pub truth_m: f64,
+    pub estimate_m: Option<f64>,
+    pub clean: bool,
+}
+
+/// Metrics overall, per class and per band, over the objects an estimator answered.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Breakdown {
+    pub overall: Option<Metrics>,
+    pub by_class: BTreeMap<String, Metrics>,
+    pub by_range: BTreeMap<String, Metrics>,
+}
+
+impl Breakdown {
+    pub fn of<'a>(items: impl Iterator<Item = &'a Scored> + Clone) -> Breakdown {
+        let pairs = |filter: &dyn Fn(&Scored) -> bool| -> Vec<(f64, f64)> {
+            items
+                .clone()
+                .filter(|s| filter(s))
+                .filter_map(|s| s.estimate_m.map(|e| (s.truth_m, e)))
+                .collect()
+        };
+        let classes: std::collections::BTreeSet<String> = items.clone().map(|s| s.class.clone()).collect();
+        Breakdown {
+            overall: Metrics::of(&pairs(&|_| true)),
+            by_class: classes
+                .into_iter()
+                .filter_map(|c| Metrics::of(&pairs(&|s| s.class == c)).map(|m| (c, m)))
+                .collect(),
+            by_range: RANGE_BANDS
+                .iter()
+                .filter_map(|(band, _, _)| {
+                    Metrics::of(&pairs(&|s| range_band(s.truth_m) == *band)).map(|m| (band.to_string(), m))
+                })
+                .collect(),
+        }
+    }
+}
+
+/// The full report of one estimator.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    pub overall: Option<Metrics>,
+    pub by_class: BTreeMap<String, Metrics>,
+    pub by_range: BTreeMap<String, Metrics>,
+    /// The same over non-truncated, fully visible objects.
+    pub clean: Breakdown,
+    /// Objects scored, and how many of them got an estimate.
+    pub scored: usize,
+    pub estimated: usize,
+}
+
+impl Report {
+    pub fn of(items: &[Scored]) -> Report {
+        let all = Breakdown::of(items.iter());
+        Report {
+            overall: all.overall,
+            by_class: all.by_class,
+            by_range: all.by_range,
+            clean: Breakdown::of(items.iter().filter(|s| s.clean)),
+            scored: items.len(),
+            estimated: items.iter().filter(|s| s.estimate_m.is_some()).count(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn perfect_estimates_score_perfectly() {
+        let m = Metrics::of(&[(10.0, 10.0), (20.0, 20.0)]).unwrap();
+        assert_eq!((m.delta1, m.abs_rel, m.rmse, m.mae), (1.0, 0.0, 0.0, 0.0));
+    }
+
+    #[test]
+    fn known_values() {
+        // truth 10, estimate 12 and truth 20, estimate 30.
+        let m = Metrics::of(&[(10.0, 12.0), (20.0, 30.0)]).unwrap();
+        assert!((m.abs_rel - (0.2 + 0.5) / 2.0).abs() < 1e-12);
+        assert!((m.sq_rel - (4.0 / 10.0 + 100.0 / 20.0) / 2.0).abs() < 1e-12);
+        assert!((m.rmse - ((4.0 + 100.0) / 2.0f64).sqrt()).abs() < 1e-12);
+        assert!((m.mae - 6.0).abs() < 1e-12);
+        assert_eq!(m.delta1, 0.5); // 1.2 < 1.25, 1.5 is not
+        assert_eq!(m.delta2, 1.0); // 1.5 < 1.5625
+        let rl = (((1.2f64).ln().powi(2) + (1.5f64).ln().powi(2)) / 2.0).sqrt();
+        assert!((m.rmse_log - rl).abs() < 1e-12);
+        assert!(Metrics::of(&[]).is_none());
+    }
+
+    #[test]
+    fn bands_and_breakdown() {
+        assert_eq!(range_band(9.99), "0-10");
+        assert_eq!(range_band(10.0), "10-20");
+        assert_eq!(range_band(55.0), "40+");
+        let items = vec![
+            Scored {
+                class: "Car".into(),
+                truth_m: 5.0,
+                estimate_m: Some(5.0),
+                clean: true,
+            },
+            Scored {
+                class: "Car".into(),
+                truth_m: 25.0,
+                estimate_m: Some(30.0),
+                clean: false,
+            },
+            Scored {
+                class: "Van".into(),
+                truth_m: 15.0,
+                estimate_m: None,
+                clean: true,
+            },
+        ];
+        let r = Report::of(&items);
+        assert_eq!((r.scored, r.estimated), (3, 2));
+        assert_eq!(r.by_class["Car"].n, 2);
+        assert!(!r.by_class.contains_key("Van"));
+        assert_eq!(r.clean.overall.unwrap().n, 1);
+        assert_eq!(r.by_range["20-40"].n, 1);
+    }
+}

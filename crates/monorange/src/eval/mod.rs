@@ -1,0 +1,7 @@
+//! Datasets of boxes with true distances, and the metrics to score estimators on them.
+
+pub mod dataset;
+pub mod labelled_images;
+pub mod matching;
+pub mod metrics;
+pub mod score;

@@ -1,0 +1,217 @@
+//! Training the learned estimator from labelled boxes.
+
+use std::collections::BTreeMap;
+
+use forust_ml::objective::ObjectiveType;
+use forust_ml::{GradientBooster, Matrix};
+
+use super::augment::{Jitter, Rng};
+use crate::distance::learned::{anchor_sizes, features, LearnedModel, FEATURE_NAMES};
+use crate::distance::trees::{CompactTree, TreeEnsemble, LEAF};
+use crate::error::{Error, Result};
+use crate::eval::dataset::{fold_of, Sample};
+
+/// Booster settings. The defaults were chosen by 5-fold cross-validation by frame
+/// blocks on the KITTI training labels (see the README's table).
+#[derive(Debug, Clone, Copy)]
+pub struct LearnParams {
+    pub iterations: usize,
+    pub learning_rate: f32,
+    pub max_depth: usize,
+    pub seed: u64,
+    /// Detector-like jittered copies added per labelled box (0: label boxes only).
+    pub augment_copies: usize,
+    pub jitter: Jitter,
+}
+
+impl Default for LearnParams {
+    fn default() -> Self {
+        LearnParams {
+            iterations: 300,
+            learning_rate: 0.08,
+            max_depth: 6,
+            seed: 7,
+            augment_copies: 3,
+            jitter: Jitter::default(),
+        }
+    }
+}
+
+struct Table {
+    rows: Vec<[f64; 14]>,
+    target: Vec<f64>,
+    classes: Vec<&'static str>,
+    frames: Vec<String>,
+    truth_m: Vec<f64>,
+}
+
+fn table(samples: &[&Sample], params: &LearnParams) -> Table {
+    let anchors = anchor_sizes();
+    let mut t = Table {
+        rows: Vec::new(),
+        target: Vec::new(),
+        classes: Vec::new(),
+        frames: Vec::new(),
+        truth_m: Vec::new(),
+    };
+    let mut rng = Rng::new(params.seed);
+    for s in samples {
+        let Some(class) = s.class else { continue };
+        for copy in 0..=params.augment_copies {
+            let bbox = match copy {
+                0 => s.bbox,
+                _ => params.jitter.apply(&s.bbox, s.occluded.unwrap_or(0), &mut rng),
+            };
+            let Some(row) = features(&bbox, class, &s.camera, &anchors) else {
+                continue;
+            };
+            t.target.push(s.distance_m.ln() - row[0]);
+            t.rows.push(row);
+            t.classes.push(class);
+            t.frames.push(s.frame.clone().unwrap_or_else(|| s.line.to_string()));
+            t.truth_m.push(s.distance_m);
+        }
+    }
+    t
+}
+
+/// The trained booster in the compact form the estimator reads.
+fn compact(booster: &GradientBooster) -> TreeEnsemble {
+    let trees = booster
+        .trees
+        .iter()
+        .map(|t| {
+            let n = t.nodes.len();
+            let mut c = CompactTree {
+                feature: Vec::with_capacity(n),
+                threshold: Vec::with_capacity(n),
+                left: Vec::with_capacity(n),
+                right: Vec::with_capacity(n),
+                missing: Vec::with_capacity(n),
+                value: Vec::with_capacity(n),
+            };
+            for node in &t.nodes {
+                c.feature
+                    .push(if node.is_leaf { LEAF } else { node.split_feature as u16 });
+                c.threshold.push(if node.is_leaf { 0.0 } else { node.split_value });
+                c.left.push(node.left_child as u32);
+                c.right.push(node.right_child as u32);
+                c.missing.push(node.missing_node as u32);
+                c.value.push(node.weight_value);
+            }
+            c
+        })
+        .collect();
+    TreeEnsemble {
+        base_score: booster.base_score,
+        trees,
+    }
+}
+
+fn fit_booster(rows: &[[f64; 14]], target: &[f64], params: &LearnParams) -> Result<TreeEnsemble> {
+    let n = rows.len();
+    let mut data = Vec::with_capacity(n * 14);
+    for c in 0..14 {
+        data.extend(rows.iter().map(|r| r[c]));
+    }
+    let mut booster = GradientBooster::default()
+        .set_objective_type(ObjectiveType::SquaredLoss)
+        .set_initialize_base_score(true)
+        .set_iterations(params.iterations)
+        .set_learning_rate(params.learning_rate)
+        .set_max_depth(params.max_depth)
+        .set_seed(params.seed)
+        .set_parallel(true);
+    booster
+        .fit_unweighted(&Matrix::new(&data, n, 14), target, None)
+        .map_err(|e| Error::InvalidArgument(format!("training failed: {e}")))?;
+    Ok(compact(&booster))
+}
+
+/// Trains on `samples` (rows of unscored classes are left out). The per-class
+/// uncertainty comes from a model trained on four fifths of the frames and scored
+/// on the last fifth; the returned model is then trained on everything.
+pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: &str) -> Result<LearnedModel> {
+    let t = table(samples, params);
+    if t.rows.len() < 50 {
+        return Err(Error::InvalidArgument(format!(
+            "the learned form needs at least 50 usable rows, got {}",
+            t.rows.len()
+        )));
+    }
+    let holdout: Vec<bool> = t.frames.iter().map(|f| fold_of(f, 5) == 0).collect();
+    let pick = |keep: bool| -> (Vec<[f64; 14]>, Vec<f64>) {
+        t.rows
+            .iter()
+            .zip(&t.target)
+            .zip(&holdout)
+            .filter(|(_, h)| **h == keep)
+            .map(|((r, y), _)| (*r, *y))
+            .unzip()
+    };
+    let (train_rows, train_y) = pick(false);
+    let mut log_sigma_by_class = BTreeMap::new();
+    if !train_rows.is_empty() && holdout.iter().any(|h| *h) {
+        let probe = LearnedModel {
+            name: name.into(),
+            feature_names: vec![],
+            log_sigma_by_class: BTreeMap::new(),
+            trained_on: String::new(),
+            trees: fit_booster(&train_rows, &train_y, params)?,
+        };
+        // Scored on the held-out label boxes and their jittered copies alike: the
+        // spread then covers detector boxes too.
+        let mut by_class: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
+        for i in (0..t.rows.len()).filter(|&i| holdout[i]) {
+            by_class
+                .entry(t.classes[i])
+                .or_default()
+                .push((t.truth_m[i] / probe.predict(&t.rows[i])).ln());
+        }
+        for (class, logs) in by_class {
+            let n = logs.len() as f64;
+            let mean = logs.iter().sum::<f64>() / n;
+            let var = logs.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+            log_sigma_by_class.insert(class.to_string(), var.sqrt());
+        }
+    }
+    Ok(LearnedModel {
+        name: name.into(),
+        feature_names: FEATURE_NAMES.iter().map(|s| s.to_string()).collect(),
+        log_sigma_by_class,
+        trained_on: trained_on.into(),
+        trees: fit_booster(&t.rows, &t.target, params)?,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn compact_trees_predict_what_the_booster_predicts() {
+        let mut s = 3u64;
+        let mut uniform = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let n = 500;
+        let rows: Vec<[f64; 14]> = (0..n).map(|_| std::array::from_fn(|_| uniform())).collect();
+        let y: Vec<f64> = rows.iter().map(|r| (3.0 * r[1]).sin() + r[2] * r[3]).collect();
+        let mut data = Vec::new();
+        for c in 0..14 {
+            data.extend(rows.iter().map(|r| r[c]));
+        }
+        let mut booster = GradientBooster::default()
+            .set_objective_type(ObjectiveType::SquaredLoss)
+            .set_iterations(40)
+            .set_parallel(false);
+        booster.fit_unweighted(&Matrix::new(&data, n, 14), &y, None).unwrap();
+        let reference = booster.predict(&Matrix::new(&data, n, 14), false);
+        let ours = compact(&booster);
+        ours.validate(14).unwrap();
+        for (r, want) in rows.iter().zip(reference) {
+            assert!((ours.predict(r) - want).abs() < 1e-9);
+        }
+    }
+}

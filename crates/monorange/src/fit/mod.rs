@@ -1,0 +1,6 @@
+//! Fitting distance models from data, and calibrating cameras.
+
+pub mod augment;
+pub mod learn;
+pub mod ols;
+pub mod regress;
