@@ -2,37 +2,13 @@
 //! by scripts/setup) on the committed road photos and video.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Command;
 
 use serde_json::Value;
 
-fn fixtures() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures")
-}
-
-fn monorange(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_monorange"))
-        .args(args)
-        .output()
-        .expect("the monorange binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn json_lines(path: &Path) -> Vec<Value> {
-    std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("each line is JSON"))
-        .collect()
-}
-
-fn fixture(rel: &str) -> String {
-    fixtures().join(rel).display().to_string()
-}
+mod common;
+use common::{assert_clear_failure, fixture, fixtures, json_lines, monorange, stderr};
 
 /// A KITTI label row: class, truncation, box, depth.
 struct Label {
@@ -69,18 +45,6 @@ fn iou(a: [f64; 4], b: [f64; 4]) -> f64 {
 fn bbox_of(o: &Value) -> [f64; 4] {
     let b = o["box"].as_array().unwrap();
     [0, 1, 2, 3].map(|i| b[i].as_f64().unwrap())
-}
-
-/// Asserts a failed run printed one clear error line naming `needle`, without a panic.
-fn assert_clear_failure(o: &Output, needle: &str) {
-    let err = stderr(o);
-    assert!(!o.status.success(), "expected failure, got success; stderr: {err}");
-    assert!(!err.contains("panicked"), "{err}");
-    let line = err
-        .lines()
-        .find(|l| l.starts_with("monorange: error:"))
-        .unwrap_or_else(|| panic!("no error line in: {err}"));
-    assert!(line.contains(needle), "error line {line:?} does not name {needle:?}");
 }
 
 #[test]

@@ -56,6 +56,15 @@ fn stars(p: f64) -> &'static str {
     }
 }
 
+/// A p value as text; below what a double can resolve, say so.
+fn p_text(p: f64) -> String {
+    if p < 1e-16 {
+        "< 1e-16".to_string()
+    } else {
+        format!("= {p:.3e}")
+    }
+}
+
 fn print_fit(form: RegressionForm, fit: &OlsFit) {
     println!("Form: {}    ({} observations)", form.equation(), fit.n);
     println!(
@@ -74,8 +83,12 @@ fn print_fit(form: RegressionForm, fit: &OlsFit) {
         );
     }
     println!(
-        "R² = {:.4}   adjusted R² = {:.4}   residual std. error = {:.4}   F = {:.1} (p = {:.3e})",
-        fit.r2, fit.adj_r2, fit.residual_se, fit.f, fit.f_p
+        "R² = {:.4}   adjusted R² = {:.4}   residual std. error = {:.4}   F = {:.1} (p {})",
+        fit.r2,
+        fit.adj_r2,
+        fit.residual_se,
+        fit.f,
+        p_text(fit.f_p)
     );
     if let Some(bp) = fit.breusch_pagan {
         let verdict = if bp.p < 0.05 {
@@ -84,8 +97,10 @@ fn print_fit(form: RegressionForm, fit: &OlsFit) {
             "no evidence of heteroskedasticity"
         };
         println!(
-            "Breusch–Pagan: LM = {:.1}, df = {}, p = {:.3e} ({verdict})",
-            bp.lm, bp.df, bp.p
+            "Breusch–Pagan: LM = {:.1}, df = {}, p {} ({verdict})",
+            bp.lm,
+            bp.df,
+            p_text(bp.p)
         );
     }
     if !fit.vif.is_empty() {

@@ -1,3 +1,4 @@
+pub mod calibrate;
 pub mod detector;
 pub mod eval;
 pub mod fit;

@@ -1,6 +1,7 @@
 //! Fitting distance models from data, and calibrating cameras.
 
 pub mod augment;
+pub mod calibrate;
 pub mod learn;
 pub mod ols;
 pub mod regress;

@@ -1,0 +1,241 @@
+//! `monorange calibrate`: a camera TOML from photos of a known object, or from lens specs.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{bail, Context};
+use clap::Args;
+use monorange::fit::calibrate::{camera_from_lens, camera_with_focal, focal_from_known_objects, KnownObject, LensSpec};
+use monorange::source::ImageFiles;
+use monorange::{BBox, Camera, Detector, DetectorConfig, FrameSource};
+
+use super::detector::load_detector;
+
+#[derive(Args, Debug)]
+pub struct CalibrateArgs {
+    /// Photo of the reference object (repeatable; one --distance-m per photo).
+    #[arg(long = "photo", value_name = "IMAGE")]
+    pub photos: Vec<PathBuf>,
+    /// Distance from the camera to the object in each photo, metres (repeatable).
+    #[arg(long = "distance-m", value_name = "M")]
+    pub distances_m: Vec<f64>,
+    /// The object's box in each photo, x1,y1,x2,y2 in pixels (repeatable); without it
+    /// the object is detected (the largest box of --class).
+    #[arg(long = "box", value_name = "X1,Y1,X2,Y2")]
+    pub boxes: Vec<String>,
+    /// Real width of the object, metres (the second seed paper's method).
+    #[arg(long, value_name = "M")]
+    pub object_width_m: Option<f64>,
+    /// Real height of the object, metres (steadier than width for vehicles seen at an angle).
+    #[arg(long, value_name = "M", conflicts_with = "object_width_m")]
+    pub object_height_m: Option<f64>,
+    /// Detector class of the reference object, when it is detected.
+    #[arg(long, default_value = "car")]
+    pub class: String,
+    /// Detector model (ONNX) for finding the object. Default: the installed yolov12n.onnx.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Lens focal length in millimetres (with --sensor-mm and --resolution).
+    #[arg(long, value_name = "MM", requires_all = ["sensor_mm", "resolution"])]
+    pub focal_mm: Option<f64>,
+    /// Sensor active area, WIDTHxHEIGHT in millimetres, e.g. 5.6x4.2.
+    #[arg(long, value_name = "WxH")]
+    pub sensor_mm: Option<String>,
+    /// 35 mm-equivalent focal length (diagonal convention, as in EXIF), with --resolution.
+    #[arg(
+        long = "focal-35mm",
+        value_name = "MM",
+        requires = "resolution",
+        conflicts_with = "focal_mm"
+    )]
+    pub focal_35mm: Option<f64>,
+    /// Image resolution, WIDTHxHEIGHT in pixels, e.g. 4032x3024.
+    #[arg(long, value_name = "WxH")]
+    pub resolution: Option<String>,
+    /// Height of the camera above the road, metres (used by the ground-plane estimator).
+    #[arg(long, value_name = "M")]
+    pub mount_height_m: Option<f64>,
+    /// Write the camera TOML here instead of standard output.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+fn pair(flag: &str, text: &str) -> anyhow::Result<(f64, f64)> {
+    let (a, b) = text
+        .split_once(['x', 'X'])
+        .with_context(|| format!("{flag} takes WIDTHxHEIGHT, got '{text}'"))?;
+    let parse = |s: &str| {
+        s.trim()
+            .parse::<f64>()
+            .with_context(|| format!("{flag} '{text}': '{s}' is not a number"))
+    };
+    Ok((parse(a)?, parse(b)?))
+}
+
+fn parse_box(text: &str) -> anyhow::Result<BBox> {
+    let v: Vec<f32> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f32>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("--box '{text}' is not x1,y1,x2,y2"))?;
+    anyhow::ensure!(
+        v.len() == 4,
+        "--box '{text}' has {} numbers, expected 4 (x1,y1,x2,y2)",
+        v.len()
+    );
+    let b = BBox::new(v[0], v[1], v[2], v[3]);
+    anyhow::ensure!(b.width_px() > 0.0 && b.height_px() > 0.0, "--box '{text}' has no area");
+    Ok(b)
+}
+
+fn resolution(args: &CalibrateArgs) -> anyhow::Result<(u32, u32)> {
+    let text = args
+        .resolution
+        .as_deref()
+        .context("--resolution WIDTHxHEIGHT is needed")?;
+    let (w, h) = pair("--resolution", text)?;
+    anyhow::ensure!(
+        w >= 1.0 && h >= 1.0 && w.fract() == 0.0 && h.fract() == 0.0,
+        "--resolution '{text}' is not whole pixels"
+    );
+    Ok((w as u32, h as u32))
+}
+
+pub fn calibrate(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
+    let mut camera = if let Some(focal_mm) = args.focal_mm {
+        let (sw, sh) = pair("--sensor-mm", args.sensor_mm.as_deref().unwrap_or_default())?;
+        let (w, h) = resolution(&args)?;
+        let spec = LensSpec::Sensor {
+            focal_mm,
+            sensor_width_mm: sw,
+            sensor_height_mm: sh,
+        };
+        camera_from_lens(spec, w, h)?
+    } else if let Some(focal_mm) = args.focal_35mm {
+        let (w, h) = resolution(&args)?;
+        camera_from_lens(LensSpec::Equivalent35mm { focal_mm }, w, h)?
+    } else if !args.photos.is_empty() {
+        from_photos(&args)?
+    } else {
+        bail!("say how to calibrate: --photo IMAGE --distance-m M --object-width-m M, or --focal-mm with --sensor-mm and --resolution, or --focal-35mm with --resolution");
+    };
+    camera.mount_height_m = args.mount_height_m.or(camera.mount_height_m);
+    eprintln!(
+        "monorange: fx = {:.1} px, fy = {:.1} px, principal point ({:.1}, {:.1}), {}x{}, horizontal field of view {:.1} degrees",
+        camera.fx,
+        camera.fy,
+        camera.cx,
+        camera.cy,
+        camera.width,
+        camera.height,
+        camera.hfov_deg()
+    );
+    let toml = format!(
+        "# Written by monorange calibrate; use it with --camera.\n{}",
+        camera.to_toml()
+    );
+    match &args.out {
+        Some(path) => {
+            std::fs::write(path, toml).with_context(|| format!("cannot write {}", path.display()))?;
+            eprintln!("monorange: wrote {}", path.display());
+        }
+        None => print!("{toml}"),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn from_photos(args: &CalibrateArgs) -> anyhow::Result<Camera> {
+    let (size_m, use_width) = match (args.object_width_m, args.object_height_m) {
+        (Some(w), None) => (w, true),
+        (None, Some(h)) => (h, false),
+        _ => bail!("give the reference object's real size: --object-width-m M or --object-height-m M"),
+    };
+    anyhow::ensure!(
+        args.distances_m.len() == args.photos.len(),
+        "{} photo(s) but {} --distance-m value(s): give one distance per photo",
+        args.photos.len(),
+        args.distances_m.len()
+    );
+    anyhow::ensure!(
+        args.boxes.is_empty() || args.boxes.len() == args.photos.len(),
+        "{} photo(s) but {} --box value(s): give one box per photo, or none to detect the object",
+        args.photos.len(),
+        args.boxes.len()
+    );
+    let boxes: Vec<BBox> = args.boxes.iter().map(|b| parse_box(b)).collect::<anyhow::Result<_>>()?;
+    let mut detector = None;
+    let mut objects = Vec::new();
+    let mut image_size: Option<(u32, u32)> = None;
+    for (i, photo) in args.photos.iter().enumerate() {
+        let frame = ImageFiles::new(vec![photo.clone()])
+            .next_frame()?
+            .with_context(|| format!("{}: no image", photo.display()))?;
+        let size = (frame.width(), frame.height());
+        if let Some(first) = image_size.filter(|s| *s != size) {
+            bail!(
+                "{} is {}x{} but the first photo is {}x{}: calibrate one image size at a time",
+                photo.display(),
+                size.0,
+                size.1,
+                first.0,
+                first.1
+            );
+        }
+        image_size = Some(size);
+        let bbox = match boxes.get(i) {
+            Some(b) => *b,
+            None => {
+                if detector.is_none() {
+                    let config = DetectorConfig {
+                        classes: Some(vec![args.class.clone()]),
+                        ..DetectorConfig::default()
+                    };
+                    detector = Some(load_detector(args.model.as_deref(), None, 0, config)?);
+                }
+                let found = detector
+                    .as_mut()
+                    .map(|d| d.detect(&frame))
+                    .transpose()?
+                    .unwrap_or_default();
+                let largest = found
+                    .iter()
+                    .max_by(|a, b| a.bbox.area_px().total_cmp(&b.bbox.area_px()))
+                    .with_context(|| {
+                        format!(
+                            "{}: no {} detected; give its box with --box x1,y1,x2,y2",
+                            photo.display(),
+                            args.class
+                        )
+                    })?;
+                largest.bbox
+            }
+        };
+        let size_px = if use_width { bbox.width_px() } else { bbox.height_px() } as f64;
+        let object = KnownObject {
+            size_px,
+            size_m,
+            distance_m: args.distances_m[i],
+        };
+        eprintln!(
+            "monorange: {}: box [{:.0}, {:.0}, {:.0}, {:.0}], {:.1} px at {} m -> focal {:.1} px",
+            photo.display(),
+            bbox.x1,
+            bbox.y1,
+            bbox.x2,
+            bbox.y2,
+            size_px,
+            object.distance_m,
+            object.focal_px()
+        );
+        objects.push(object);
+    }
+    let estimate = focal_from_known_objects(&objects)?;
+    if estimate.max_deviation > 0.1 {
+        eprintln!(
+            "monorange: warning: the photos disagree by up to {:.0}% from the median; check the distances and boxes",
+            100.0 * estimate.max_deviation
+        );
+    }
+    let (w, h) = image_size.context("no photo")?;
+    Ok(camera_with_focal(w, h, estimate.focal_px)?)
+}

@@ -1,0 +1,310 @@
+//! `fit`, `eval` and `calibrate` on the real binary, with a sample of KITTI labels
+//! and the committed KITTI photos.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::Path;
+
+use serde_json::Value;
+
+mod common;
+use common::{assert_clear_failure, fixture, monorange, stderr};
+
+fn stdout(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn sample_csv() -> String {
+    fixture("kitti/objects-sample.csv")
+}
+
+fn eval_json(args: &[&str]) -> Value {
+    let mut all = vec!["eval"];
+    all.extend_from_slice(args);
+    all.push("--json");
+    let o = monorange(&all);
+    assert!(o.status.success(), "{}", stderr(&o));
+    serde_json::from_str(&stdout(&o)).expect("eval --json prints JSON")
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.display().to_string()
+}
+
+#[test]
+fn fit_prints_the_regression_statistics_and_ranks_the_forms() {
+    let o = monorange(&["fit", &sample_csv(), "--form", "interaction"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    for needle in [
+        "height*width",
+        "std. error",
+        "P>|t|",
+        "adjusted R²",
+        "residual std. error",
+        "Breusch–Pagan",
+        "VIF:",
+    ] {
+        assert!(text.contains(needle), "no {needle:?} in:\n{text}");
+    }
+    let o = monorange(&["fit", &sample_csv(), "--form", "all"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    // The table is ranked by adjusted R², highest first.
+    let adj: Vec<f64> = text
+        .lines()
+        .filter(|l| l.contains(" d = ") || l.contains("ln d = "))
+        .map(|l| l.split_whitespace().rev().nth(2).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(adj.len(), 5, "{text}");
+    assert!(adj.windows(2).all(|w| w[0] >= w[1]), "{adj:?}");
+}
+
+#[test]
+fn a_fitted_model_file_is_scored_by_eval_and_beats_the_papers_form_on_held_out_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let learned = dir.path().join("learned.json");
+    let linear = dir.path().join("linear.json");
+    let csv = sample_csv();
+    let o = monorange(&[
+        "fit",
+        &csv,
+        "--form",
+        "learned",
+        "--fold",
+        "0/3",
+        "--out",
+        learned.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = monorange(&[
+        "fit",
+        &csv,
+        "--form",
+        "linear",
+        "--fold",
+        "0/3",
+        "--out",
+        linear.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (l, r) = (learned.to_str().unwrap(), linear.to_str().unwrap());
+    let j = eval_json(&[
+        &csv,
+        "--fold",
+        "0/3",
+        "--estimator",
+        l,
+        "--estimator",
+        r,
+        "--estimator",
+        "pinhole-height",
+    ]);
+    let car = |name: &str| j["estimators"][name]["by_class"]["Car"].clone();
+    for name in [l, r, "pinhole-height"] {
+        let c = car(name);
+        assert!(c["n"].as_u64().unwrap() >= 30, "{c}");
+        for key in ["abs_rel", "delta1", "rmse", "mae"] {
+            assert!(c[key].is_number(), "no {key} in {c}");
+        }
+        assert!(j["estimators"][name]["by_range"]["20-40"]["n"].as_u64().unwrap() > 0);
+        assert!(j["estimators"][name]["clean"]["overall"]["n"].as_u64().unwrap() > 0);
+    }
+    let abs_rel = |name: &str| car(name)["abs_rel"].as_f64().unwrap();
+    assert!(
+        abs_rel(l) < abs_rel(r),
+        "learned {} vs linear {}",
+        abs_rel(l),
+        abs_rel(r)
+    );
+    assert!(
+        abs_rel(l) < abs_rel("pinhole-height"),
+        "learned {} vs pinhole {}",
+        abs_rel(l),
+        abs_rel("pinhole-height")
+    );
+}
+
+#[test]
+fn eval_without_an_estimator_scores_the_default_and_the_shipped_model_is_accurate() {
+    let j = eval_json(&[&sample_csv()]);
+    let names: Vec<&String> = j["estimators"].as_object().unwrap().keys().collect();
+    assert_eq!(names, ["learned"]);
+    // The sample is part of the training data, so this checks that the shipped model
+    // loads and works, not how well it generalises (the README has the held-out table).
+    let car = &j["estimators"]["learned"]["by_class"]["Car"];
+    assert!(car["abs_rel"].as_f64().unwrap() < 0.085, "{car}");
+    // Tram and Misc are reported but not scored.
+    assert!(j["estimators"]["learned"]["by_class"].get("Tram").is_none());
+}
+
+#[test]
+fn eval_on_labelled_photos_scores_the_detectors_own_boxes() {
+    let j = eval_json(&[&fixture("kitti"), "--estimator", "learned", "--estimator", "pinhole"]);
+    let recall = &j["detection"]["by_class"]["Car"];
+    assert!(recall["clear_labelled"].as_u64().unwrap() >= 5, "{recall}");
+    assert!(
+        recall["clear_matched"].as_u64().unwrap() * 10 >= recall["clear_labelled"].as_u64().unwrap() * 8,
+        "{recall}"
+    );
+    let car = &j["estimators"]["learned"]["by_class"]["Car"];
+    assert_eq!(car["n"], recall["matched"], "every matched car is scored");
+    assert!(car["abs_rel"].as_f64().unwrap() < 0.2, "{car}");
+}
+
+#[test]
+fn bad_datasets_name_the_file_line_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let cam = write(
+        dir.path(),
+        "cam.toml",
+        "fx = 1000.0\nfy = 1000.0\ncx = 640.0\ncy = 360.0\nwidth = 1280\nheight = 720\n",
+    );
+    let missing = write(dir.path(), "missing.csv", "class,x1,y1,x2,distance_m\ncar,1,2,3,4\n");
+    let o = monorange(&["eval", &missing, "--camera", &cam]);
+    assert_clear_failure(&o, "missing.csv");
+    assert!(
+        stderr(&o).contains("line 1") && stderr(&o).contains("y2"),
+        "{}",
+        stderr(&o)
+    );
+
+    let text = write(
+        dir.path(),
+        "text.csv",
+        "class,x1,y1,x2,y2,distance_m\ncar,1,2,30,40,5\ncar,1,2,30,forty,5\n",
+    );
+    let o = monorange(&["eval", &text, "--camera", &cam]);
+    assert_clear_failure(&o, "text.csv");
+    assert!(
+        stderr(&o).contains("line 3") && stderr(&o).contains("column y2") && stderr(&o).contains("forty"),
+        "{}",
+        stderr(&o)
+    );
+
+    // Unusable rows are skipped, counted and named; the good rows are still scored.
+    let rows = "class,x1,y1,x2,y2,distance_m\ncar,100,100,200,160,12\ncar,100,100,100,160,12\ncar,100,100,200,160,-3\nspaceship,1,1,50,50,9\ncar,300,100,380,150,20\n";
+    let skips = write(dir.path(), "skips.csv", rows);
+    let o = monorange(&["eval", &skips, "--camera", &cam, "--estimator", "pinhole"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("skipped 3 row(s)"), "{err}");
+    for needle in [
+        "line 3 column x2",
+        "line 4 column distance_m",
+        "line 5 column class: unknown class 'spaceship'",
+    ] {
+        assert!(err.contains(needle), "no {needle:?} in {err}");
+    }
+    assert!(stdout(&o).contains("2 rows scored"), "{}", stdout(&o));
+
+    let no_camera = write(
+        dir.path(),
+        "nocam.csv",
+        "class,x1,y1,x2,y2,distance_m\ncar,1,2,30,40,5\n",
+    );
+    assert_clear_failure(&monorange(&["eval", &no_camera]), "--camera");
+}
+
+#[test]
+fn a_model_file_of_another_format_version_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("m.json");
+    let o = monorange(&[
+        "fit",
+        &sample_csv(),
+        "--form",
+        "linear",
+        "--out",
+        model.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&model).unwrap();
+    assert!(text.contains("\"version\":1"), "{text}");
+    let future = write(
+        dir.path(),
+        "future.json",
+        &text.replace("\"version\":1", "\"version\":2"),
+    );
+    let o = monorange(&["eval", &sample_csv(), "--estimator", &future]);
+    assert_clear_failure(&o, "future.json");
+    assert!(stderr(&o).contains("version 2"), "{}", stderr(&o));
+    let junk = write(dir.path(), "junk.json", "{\"hello\": 1}");
+    assert_clear_failure(&monorange(&["eval", &sample_csv(), "--estimator", &junk]), "junk.json");
+}
+
+/// Calibrate from a photo of a car of known height at a known distance, then measure
+/// that box with the written camera: the distance comes back.
+#[test]
+fn calibration_round_trips_through_the_camera_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let cam = dir.path().join("cam.toml");
+    // A car box in KITTI frame 000010; 1.53 m is the pinhole estimator's car height.
+    let (box_text, height_px) = ("354.43,185.52,549.52,294.49", 294.49 - 185.52);
+    let true_focal_px = 721.5377;
+    let distance_m = true_focal_px * 1.53 / height_px;
+    let o = monorange(&[
+        "calibrate",
+        "--photo",
+        &fixture("kitti/image_2/000010.png"),
+        "--distance-m",
+        &distance_m.to_string(),
+        "--box",
+        box_text,
+        "--object-height-m",
+        "1.53",
+        "--out",
+        cam.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let toml: toml::Value = toml::from_str(&std::fs::read_to_string(&cam).unwrap()).unwrap();
+    let fx = toml["fx"].as_float().unwrap();
+    assert!((fx / true_focal_px - 1.0).abs() < 0.01, "fx {fx}");
+    assert_eq!(toml["width"].as_integer(), Some(1242));
+
+    let rows = format!("class,x1,y1,x2,y2,distance_m\ncar,{box_text},{distance_m}\n");
+    let csv = write(dir.path(), "one.csv", &rows);
+    let j = eval_json(&[&csv, "--camera", cam.to_str().unwrap(), "--estimator", "pinhole-height"]);
+    let abs_rel = j["estimators"]["pinhole-height"]["overall"]["abs_rel"]
+        .as_f64()
+        .unwrap();
+    assert!(abs_rel < 0.01, "{abs_rel}");
+}
+
+#[test]
+fn calibration_from_lens_specs_and_detected_objects() {
+    let o = monorange(&["calibrate", "--focal-35mm", "29", "--resolution", "4032x3024"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let toml: toml::Value = toml::from_str(&stdout(&o)).unwrap();
+    assert!((toml["fx"].as_float().unwrap() - 3378.1).abs() < 0.1);
+
+    // Without --box the object is detected: the largest car in the photo.
+    let o = monorange(&[
+        "calibrate",
+        "--photo",
+        &fixture("kitti/image_2/000142.png"),
+        "--distance-m",
+        "10",
+        "--object-width-m",
+        "1.8",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("-> focal"), "{}", stderr(&o));
+
+    assert_clear_failure(
+        &monorange(&[
+            "calibrate",
+            "--photo",
+            &fixture("kitti/image_2/000142.png"),
+            "--object-width-m",
+            "1.8",
+        ]),
+        "--distance-m",
+    );
+    assert_clear_failure(
+        &monorange(&["calibrate", "--focal-35mm", "29", "--resolution", "4032"]),
+        "WIDTHxHEIGHT",
+    );
+    assert_clear_failure(&monorange(&["calibrate"]), "--photo");
+}

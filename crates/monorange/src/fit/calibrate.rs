@@ -1,0 +1,232 @@
+//! Camera calibration without a checkerboard.
+//!
+//! - From photos of an object of known size at a known distance (the second seed
+//!   paper's method): by similar triangles, focal_px = pixel size × distance / real size.
+//!   Several photos give several estimates; their median is used and their spread
+//!   reported, because one badly placed box should not set the focal length.
+//! - From lens specifications: focal length in millimetres with the sensor size, or
+//!   the 35 mm-equivalent focal length, and the image resolution.
+
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+
+/// Which extent of the object was measured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Extent {
+    Width,
+    Height,
+}
+
+/// One photo of the reference object.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KnownObject {
+    /// The object's extent in the image, pixels.
+    pub size_px: f64,
+    /// Its real extent, metres.
+    pub size_m: f64,
+    /// Its distance along the camera axis, metres.
+    pub distance_m: f64,
+}
+
+impl KnownObject {
+    pub fn focal_px(&self) -> f64 {
+        self.size_px * self.distance_m / self.size_m
+    }
+}
+
+/// The focal length found from known objects.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FocalEstimate {
+    /// Median over the photos, pixels.
+    pub focal_px: f64,
+    /// Each photo's own value, pixels.
+    pub per_photo_px: Vec<f64>,
+    /// Largest relative deviation of a photo from the median.
+    pub max_deviation: f64,
+}
+
+/// Focal length from photos of an object of known size at known distances.
+pub fn focal_from_known_objects(objects: &[KnownObject]) -> Result<FocalEstimate> {
+    if objects.is_empty() {
+        return Err(Error::InvalidArgument("calibration needs at least one photo".into()));
+    }
+    for (i, o) in objects.iter().enumerate() {
+        for (name, v) in [
+            ("pixel size", o.size_px),
+            ("real size", o.size_m),
+            ("distance", o.distance_m),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::InvalidArgument(format!(
+                    "photo {}: {name} {v} is not positive",
+                    i + 1
+                )));
+            }
+        }
+    }
+    let per_photo_px: Vec<f64> = objects.iter().map(KnownObject::focal_px).collect();
+    let mut sorted = per_photo_px.clone();
+    sorted.sort_by(f64::total_cmp);
+    let mid = sorted.len() / 2;
+    let focal_px = if sorted.len() % 2 == 1 {
+        sorted[mid]
+    } else {
+        (sorted[mid - 1] + sorted[mid]) / 2.0
+    };
+    let max_deviation = per_photo_px
+        .iter()
+        .map(|f| (f / focal_px - 1.0).abs())
+        .fold(0.0, f64::max);
+    Ok(FocalEstimate {
+        focal_px,
+        per_photo_px,
+        max_deviation,
+    })
+}
+
+/// A camera with square pixels, the given focal length and the principal point at
+/// the image centre.
+pub fn camera_with_focal(width: u32, height: u32, focal_px: f64) -> Result<Camera> {
+    if width == 0 || height == 0 {
+        return Err(Error::InvalidCamera(format!("image size {width}x{height} is empty")));
+    }
+    if !(focal_px.is_finite() && focal_px > 0.0) {
+        return Err(Error::InvalidCamera(format!(
+            "focal length {focal_px} px is not positive"
+        )));
+    }
+    Ok(Camera {
+        fx: focal_px,
+        fy: focal_px,
+        cx: width as f64 / 2.0,
+        cy: height as f64 / 2.0,
+        width,
+        height,
+        mount_height_m: None,
+        pitch_deg: None,
+    })
+}
+
+/// Lens and sensor as a maker states them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LensSpec {
+    /// True focal length and the sensor's active area, millimetres.
+    Sensor {
+        focal_mm: f64,
+        sensor_width_mm: f64,
+        sensor_height_mm: f64,
+    },
+    /// 35 mm-equivalent focal length: the lens that gives the same diagonal field
+    /// of view on a 36 x 24 mm frame (diagonal 43.27 mm), as in EXIF's
+    /// FocalLengthIn35mmFilm.
+    Equivalent35mm { focal_mm: f64 },
+}
+
+/// Diagonal of the 36 x 24 mm frame, millimetres.
+const FULL_FRAME_DIAGONAL_MM: f64 = 43.266_615_305_567_87;
+
+/// Intrinsics of a `width` x `height` image from lens specifications.
+pub fn camera_from_lens(spec: LensSpec, width: u32, height: u32) -> Result<Camera> {
+    let positive = |name: &str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(Error::InvalidCamera(format!("{name} {v} mm is not positive")))
+        }
+    };
+    match spec {
+        LensSpec::Sensor {
+            focal_mm,
+            sensor_width_mm,
+            sensor_height_mm,
+        } => {
+            let f = positive("focal length", focal_mm)?;
+            let (sw, sh) = (
+                positive("sensor width", sensor_width_mm)?,
+                positive("sensor height", sensor_height_mm)?,
+            );
+            let mut camera = camera_with_focal(width, height, f * width as f64 / sw)?;
+            camera.fy = f * height as f64 / sh;
+            Ok(camera)
+        }
+        LensSpec::Equivalent35mm { focal_mm } => {
+            let f = positive("35 mm-equivalent focal length", focal_mm)?;
+            let diagonal_px = (width as f64).hypot(height as f64);
+            camera_with_focal(width, height, f * diagonal_px / FULL_FRAME_DIAGONAL_MM)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A car 1.8 m wide seen by a camera of known focal length at several distances:
+    /// calibration recovers the focal length it was made with.
+    #[test]
+    fn known_objects_round_trip_the_focal_length() {
+        let true_focal_px = 1400.0;
+        let objects: Vec<KnownObject> = [5.0, 10.0, 20.0]
+            .iter()
+            .map(|&d| KnownObject {
+                size_px: true_focal_px * 1.8 / d,
+                size_m: 1.8,
+                distance_m: d,
+            })
+            .collect();
+        let est = focal_from_known_objects(&objects).unwrap();
+        assert!((est.focal_px - true_focal_px).abs() < 1e-9);
+        assert!(est.max_deviation < 1e-12);
+    }
+
+    #[test]
+    fn one_bad_photo_does_not_set_the_focal_length() {
+        let good = KnownObject {
+            size_px: 140.0,
+            size_m: 1.4,
+            distance_m: 10.0,
+        };
+        let bad = KnownObject { size_px: 300.0, ..good };
+        let est = focal_from_known_objects(&[good, good, bad]).unwrap();
+        assert!((est.focal_px - 1000.0).abs() < 1e-9);
+        assert!((est.max_deviation - 1.142857).abs() < 1e-5);
+        let err = focal_from_known_objects(&[KnownObject {
+            distance_m: 0.0,
+            ..good
+        }])
+        .unwrap_err();
+        assert!(err.to_string().contains("distance 0"), "{err}");
+        assert!(focal_from_known_objects(&[]).is_err());
+    }
+
+    #[test]
+    fn lens_specs_give_the_textbook_intrinsics() {
+        // 4.25 mm lens on a 5.6 x 4.2 mm sensor at 4032 x 3024.
+        let c = camera_from_lens(
+            LensSpec::Sensor {
+                focal_mm: 4.25,
+                sensor_width_mm: 5.6,
+                sensor_height_mm: 4.2,
+            },
+            4032,
+            3024,
+        )
+        .unwrap();
+        assert!((c.fx - 3060.0).abs() < 1e-9 && (c.fy - 3060.0).abs() < 1e-9);
+        assert_eq!((c.cx, c.cy), (2016.0, 1512.0));
+        // A 43.27 mm equivalent lens is "normal": focal length = image diagonal.
+        let c = camera_from_lens(
+            LensSpec::Equivalent35mm {
+                focal_mm: FULL_FRAME_DIAGONAL_MM,
+            },
+            4032,
+            3024,
+        )
+        .unwrap();
+        assert!((c.fx - 5040.0).abs() < 1e-9);
+        // The first paper's phone: 29 mm equivalent, 12 MP.
+        let c = camera_from_lens(LensSpec::Equivalent35mm { focal_mm: 29.0 }, 4032, 3024).unwrap();
+        assert!((c.fx - 3378.2).abs() < 0.1, "{}", c.fx);
+        assert!(camera_from_lens(LensSpec::Equivalent35mm { focal_mm: -1.0 }, 4032, 3024).is_err());
+    }
+}
