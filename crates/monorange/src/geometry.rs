@@ -77,6 +77,14 @@ pub struct BorderContact {
 }
 
 impl BorderContact {
+    /// Contact as a detector reports it. Detector boxes of objects cut off by the frame
+    /// stop a few pixels short of the border (on KITTI's 375-pixel-high frames, 3 to 10
+    /// pixels), so the margin is 2 % of the image's smaller side, and at least 2 pixels.
+    pub fn detected(bbox: &BBox, width: u32, height: u32) -> Self {
+        let margin_px = (0.02 * width.min(height) as f32).max(2.0);
+        Self::of(bbox, width, height, margin_px)
+    }
+
     /// Contact within `margin_px` of each edge of a `width` x `height` image.
     pub fn of(bbox: &BBox, width: u32, height: u32, margin_px: f32) -> Self {
         BorderContact {

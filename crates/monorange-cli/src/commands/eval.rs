@@ -52,15 +52,15 @@ pub struct EvalArgs {
 fn row(name: &str, m: Option<&Metrics>, coverage: &str) -> String {
     match m {
         Some(m) => format!(
-            "{name:<22} {:>6} {coverage:>7} {:>6.3} {:>6.3} {:>6.3} {:>7.3} {:>7.3} {:>7.2} {:>7.3} {:>6.2}",
+            "{name:<26} {:>6} {coverage:>7} {:>6.3} {:>6.3} {:>6.3} {:>7.3} {:>7.3} {:>7.2} {:>7.3} {:>6.2}",
             m.n, m.delta1, m.delta2, m.delta3, m.abs_rel, m.sq_rel, m.rmse, m.rmse_log, m.mae
         ),
-        None => format!("{name:<22} {:>6} {coverage:>7}", 0),
+        None => format!("{name:<26} {:>6} {coverage:>7}", 0),
     }
 }
 
 const HEADER: &str =
-    "estimator                   n   cover  d<1.25 d<1.56 d<1.95  AbsRel   SqRel    RMSE RMSElog    MAE";
+    "estimator                       n   cover  d<1.25 d<1.56 d<1.95  AbsRel   SqRel    RMSE RMSElog    MAE";
 
 /// How many labelled objects of a class the detector found.
 #[derive(Debug, Default, Clone, Copy, Serialize)]
@@ -215,14 +215,14 @@ fn print_tables(names: &[String], reports: &[Report]) {
         ),
     ] {
         println!("\n{title}");
-        print!("{:<22}", "estimator");
+        print!("{:<26}", "estimator");
         for k in &keys {
             print!(" {k:>19}");
         }
         println!();
         for (name, r) in names.iter().zip(reports) {
             let table = if by_class { &r.by_class } else { &r.by_range };
-            print!("{name:<22}");
+            print!("{name:<26}");
             for k in &keys {
                 match table.get(k) {
                     Some(m) => print!(" {:>19}", format!("{:.3}/{:.2} ({})", m.abs_rel, m.delta1, m.n)),

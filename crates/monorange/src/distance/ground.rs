@@ -25,7 +25,7 @@ impl DistanceEstimator for GroundPlaneEstimator {
 
     fn estimate(&self, det: &Detection, camera: &Camera) -> Option<Distance> {
         let height_m = camera.mount_height_m?;
-        if BorderContact::of(&det.bbox, camera.width, camera.height, 2.0).bottom {
+        if BorderContact::detected(&det.bbox, camera.width, camera.height).bottom {
             return None;
         }
         let pitch = camera.pitch_deg.unwrap_or(0.0).to_radians();

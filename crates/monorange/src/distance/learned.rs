@@ -72,7 +72,7 @@ pub fn features(bbox: &BBox, class_name: &str, camera: &Camera, anchors: &ClassS
         return None;
     }
     let mount = camera.mount_height_m.unwrap_or(DEFAULT_MOUNT_HEIGHT_M);
-    let contact = BorderContact::of(bbox, camera.width, camera.height, 2.0);
+    let contact = BorderContact::detected(bbox, camera.width, camera.height);
     let flag = |b: bool| b as u8 as f64;
     Some([
         (size.height_m * camera.fy / h).ln(),

@@ -18,7 +18,8 @@ pub enum SizeCue {
 
 /// Detector boxes wobble by a pixel or two from frame to frame.
 const BOX_JITTER_PX: f64 = 2.0;
-/// Boxes within this many pixels of an edge count as cut off.
+/// Boxes within this many pixels of an edge count as cut off. Measured on KITTI, the
+/// wider margin of `BorderContact::detected` switches to the width too often.
 const BORDER_MARGIN_PX: f32 = 2.0;
 /// Smaller boxes carry too little information.
 const MIN_SIZE_PX: f64 = 4.0;

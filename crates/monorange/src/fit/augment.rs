@@ -8,7 +8,7 @@
 //! trained on label boxes alone leans on the width and overestimates occluded cars
 //! by 25 % or more; with jittered copies it learns that the edges are uncertain.
 
-use crate::geometry::BBox;
+use crate::geometry::{BBox, BorderContact};
 
 /// SplitMix64: a small, stable generator, so a training run is reproducible.
 pub struct Rng(u64);
@@ -64,8 +64,10 @@ impl Default for Jitter {
 }
 
 impl Jitter {
-    /// A detector-like version of a labelled box. `occluded` is KITTI's flag (0 visible).
-    pub fn apply(&self, b: &BBox, occluded: u8, rng: &mut Rng) -> BBox {
+    /// A detector-like version of a labelled box in a `width` x `height` image.
+    /// `occluded` is KITTI's flag (0 visible). Edges on the image border stay there:
+    /// the detector sees the frame edge too.
+    pub fn apply(&self, b: &BBox, occluded: u8, (width, height): (u32, u32), rng: &mut Rng) -> BBox {
         let (w, h) = (b.width_px() as f64, b.height_px() as f64);
         let mut x1 = b.x1 as f64 + w * self.edge_sd * rng.normal();
         let mut x2 = b.x2 as f64 + w * self.edge_sd * rng.normal();
@@ -79,6 +81,10 @@ impl Jitter {
                 x2 = x1 + (x2 - x1) * keep;
             }
         }
+        let on_border = BorderContact::of(b, width, height, 2.0);
+        let keep = |on: bool, original: f32, moved: f64| if on { original as f64 } else { moved };
+        let (x1, x2) = (keep(on_border.left, b.x1, x1), keep(on_border.right, b.x2, x2));
+        let (y1, y2) = (keep(on_border.top, b.y1, y1), keep(on_border.bottom, b.y2, y2));
         // Never invert or collapse a box.
         let (x2, y2) = (x2.max(x1 + 1.0), y2.max(y1 + 1.0));
         BBox::new(x1 as f32, y1 as f32, x2 as f32, y2 as f32)
@@ -89,6 +95,18 @@ impl Jitter {
 mod tests {
     use super::*;
 
+    const SIZE: (u32, u32) = (1242, 375);
+
+    #[test]
+    fn edges_on_the_border_stay_there() {
+        let b = BBox::new(1000.0, 200.0, 1242.0, 375.0);
+        let mut rng = Rng::new(3);
+        for _ in 0..100 {
+            let j = Jitter::default().apply(&b, 2, SIZE, &mut rng);
+            assert_eq!((j.x2, j.y2), (1242.0, 375.0));
+        }
+    }
+
     #[test]
     fn jitter_shrinks_heights_on_average_and_cuts_only_occluded_widths() {
         let b = BBox::new(100.0, 100.0, 200.0, 150.0);
@@ -96,7 +114,7 @@ mod tests {
         let mut rng = Rng::new(1);
         let n = 4000;
         let mean = |f: &dyn Fn(&BBox) -> f32, occ: u8, rng: &mut Rng| {
-            (0..n).map(|_| f(&j.apply(&b, occ, rng)) as f64).sum::<f64>() / n as f64
+            (0..n).map(|_| f(&j.apply(&b, occ, SIZE, rng)) as f64).sum::<f64>() / n as f64
         };
         let h_visible = mean(&|x| x.height_px(), 0, &mut rng);
         let w_visible = mean(&|x| x.width_px(), 0, &mut rng);
@@ -105,7 +123,7 @@ mod tests {
         assert!((w_visible - 100.0).abs() < 0.5, "{w_visible}");
         // 60 % of occluded boxes keep 55..100 % of their width: mean 0.4 + 0.6 * 0.775.
         assert!((w_occluded - 86.5).abs() < 1.0, "{w_occluded}");
-        assert!((0..n).all(|_| j.apply(&b, 3, &mut rng).width_px() >= 1.0));
+        assert!((0..n).all(|_| j.apply(&b, 3, SIZE, &mut rng).width_px() >= 1.0));
     }
 
     #[test]

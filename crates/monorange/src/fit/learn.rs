@@ -60,7 +60,12 @@ fn table(samples: &[&Sample], params: &LearnParams) -> Table {
         for copy in 0..=params.augment_copies {
             let bbox = match copy {
                 0 => s.bbox,
-                _ => params.jitter.apply(&s.bbox, s.occluded.unwrap_or(0), &mut rng),
+                _ => params.jitter.apply(
+                    &s.bbox,
+                    s.occluded.unwrap_or(0),
+                    (s.camera.width, s.camera.height),
+                    &mut rng,
+                ),
             };
             let Some(row) = features(&bbox, class, &s.camera, &anchors) else {
                 continue;
