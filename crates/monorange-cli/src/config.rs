@@ -11,9 +11,12 @@ pub struct RunConfig {
     /// Detector model (ONNX); default: the model installed by scripts/setup.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub model: Option<PathBuf>,
-    /// Inference runtime: `auto` or `onnxruntime`.
+    /// Inference runtime: `auto`, `openvino` or `onnxruntime`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub backend: Option<String>,
+    /// Inference precision (OpenVINO): `auto`, `f32` or `bf16`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub precision: Option<String>,
     /// Camera TOML or KITTI calibration file.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub camera: Option<PathBuf>,
@@ -51,6 +54,7 @@ impl RunConfig {
         RunConfig {
             model: over.model.or(self.model),
             backend: over.backend.or(self.backend),
+            precision: over.precision.or(self.precision),
             camera: over.camera.or(self.camera),
             hfov_deg: over.hfov_deg.or(self.hfov_deg),
             estimator: over.estimator.or(self.estimator),

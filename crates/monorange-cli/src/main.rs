@@ -23,6 +23,8 @@ enum Command {
     Run(commands::run::RunArgs),
     /// Score distance estimators on boxes with true distances.
     Eval(commands::eval::EvalArgs),
+    /// Measure detector latency and pipeline throughput per runtime and precision.
+    Bench(commands::bench::BenchArgs),
     /// Write a camera file from photos of an object of known size, or from lens specs.
     Calibrate(commands::calibrate::CalibrateArgs),
     /// Fit a distance model (regression forms with full statistics, or the learned form).
@@ -36,6 +38,7 @@ fn main() -> std::process::ExitCode {
         Command::Eval(args) => commands::eval::eval(args),
         Command::Fit(args) => commands::fit::fit(args),
         Command::Calibrate(args) => commands::calibrate::calibrate(args),
+        Command::Bench(args) => commands::bench::bench(args),
     };
     match outcome {
         Ok(code) => code,

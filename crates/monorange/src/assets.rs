@@ -60,6 +60,28 @@ pub fn onnxruntime_library() -> Result<PathBuf> {
     })
 }
 
+/// The checkout's `fixtures/` folder (bundled demo media), searched upwards from the
+/// current directory and from the executable.
+pub fn fixtures_dir() -> Option<PathBuf> {
+    let starts = [std::env::current_dir().ok(), std::env::current_exe().ok()];
+    starts
+        .into_iter()
+        .flatten()
+        .flat_map(|s| s.ancestors().map(|d| d.join("fixtures")).collect::<Vec<_>>())
+        .find(|d| d.join("README.md").is_file())
+}
+
+/// Path of the OpenVINO C library, when it is installed.
+pub fn openvino_library() -> Result<PathBuf> {
+    if let Some(p) = std::env::var_os("MONORANGE_OPENVINO_LIB") {
+        return Ok(PathBuf::from(p));
+    }
+    find_in_homes("openvino/libopenvino_c.so").ok_or_else(|| Error::MissingAsset {
+        what: "OpenVINO runtime (libopenvino_c.so)".into(),
+        hint: format!("{SETUP_HINT}, or set MONORANGE_OPENVINO_LIB=/path/to/libopenvino_c.so"),
+    })
+}
+
 /// Path of the default detector model.
 pub fn default_model() -> Result<PathBuf> {
     if let Some(p) = std::env::var_os("MONORANGE_MODEL") {

@@ -21,6 +21,7 @@ pub mod backend;
 pub mod camera;
 pub mod detect;
 pub mod distance;
+pub mod engine;
 pub mod error;
 pub mod eval;
 pub mod fit;
@@ -28,6 +29,7 @@ pub mod geometry;
 pub mod pipeline;
 pub mod sink;
 pub mod source;
+pub mod track;
 
 pub use camera::{Camera, CameraModel};
 pub use detect::{Detection, Detector, DetectorConfig, YoloDetector};

@@ -56,7 +56,11 @@ impl Pipeline {
             .into_iter()
             .map(|detection| {
                 let distance = self.estimator.estimate(&detection, &camera);
-                MeasuredObject { detection, distance }
+                MeasuredObject {
+                    detection,
+                    distance,
+                    track: None,
+                }
             })
             .collect();
         Ok(FrameResult {

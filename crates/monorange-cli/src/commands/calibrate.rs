@@ -10,6 +10,7 @@ use monorange::source::ImageFiles;
 use monorange::{BBox, Camera, Detector, DetectorConfig, FrameSource};
 
 use super::detector::load_detector;
+use monorange::backend::Precision;
 
 #[derive(Args, Debug)]
 pub struct CalibrateArgs {
@@ -190,7 +191,7 @@ fn from_photos(args: &CalibrateArgs) -> anyhow::Result<Camera> {
                         classes: Some(vec![args.class.clone()]),
                         ..DetectorConfig::default()
                     };
-                    detector = Some(load_detector(args.model.as_deref(), None, 0, config)?);
+                    detector = Some(load_detector(args.model.as_deref(), None, Precision::Auto, 0, config)?);
                 }
                 let found = detector
                     .as_mut()

@@ -16,7 +16,7 @@ use monorange::source::ImageFiles;
 use monorange::{Detector, DetectorConfig, FrameSource};
 use serde::Serialize;
 
-use super::detector::load_detector;
+use super::detector::{load_detector, parse_precision};
 use super::{load_dataset, parse_fold, select_fold};
 
 #[derive(Args, Debug)]
@@ -38,6 +38,12 @@ pub struct EvalArgs {
     /// Detector model for photo folders (ONNX). Default: the installed yolov12n.onnx.
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// Inference runtime for photo folders: auto, openvino, onnxruntime.
+    #[arg(long)]
+    pub backend: Option<String>,
+    /// Inference precision on OpenVINO: auto, f32, bf16.
+    #[arg(long)]
+    pub precision: Option<String>,
     /// Minimum detection score for photo folders.
     #[arg(long, default_value_t = 0.25)]
     pub conf: f32,
@@ -156,7 +162,13 @@ fn eval_photos(
         conf: args.conf,
         ..DetectorConfig::default()
     };
-    let mut detector = load_detector(args.model.as_deref(), None, 0, config)?;
+    let mut detector = load_detector(
+        args.model.as_deref(),
+        args.backend.as_deref(),
+        parse_precision(args.precision.as_deref())?,
+        0,
+        config,
+    )?;
     let mut scored: Vec<Vec<Scored>> = vec![Vec::new(); estimators.len()];
     let mut recall: BTreeMap<String, Recall> = BTreeMap::new();
     for photo in &photos {

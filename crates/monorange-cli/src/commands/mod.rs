@@ -1,7 +1,9 @@
+pub mod bench;
 pub mod calibrate;
 pub mod detector;
 pub mod eval;
 pub mod fit;
+pub mod precision;
 pub mod run;
 
 use std::path::Path;

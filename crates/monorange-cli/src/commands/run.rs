@@ -9,11 +9,13 @@ use clap::Args;
 
 use monorange::camera::{CameraModel, DEFAULT_HFOV_DEG};
 use monorange::distance::{estimator_from_spec, ClassSizes, DEFAULT_ESTIMATOR};
+use monorange::engine::Engine;
 use monorange::pipeline::Event;
 use monorange::sink::{AnnotatedDir, JsonLines, Sink, VideoEncoder};
-use monorange::{Camera, DetectorConfig, Input, Pipeline};
+use monorange::track::{ByteTracker, EgoSpeed, TrackerConfig, TrackingStage, WarningConfig};
+use monorange::{Camera, DetectorConfig, Input};
 
-use super::detector::load_detector;
+use super::detector::{load_detector, parse_precision};
 use crate::config::RunConfig;
 use crate::progress::frame_bar;
 
@@ -34,9 +36,13 @@ pub struct RunArgs {
     /// Detector model (ONNX). Default: yolov12n.onnx installed by scripts/setup.
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Inference runtime: auto or onnxruntime.
+    /// Inference runtime: auto (OpenVINO when installed, else ONNX Runtime), openvino,
+    /// onnxruntime, cuda or tensorrt (ONNX Runtime GPU builds; see the README).
     #[arg(long)]
     pub backend: Option<String>,
+    /// Inference precision on OpenVINO: auto (bf16 where the CPU has it), f32, bf16.
+    #[arg(long)]
+    pub precision: Option<String>,
     /// Camera TOML file, or a KITTI calibration file (its P2 row is used).
     #[arg(long)]
     pub camera: Option<PathBuf>,
@@ -62,6 +68,32 @@ pub struct RunArgs {
     /// Inference threads (0 = one per core).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Track objects across frames: stable ids, filtered distance, closing speed, time
+    /// to collision and warnings (videos and cameras).
+    #[arg(long)]
+    pub track: bool,
+    /// Drop a track after this many seconds without a detection.
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    pub max_age_s: f64,
+    /// Width of our lane, metres: objects within it are in our path.
+    #[arg(long, value_name = "M", default_value_t = 3.5)]
+    pub lane_width_m: f64,
+    /// Forward collision warning below this time to collision, seconds.
+    #[arg(long, value_name = "S", default_value_t = 2.5)]
+    pub fcw_ttc_s: f64,
+    /// Following-distance warning below this time headway, seconds (the two-second rule).
+    #[arg(long, value_name = "S", default_value_t = 2.0)]
+    pub min_headway_s: f64,
+    /// Our own speed in km/h, for the following-distance check.
+    #[arg(long, value_name = "KMH")]
+    pub ego_speed_kmh: Option<f64>,
+    /// Our own speed per frame: a CSV with ts_ms and speed_mps (or speed_kmh) columns.
+    #[arg(long, value_name = "CSV", conflicts_with = "ego_speed_kmh")]
+    pub ego_speed_csv: Option<PathBuf>,
+    /// Play video files in real time, like a camera: frames the pipeline cannot keep up
+    /// with are dropped and counted (how the live path is tested without a camera).
+    #[arg(long)]
+    pub realtime: bool,
     /// Read settings from a TOML file; flags override it.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
@@ -78,6 +110,7 @@ impl RunArgs {
         RunConfig {
             model: self.model.clone(),
             backend: self.backend.clone(),
+            precision: self.precision.clone(),
             camera: self.camera.clone(),
             hfov_deg: self.hfov,
             estimator: self.estimator.clone(),
@@ -136,6 +169,35 @@ fn detector_config(cfg: &RunConfig) -> DetectorConfig {
     }
 }
 
+fn tracking_stage(args: &RunArgs) -> anyhow::Result<TrackingStage> {
+    for (name, v) in [
+        ("max-age-s", args.max_age_s),
+        ("lane-width-m", args.lane_width_m),
+        ("fcw-ttc-s", args.fcw_ttc_s),
+        ("min-headway-s", args.min_headway_s),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            bail!("--{name} {v} must be a positive number");
+        }
+    }
+    let ego = match (&args.ego_speed_csv, args.ego_speed_kmh) {
+        (Some(csv), _) => EgoSpeed::from_csv(csv)?,
+        (None, Some(kmh)) if kmh.is_finite() && kmh >= 0.0 => EgoSpeed::Constant { mps: kmh / 3.6 },
+        (None, Some(kmh)) => bail!("--ego-speed-kmh {kmh} must be zero or more"),
+        (None, None) => EgoSpeed::Unknown,
+    };
+    let tracker = ByteTracker::new(TrackerConfig {
+        max_age_s: args.max_age_s,
+        ..TrackerConfig::default()
+    });
+    let warnings = WarningConfig {
+        lane_width_m: args.lane_width_m,
+        fcw_ttc_s: args.fcw_ttc_s,
+        min_headway_s: args.min_headway_s,
+    };
+    Ok(TrackingStage::new(Box::new(tracker), warnings, ego))
+}
+
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let file_cfg = match &args.config {
         Some(p) => RunConfig::from_file(p)?,
@@ -172,25 +234,35 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     }
     let estimator = estimator_from_spec(cfg.estimator.as_deref().unwrap_or(DEFAULT_ESTIMATOR), &sizes)?;
 
+    let mut config = detector_config(&cfg);
+    if args.track {
+        // The tracker's second pass takes detections down to its low threshold.
+        config.conf = config.conf.min(TrackerConfig::default().low_score);
+    }
     let detector = load_detector(
         cfg.model.as_deref(),
         cfg.backend.as_deref(),
+        parse_precision(cfg.precision.as_deref())?,
         cfg.threads.unwrap_or(0),
-        detector_config(&cfg),
+        config,
     )?;
 
-    let mut pipeline = Pipeline::new(Box::new(detector), estimator, camera);
+    let mut engine = Engine::new(detector, estimator, camera);
+    if args.track {
+        let shown = detector_config(&cfg).conf;
+        engine = engine.with_tracking(tracking_stage(&args)?.with_min_untracked_score(shown));
+    }
     let mut outputs: Vec<String> = Vec::new();
     if let Some(out) = &args.out {
         if is_video_path(out) {
-            pipeline = pipeline.with_sink(Box::new(VideoEncoder::to_file(out)));
+            engine = engine.with_sink(Box::new(VideoEncoder::to_file(out)));
         } else {
-            pipeline = pipeline.with_sink(Box::new(AnnotatedDir::new(out)?) as Box<dyn Sink + Send>);
+            engine = engine.with_sink(Box::new(AnnotatedDir::new(out)?) as Box<dyn Sink + Send>);
         }
         outputs.push(out.display().to_string());
     }
     if let Some(json) = &args.json {
-        pipeline = pipeline.with_sink(Box::new(JsonLines::create(json)?));
+        engine = engine.with_sink(Box::new(JsonLines::create(json)?));
         if json.as_os_str() != "-" {
             outputs.push(json.display().to_string());
         }
@@ -200,7 +272,12 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let mut total = monorange::RunStats::default();
     let mut nearest: Option<(f64, String, String)> = None;
     for input in &inputs {
-        let mut source = match input.open() {
+        let opened = if args.realtime {
+            input.open_realtime()
+        } else {
+            input.open()
+        };
+        let source = match opened {
             Ok(s) => s,
             Err(e) => {
                 eprintln!("monorange: error: {e}");
@@ -228,14 +305,28 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
                 bar.suspend(|| eprintln!("monorange: error: {e}"));
             }
         };
-        let outcome = pipeline.run(source.as_mut(), &mut on_event);
+        let outcome = engine.run(source, &mut on_event);
         bar.finish_and_clear();
-        let stats = outcome?;
-        failures += stats.source_errors;
-        total.frames += stats.frames;
-        total.objects += stats.objects;
-        total.objects_with_distance += stats.objects_with_distance;
+        let stats = match outcome {
+            Ok(s) => s,
+            Err(e) => {
+                // Close what was written so far before reporting.
+                let _ = engine.finish();
+                return Err(e.into());
+            }
+        };
+        if stats.dropped_frames > 0 {
+            eprintln!(
+                "monorange: dropped {} camera frame(s) to keep up in real time",
+                stats.dropped_frames
+            );
+        }
+        failures += stats.run.source_errors;
+        total.frames += stats.run.frames;
+        total.objects += stats.run.objects;
+        total.objects_with_distance += stats.run.objects_with_distance;
     }
+    engine.finish()?;
 
     if !args.quiet {
         let secs = started.elapsed().as_secs_f64();

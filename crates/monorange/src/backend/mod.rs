@@ -1,11 +1,14 @@
 //! Inference runtimes behind one trait. A backend runs an image model with one NCHW
 //! f32 input and hands back its first output tensor.
 
+mod onnx_meta;
 mod onnxruntime;
+mod openvino;
 
 use std::collections::HashMap;
 
-pub use onnxruntime::{OrtBackend, OrtOptions};
+pub use onnxruntime::{OrtBackend, OrtOptions, OrtProvider};
+pub use openvino::{OvBackend, OvOptions, Precision};
 
 use crate::error::Result;
 
@@ -44,6 +47,21 @@ pub trait Backend: Send {
     /// Runs the model on `input` (NCHW, the shape of `model_info().input_shape`)
     /// and writes the first output into `output`, reusing its allocation.
     fn infer(&mut self, input: &[f32], output: &mut Tensor) -> Result<()>;
+}
+
+/// A backend chosen at run time.
+impl Backend for Box<dyn Backend> {
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+
+    fn model_info(&self) -> &ModelInfo {
+        (**self).model_info()
+    }
+
+    fn infer(&mut self, input: &[f32], output: &mut Tensor) -> Result<()> {
+        (**self).infer(input, output)
+    }
 }
 
 /// Parses Ultralytics' `imgsz` metadata: `[640, 640]` or `640`.

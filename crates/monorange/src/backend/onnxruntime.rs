@@ -32,11 +32,36 @@ fn environment(library: &Path) -> Result<&'static Environment> {
     })
 }
 
+/// Where ONNX Runtime runs the model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum OrtProvider {
+    #[default]
+    Cpu,
+    /// NVIDIA GPU through CUDA; needs the GPU build of ONNX Runtime
+    /// (`onnxruntime-gpu`'s `libonnxruntime.so`, via `MONORANGE_ORT_LIB`) and CUDA/cuDNN.
+    Cuda,
+    /// NVIDIA TensorRT (falls back to CUDA, then CPU, for unsupported nodes); needs
+    /// TensorRT's libraries as well. The first run builds an engine, which takes minutes.
+    TensorRt,
+}
+
+impl OrtProvider {
+    pub fn parse(text: &str) -> Option<OrtProvider> {
+        match text {
+            "cpu" => Some(OrtProvider::Cpu),
+            "cuda" => Some(OrtProvider::Cuda),
+            "tensorrt" | "trt" => Some(OrtProvider::TensorRt),
+            _ => None,
+        }
+    }
+}
+
 /// Session settings.
 #[derive(Debug, Clone, Default)]
 pub struct OrtOptions {
     /// Threads for one inference; 0 lets ONNX Runtime choose (one per core).
     pub intra_threads: usize,
+    pub provider: OrtProvider,
 }
 
 pub struct OrtBackend {
@@ -62,6 +87,23 @@ impl OrtBackend {
             .map_err(|e| model_err(e.to_string()))?
             .with_optimization_level(GraphOptimizationLevel::Level3)
             .map_err(|e| model_err(e.to_string()))?;
+        let gpu = match options.provider {
+            OrtProvider::Cpu => vec![],
+            OrtProvider::Cuda => vec![ort::ep::CUDA::default().build().error_on_failure()],
+            OrtProvider::TensorRt => vec![
+                ort::ep::TensorRT::default().build().error_on_failure(),
+                ort::ep::CUDA::default().build(),
+            ],
+        };
+        if !gpu.is_empty() {
+            builder = builder.with_execution_providers(gpu).map_err(|e| Error::Runtime {
+                path: library.to_path_buf(),
+                reason: format!(
+                    "cannot start the {:?} execution provider ({e}); it needs the GPU build of ONNX Runtime and the NVIDIA libraries",
+                    options.provider
+                ),
+            })?;
+        }
         if options.intra_threads > 0 {
             builder = builder
                 .with_intra_threads(options.intra_threads)

@@ -91,6 +91,11 @@ impl Letterboxer {
         }
     }
 
+    /// The network input size, width x height.
+    pub fn dst_size(&self) -> (u32, u32) {
+        (self.dst_width, self.dst_height)
+    }
+
     /// Fills `self.tensor` from `image` and returns the transform.
     pub fn apply(&mut self, image: &RgbImage) -> Result<LetterboxTransform> {
         let t = LetterboxTransform::fit(image.width(), image.height(), self.dst_width, self.dst_height);
@@ -106,17 +111,25 @@ impl Letterboxer {
             .resize(&src, dst, &options)
             .map_err(|e| Error::InvalidArgument(format!("letterbox resize: {e}")))?;
 
-        self.tensor.fill(PAD_VALUE);
         let plane = self.dst_width as usize * self.dst_height as usize;
         let (pad_x, pad_y) = (t.pad_x as usize, t.pad_y as usize);
+        let (dst_w, inner_w) = (self.dst_width as usize, new_w as usize);
         let pixels = dst.buffer();
-        for y in 0..new_h as usize {
-            let row = &pixels[y * new_w as usize * 3..(y + 1) * new_w as usize * 3];
-            let base = (y + pad_y) * self.dst_width as usize + pad_x;
-            for (x, rgb) in row.chunks_exact(3).enumerate() {
-                self.tensor[base + x] = rgb[0] as f32 / 255.0;
-                self.tensor[plane + base + x] = rgb[1] as f32 / 255.0;
-                self.tensor[2 * plane + base + x] = rgb[2] as f32 / 255.0;
+        let (r_plane, rest) = self.tensor.split_at_mut(plane);
+        let (g_plane, b_plane) = rest.split_at_mut(plane);
+        for (c, out) in [r_plane, g_plane, b_plane].into_iter().enumerate() {
+            // Padding rows above and below, then each image row with its side padding.
+            out[..pad_y * dst_w].fill(PAD_VALUE);
+            out[(pad_y + new_h as usize) * dst_w..].fill(PAD_VALUE);
+            for (y, row) in pixels.chunks_exact(inner_w * 3).enumerate() {
+                let line = &mut out[(y + pad_y) * dst_w..(y + pad_y + 1) * dst_w];
+                let (left, rest) = line.split_at_mut(pad_x);
+                let (inner, right) = rest.split_at_mut(inner_w);
+                left.fill(PAD_VALUE);
+                right.fill(PAD_VALUE);
+                for (o, rgb) in inner.iter_mut().zip(row.chunks_exact(3)) {
+                    *o = rgb[c] as f32 * (1.0 / 255.0);
+                }
             }
         }
         Ok(t)
@@ -135,6 +148,35 @@ mod tests {
         assert_eq!(t.pad_x, 0.0);
         assert_eq!(t.inner_size(), (640, 193));
         assert_eq!(t.pad_y, ((640 - 193) / 2) as f32);
+    }
+
+    #[test]
+    fn the_tensor_holds_the_scaled_image_in_planes_with_grey_padding() {
+        // A 4x2 image into an 8x8 input: scale 2, 8x4 inner, 2 rows of padding above.
+        let mut image = RgbImage::new(4, 2);
+        for p in image.pixels_mut() {
+            *p = image::Rgb([255, 0, 51]);
+        }
+        let mut lb = Letterboxer::new(8, 8);
+        let t = lb.apply(&image).unwrap();
+        assert_eq!((t.pad_x, t.pad_y, t.inner_size()), (0.0, 2.0, (8, 4)));
+        let at = |lb: &Letterboxer, c: usize, x: usize, y: usize| lb.tensor[c * 64 + y * 8 + x];
+        for x in 0..8 {
+            for y in [0, 1, 6, 7] {
+                assert_eq!(at(&lb, 0, x, y), PAD_VALUE);
+                assert_eq!(at(&lb, 2, x, y), PAD_VALUE);
+            }
+            for y in 2..6 {
+                assert!((at(&lb, 0, x, y) - 1.0).abs() < 1e-6);
+                assert!(at(&lb, 1, x, y).abs() < 1e-6);
+                assert!((at(&lb, 2, x, y) - 0.2).abs() < 1e-6);
+            }
+        }
+        // A second, taller image reuses the buffers and leaves no stale pixels.
+        let t = lb.apply(&RgbImage::new(2, 4)).unwrap();
+        assert_eq!((t.pad_x, t.pad_y), (2.0, 0.0));
+        assert_eq!(at(&lb, 0, 0, 3), PAD_VALUE);
+        assert_eq!(at(&lb, 0, 3, 3), 0.0);
     }
 
     proptest! {

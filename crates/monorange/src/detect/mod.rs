@@ -189,6 +189,17 @@ impl<B: Backend> YoloDetector<B> {
     }
 }
 
+impl<B: Backend> crate::engine::StagedDetector for YoloDetector<B> {
+    fn preprocessor(&self) -> Letterboxer {
+        Letterboxer::new(self.letterboxer.dst_size().0, self.letterboxer.dst_size().1)
+    }
+
+    fn detect_prepared(&mut self, input: &[f32], transform: &LetterboxTransform) -> Result<Vec<Detection>> {
+        self.backend.infer(input, &mut self.output)?;
+        Ok(self.postprocess(transform))
+    }
+}
+
 impl<B: Backend> Detector for YoloDetector<B> {
     fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>> {
         let t = self.preprocess(frame)?;

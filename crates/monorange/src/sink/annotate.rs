@@ -18,14 +18,24 @@ fn class_color(class_name: &str) -> Rgb<u8> {
     }
 }
 
-/// The label above a box: `car 0.91 12.3 m`.
+/// The label above a box: `car 0.91 12.3 m`, with tracking `#4 car 0.91 12.3 m TTC 3.2 s`.
 pub fn label_text(object: &MeasuredObject) -> String {
     let d = &object.detection;
-    match &object.distance {
-        Some(dist) => format!("{} {:.2} {:.1} m", d.class_name, d.score, dist.meters),
+    let mut text = match &object.track {
+        Some(t) => format!("#{} {} {:.2}", t.id.0, d.class_name, d.score),
         None => format!("{} {:.2}", d.class_name, d.score),
+    };
+    if let Some(dist) = &object.distance {
+        text.push_str(&format!(" {:.1} m", dist.meters));
     }
+    if let Some(ttc) = object.track.as_ref().and_then(|t| t.ttc_s) {
+        text.push_str(&format!(" TTC {ttc:.1} s"));
+    }
+    text
 }
+
+/// Objects in our path are outlined in this colour, and warnings written in it.
+const IN_PATH_COLOR: Rgb<u8> = Rgb([255, 0, 0]);
 
 fn fill_rect(image: &mut RgbImage, x1: i64, y1: i64, x2: i64, y2: i64, color: Rgb<u8>) {
     let (w, h) = (image.width() as i64, image.height() as i64);
@@ -94,6 +104,14 @@ pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
         fill_rect(image, x1, y2 - thickness, x2, y2, color);
         fill_rect(image, x1, y1, x1 + thickness, y2, color);
         fill_rect(image, x2 - thickness, y1, x2, y2, color);
+        if object.track.as_ref().is_some_and(|t| t.in_path) {
+            // A second, outer frame marks the object in our lane.
+            let t2 = 2 * thickness;
+            fill_rect(image, x1 - t2, y1 - t2, x2 + t2, y1 - thickness, IN_PATH_COLOR);
+            fill_rect(image, x1 - t2, y2 + thickness, x2 + t2, y2 + t2, IN_PATH_COLOR);
+            fill_rect(image, x1 - t2, y1 - t2, x1 - thickness, y2 + t2, IN_PATH_COLOR);
+            fill_rect(image, x2 + thickness, y1 - t2, x2 + t2, y2 + t2, IN_PATH_COLOR);
+        }
     }
     // Labels after all boxes, nearest objects first so theirs get the best places.
     let mut order: Vec<&MeasuredObject> = result.objects.iter().collect();
@@ -112,6 +130,21 @@ pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
         fill_rect(image, r.x1, r.y1, r.x2, r.y2, color);
         draw_text(image, r.x1 + pad, r.y1 + pad, &text, scale, Rgb([0, 0, 0]));
         placed.push(r);
+    }
+    // Warnings as a banner across the top, over everything else.
+    let th = (GLYPH_PX * scale) as i64 + 2 * pad;
+    for (k, w) in result.warnings.iter().enumerate() {
+        let text = w.message.to_uppercase();
+        let y = k as i64 * th;
+        fill_rect(
+            image,
+            0,
+            y,
+            text_width(&text, scale) as i64 + 2 * pad,
+            y + th,
+            IN_PATH_COLOR,
+        );
+        draw_text(image, pad, y + pad, &text, scale, Rgb([255, 255, 255]));
     }
 }
 
@@ -137,6 +170,7 @@ mod tests {
                 sigma_m: None,
                 method: "pinhole-height",
             }),
+            track: None,
         };
         assert_eq!(label_text(&object), "car 0.91 12.3 m");
         let mut img = RgbImage::new(200, 100);

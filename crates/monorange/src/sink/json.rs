@@ -22,6 +22,12 @@ pub struct ObjectRecord {
     pub track_id: Option<u64>,
     pub closing_speed_mps: Option<f64>,
     pub ttc_s: Option<f64>,
+    /// With tracking: whether the object is in our lane, and this frame's own
+    /// estimate before filtering (`distance_m` is then the filtered distance).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub in_path: Option<bool>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub raw_distance_m: Option<f64>,
 }
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -32,7 +38,7 @@ pub struct FrameRecord {
     pub width: u32,
     pub height: u32,
     pub objects: Vec<ObjectRecord>,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<crate::track::Warning>,
     pub description: Option<String>,
 }
 
@@ -56,9 +62,11 @@ impl FrameRecord {
                     distance_m: o.distance.as_ref().map(|x| round(x.meters, 2)),
                     distance_sigma_m: o.distance.as_ref().and_then(|x| x.sigma_m).map(|s| round(s, 2)),
                     method: o.distance.as_ref().map(|x| x.method.to_string()),
-                    track_id: None,
-                    closing_speed_mps: None,
-                    ttc_s: None,
+                    track_id: o.track.as_ref().map(|t| t.id.0),
+                    closing_speed_mps: o.track.as_ref().and_then(|t| t.closing_speed_mps).map(|v| round(v, 2)),
+                    ttc_s: o.track.as_ref().and_then(|t| t.ttc_s).map(|v| round(v, 2)),
+                    in_path: o.track.as_ref().map(|t| t.in_path),
+                    raw_distance_m: o.track.as_ref().and_then(|t| t.raw_distance_m).map(|v| round(v, 2)),
                 }
             })
             .collect();

@@ -23,13 +23,15 @@ use crate::source::Frame;
 pub struct MeasuredObject {
     pub detection: Detection,
     pub distance: Option<Distance>,
+    /// Set when tracking is on and the object belongs to a track.
+    pub track: Option<crate::track::TrackInfo>,
 }
 
 /// Everything a frame yields.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FrameResult {
     pub objects: Vec<MeasuredObject>,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<crate::track::Warning>,
     pub description: Option<String>,
 }
 

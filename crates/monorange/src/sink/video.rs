@@ -18,7 +18,13 @@ pub struct VideoEncoder {
     current: Option<Encoding>,
     /// Files finished so far.
     pub written: Vec<PathBuf>,
+    preset: String,
 }
+
+/// The x264 preset of annotated videos. `ultrafast` costs about 4 ms of CPU per 720p
+/// frame on this project's reference 2-core machine, `veryfast` about 20 ms: on a
+/// small CPU that decides whether the whole pipeline keeps up with 30 FPS.
+pub const DEFAULT_X264_PRESET: &str = "ultrafast";
 
 enum VideoTarget {
     /// Exactly this file.
@@ -53,7 +59,14 @@ impl VideoEncoder {
             target,
             current: None,
             written: Vec::new(),
+            preset: DEFAULT_X264_PRESET.into(),
         }
+    }
+
+    /// Another x264 preset (`ultrafast` .. `veryslow`): smaller files, more CPU.
+    pub fn with_preset(mut self, preset: &str) -> Self {
+        self.preset = preset.to_string();
+        self
     }
 
     fn start(&mut self, frame: &Frame, fps: f64) -> Result<Encoding> {
@@ -80,7 +93,7 @@ impl VideoEncoder {
             cmd.args(["-vf", "crop=trunc(iw/2)*2:trunc(ih/2)*2"]);
         }
         let mut child = cmd
-            .args(["-c:v", "libx264", "-preset", "veryfast", "-pix_fmt", "yuv420p"])
+            .args(["-c:v", "libx264", "-preset", &self.preset, "-pix_fmt", "yuv420p"])
             .arg(&path)
             .stdin(Stdio::piped())
             .stdout(Stdio::null())

@@ -5,11 +5,13 @@
 //! caller reports the error and goes on, so work already done is never lost.
 
 mod images;
+mod paced;
 mod video;
 
 use std::path::{Path, PathBuf};
 
 pub use images::ImageFiles;
+pub use paced::Paced;
 pub use video::{probe_video, VideoInfo, VideoSource};
 
 use crate::error::{Error, Result};
@@ -56,6 +58,17 @@ pub trait FrameSource {
     /// Number of frames still expected, when known (for progress bars).
     fn len_hint(&self) -> Option<u64> {
         None
+    }
+
+    /// A live source (a camera) keeps producing frames whether or not they are taken:
+    /// the engine drops frames rather than fall behind it.
+    fn is_live(&self) -> bool {
+        false
+    }
+
+    /// Hands back the pixels of a frame that is done with, for reuse.
+    fn recycle(&mut self, image: RgbImage) {
+        drop(image);
     }
 }
 
@@ -114,6 +127,15 @@ impl Input {
         } else {
             Ok(Input::Video(path.to_path_buf()))
         }
+    }
+
+    /// Opens a video as if it were a camera: frames paced at their timestamps, and
+    /// dropped when the pipeline falls behind. Other inputs open as usual.
+    pub fn open_realtime(&self) -> Result<Box<dyn FrameSource + Send>> {
+        Ok(match self {
+            Input::Video(path) => Box::new(Paced::new(VideoSource::open(path)?)),
+            _ => self.open()?,
+        })
     }
 
     /// Opens the input as a frame source.

@@ -82,7 +82,14 @@ pub struct VideoSource {
     stderr_thread: Option<JoinHandle<()>>,
     next_index: u64,
     finished: bool,
+    /// A camera: frames come whether or not they are read.
+    live: bool,
+    /// Pixel buffers handed back by the consumer, reused for the next frames.
+    free_buffers: Vec<Vec<u8>>,
 }
+
+/// Buffers kept for reuse; more than the engine ever has in flight is waste.
+const MAX_FREE_BUFFERS: usize = 8;
 
 impl VideoSource {
     /// Opens a video file.
@@ -143,6 +150,8 @@ impl VideoSource {
             stderr_thread,
             next_index: 0,
             finished: false,
+            live: input_args.contains(&"v4l2"),
+            free_buffers: Vec::new(),
         })
     }
 
@@ -186,7 +195,10 @@ impl FrameSource for VideoSource {
             return Ok(None);
         }
         let frame_bytes = self.info.width as usize * self.info.height as usize * 3;
-        let mut buf = vec![0u8; frame_bytes];
+        let mut buf = match self.free_buffers.pop() {
+            Some(b) if b.len() == frame_bytes => b,
+            _ => vec![0u8; frame_bytes],
+        };
         let mut filled = 0;
         if let Some(stdout) = self.stdout.as_mut() {
             while filled < frame_bytes {
@@ -218,6 +230,16 @@ impl FrameSource for VideoSource {
 
     fn len_hint(&self) -> Option<u64> {
         self.info.frames.map(|n| n.saturating_sub(self.next_index))
+    }
+
+    fn is_live(&self) -> bool {
+        self.live
+    }
+
+    fn recycle(&mut self, image: RgbImage) {
+        if self.free_buffers.len() < MAX_FREE_BUFFERS {
+            self.free_buffers.push(image.into_raw());
+        }
     }
 }
 

@@ -1,14 +1,12 @@
-//! Runs the real `monorange` binary with the real model and ONNX Runtime (installed
+//! `monorange run`: the real binary with the real model and ONNX Runtime (installed
 //! by scripts/setup) on the committed road photos and video.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::Path;
 use std::process::Command;
 
 use serde_json::Value;
 
-mod common;
-use common::{assert_clear_failure, fixture, fixtures, json_lines, monorange, stderr};
+use super::common::{assert_clear_failure, fixture, fixtures, json_lines, monorange, stderr};
 
 /// A KITTI label row: class, truncation, box, depth.
 struct Label {
@@ -287,11 +285,18 @@ fn bad_inputs_get_one_clear_error_line() {
     assert_clear_failure(&monorange(&["run", &photo, "--estimator", "magic"]), "magic");
 
     let o = Command::new(env!("CARGO_BIN_EXE_monorange"))
-        .args(["run", &photo])
+        .args(["run", &photo, "--backend", "onnxruntime"])
         .env("MONORANGE_ORT_LIB", p("libonnxruntime.so"))
         .output()
         .unwrap();
     assert_clear_failure(&o, "libonnxruntime.so");
+    assert!(stderr(&o).contains("scripts/setup"));
+    let o = Command::new(env!("CARGO_BIN_EXE_monorange"))
+        .args(["run", &photo, "--backend", "openvino"])
+        .env("MONORANGE_OPENVINO_LIB", p("libopenvino_c.so"))
+        .output()
+        .unwrap();
+    assert_clear_failure(&o, "libopenvino_c.so");
     assert!(stderr(&o).contains("scripts/setup"));
 }
 

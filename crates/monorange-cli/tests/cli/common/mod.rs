@@ -1,5 +1,5 @@
 //! Helpers shared by the integration tests: run the real binary, find fixtures.
-#![allow(clippy::unwrap_used, clippy::expect_used, dead_code)]
+#![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

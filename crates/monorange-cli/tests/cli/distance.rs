@@ -1,13 +1,11 @@
 //! `fit`, `eval` and `calibrate` on the real binary, with a sample of KITTI labels
 //! and the committed KITTI photos.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::Path;
 
 use serde_json::Value;
 
-mod common;
-use common::{assert_clear_failure, fixture, monorange, stderr};
+use super::common::{assert_clear_failure, fixture, monorange, stderr};
 
 fn stdout(o: &std::process::Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()

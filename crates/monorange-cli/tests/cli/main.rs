@@ -1,0 +1,10 @@
+//! Integration tests: the real `monorange` binary with the real model, ONNX Runtime,
+//! OpenVINO and ffmpeg (installed by scripts/setup), on the committed road photos and
+//! video. One test binary, one module per command.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+mod distance;
+mod perf;
+mod run;
+mod track;

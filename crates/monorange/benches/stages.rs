@@ -1,0 +1,98 @@
+//! Criterion benchmarks of the CPU stages around inference: letterbox pre-processing,
+//! output decoding with NMS, and the distance estimators. Inference itself is
+//! measured by `monorange bench` on the real runtimes.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::sync::Arc;
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use monorange::detect::decode::decode;
+use monorange::detect::letterbox::Letterboxer;
+use monorange::detect::nms::nms;
+use monorange::detect::OutputLayout;
+use monorange::distance::{embedded_learned, GroundPlaneEstimator, PinholeEstimator, SizeCue};
+use monorange::{BBox, Camera, Detection, DistanceEstimator};
+
+/// A 720p frame with some structure (a gradient), not a flat colour.
+fn frame_720p() -> image::RgbImage {
+    image::RgbImage::from_fn(1280, 720, |x, y| {
+        image::Rgb([(x % 256) as u8, (y % 256) as u8, ((x + y) % 256) as u8])
+    })
+}
+
+/// A YOLOv8-style `[1, 84, 8400]` output with 300 scattered candidates above 0.25,
+/// clustered in 60 objects of 5 overlapping boxes each (what NMS sees in a busy scene).
+fn busy_output() -> Vec<f32> {
+    let (rows, cols) = (84usize, 8400usize);
+    let mut data = vec![0.01f32; rows * cols];
+    for k in 0..300 {
+        let col = k * 27 % cols;
+        let object = k / 5;
+        let (cx, cy) = (40.0 + (object % 10) as f32 * 60.0, 200.0 + (object / 10) as f32 * 40.0);
+        let jitter = (k % 5) as f32;
+        data[col] = cx + jitter;
+        data[cols + col] = cy - jitter;
+        data[2 * cols + col] = 40.0 + jitter;
+        data[3 * cols + col] = 30.0;
+        data[(4 + 2) * cols + col] = 0.5 + 0.08 * jitter;
+    }
+    data
+}
+
+fn detections(n: usize) -> Vec<Detection> {
+    (0..n)
+        .map(|i| {
+            let x = (i % 10) as f32 * 120.0;
+            let y = 380.0 + (i / 10) as f32 * 20.0;
+            Detection {
+                bbox: BBox::new(x, y, x + 60.0 + i as f32, y + 40.0 + (i % 7) as f32),
+                score: 0.8,
+                class_id: 2,
+                class_name: Arc::from(if i % 5 == 0 { "person" } else { "car" }),
+            }
+        })
+        .collect()
+}
+
+fn stages(c: &mut Criterion) {
+    let frame = frame_720p();
+    let mut letterboxer = Letterboxer::new(640, 640);
+    c.bench_function("letterbox 1280x720 -> 640x640", |b| {
+        b.iter(|| letterboxer.apply(black_box(&frame)).unwrap())
+    });
+
+    let output = busy_output();
+    let shape = [1usize, 84, 8400];
+    c.bench_function("decode [1,84,8400] + NMS, 300 candidates", |b| {
+        b.iter(|| {
+            let candidates = decode(
+                OutputLayout::ChannelsFirst { num_classes: 80 },
+                black_box(&output),
+                &shape,
+                0.25,
+                &|_| true,
+            );
+            nms(candidates, 0.45, 300)
+        })
+    });
+
+    let mut camera = Camera::from_hfov(1280, 720, 65.5).unwrap();
+    camera.mount_height_m = Some(1.5);
+    let dets = detections(50);
+    let estimators: Vec<(&str, Box<dyn DistanceEstimator>)> = vec![
+        (
+            "pinhole",
+            Box::new(PinholeEstimator::new(SizeCue::Auto, Default::default())),
+        ),
+        ("ground", Box::new(GroundPlaneEstimator)),
+        ("learned", Box::new(embedded_learned().unwrap())),
+    ];
+    for (name, e) in &estimators {
+        c.bench_function(&format!("distance {name}, 50 objects"), |b| {
+            b.iter(|| dets.iter().filter_map(|d| e.estimate(black_box(d), &camera)).count())
+        });
+    }
+}
+
+criterion_group!(benches, stages);
+criterion_main!(benches);

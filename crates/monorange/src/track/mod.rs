@@ -1,0 +1,161 @@
+//! Tracking and driver assistance: stable ids across frames, a filtered distance with
+//! its closing speed and time to collision per track, and warnings for the object
+//! in our path.
+
+pub mod ego;
+pub mod kalman;
+pub mod range;
+pub mod tracker;
+pub mod warn;
+
+use serde::Serialize;
+
+pub use ego::EgoSpeed;
+pub use range::{RangeEstimate, RangeFilter};
+pub use tracker::{ByteTracker, Track, TrackId, Tracker, TrackerConfig};
+pub use warn::{Warning, WarningConfig};
+
+use crate::camera::Camera;
+use crate::distance::Distance;
+use crate::sink::FrameResult;
+
+/// What tracking adds to a measured object.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TrackInfo {
+    pub id: TrackId,
+    /// Positive while the gap closes, m/s.
+    pub closing_speed_mps: Option<f64>,
+    /// Only while the gap closes.
+    pub ttc_s: Option<f64>,
+    /// Within our lane.
+    pub in_path: bool,
+    /// This frame's own estimate, before filtering.
+    pub raw_distance_m: Option<f64>,
+}
+
+/// Boxes of the same object under two classes of one group (the detector's NMS is
+/// per class, so a van can come out as a car and as a truck): the weaker one goes,
+/// or it would start a second track.
+const DUPLICATE_IOU: f32 = 0.7;
+
+fn drop_cross_class_duplicates(result: &mut FrameResult) {
+    let objects = &result.objects;
+    let keep: Vec<bool> = (0..objects.len())
+        .map(|i| {
+            let a = &objects[i].detection;
+            !objects.iter().enumerate().any(|(j, o)| {
+                let b = &o.detection;
+                j != i
+                    && a.class_name != b.class_name
+                    && tracker::class_group(&a.class_name) == tracker::class_group(&b.class_name)
+                    && (b.score > a.score || (b.score == a.score && j < i))
+                    && a.bbox.iou(&b.bbox) > DUPLICATE_IOU
+            })
+        })
+        .collect();
+    let mut k = keep.iter();
+    result.objects.retain(|_| *k.next().unwrap_or(&true));
+}
+
+/// The tracker, the warning rules and the ego speed, applied frame by frame.
+pub struct TrackingStage {
+    tracker: Box<dyn Tracker>,
+    warnings: WarningConfig,
+    ego: EgoSpeed,
+    min_untracked_score: f32,
+    /// Consecutive frames each warning kind has held, per track.
+    streaks: Vec<(TrackId, &'static str, u32)>,
+}
+
+/// A warning is raised once its condition has held this many frames in a row, so a
+/// single noisy estimate does not sound an alarm (at 25 FPS: 0.08 s of latency).
+const WARNING_PERSISTENCE_FRAMES: u32 = 3;
+
+impl TrackingStage {
+    pub fn new(tracker: Box<dyn Tracker>, warnings: WarningConfig, ego: EgoSpeed) -> Self {
+        TrackingStage {
+            tracker,
+            warnings,
+            ego,
+            min_untracked_score: 0.0,
+            streaks: Vec::new(),
+        }
+    }
+
+    /// Drops objects below this score that no track took. The tracker wants the
+    /// low-score detections for its second pass, the output only the confident ones.
+    pub fn with_min_untracked_score(mut self, score: f32) -> Self {
+        self.min_untracked_score = score;
+        self
+    }
+
+    /// The warnings whose condition has held long enough. Each kind keeps its own
+    /// count; a frame without the condition (or another track) restarts it.
+    fn persistent(&mut self, candidates: Vec<Warning>) -> Vec<Warning> {
+        let mut streaks: Vec<(TrackId, &'static str, u32)> = Vec::new();
+        let mut out = Vec::new();
+        for w in candidates {
+            let before = self
+                .streaks
+                .iter()
+                .find(|(id, kind, _)| *id == w.track_id && *kind == w.kind)
+                .map_or(0, |s| s.2);
+            streaks.push((w.track_id, w.kind, before + 1));
+            if before + 1 >= WARNING_PERSISTENCE_FRAMES {
+                out.push(w);
+            }
+        }
+        self.streaks = streaks;
+        out
+    }
+
+    /// Tracks the frame's objects (at `ts_s` seconds of source time): each matched
+    /// object gets its track, its distance is replaced by the track's filtered one,
+    /// and warnings for the nearest object in our path are added.
+    pub fn apply(&mut self, ts_s: f64, camera: &Camera, result: &mut FrameResult) {
+        drop_cross_class_duplicates(result);
+        let tracks = self.tracker.update(ts_s, &result.objects);
+        let mut nearest_in_path: Option<(TrackId, RangeEstimate)> = None;
+        for track in tracks {
+            let Some(i) = track.detection else { continue };
+            let Some(object) = result.objects.get_mut(i) else {
+                continue;
+            };
+            let range = track.range();
+            let raw = object.distance.as_ref().map(|d| d.meters);
+            let in_path = range.is_some_and(|r| self.warnings.in_path(&object.detection.bbox, camera, r.distance_m));
+            if let (Some(r), Some(d)) = (range, object.distance.as_mut()) {
+                *d = Distance {
+                    meters: r.distance_m,
+                    sigma_m: Some(r.sigma_m),
+                    method: d.method,
+                };
+            }
+            object.track = Some(TrackInfo {
+                id: track.id,
+                closing_speed_mps: range.map(|r| r.closing_speed_mps),
+                ttc_s: range.and_then(|r| r.ttc_s),
+                in_path,
+                raw_distance_m: raw,
+            });
+            if let Some(r) = range.filter(|_| in_path) {
+                if nearest_in_path
+                    .as_ref()
+                    .is_none_or(|(_, n)| r.distance_m < n.distance_m)
+                {
+                    nearest_in_path = Some((track.id, r));
+                }
+            }
+        }
+        let candidates = match nearest_in_path {
+            Some((id, r)) => self.warnings.warnings(id, &r, self.ego.at(ts_s)),
+            None => Vec::new(),
+        };
+        result.warnings.extend(self.persistent(candidates));
+        let min = self.min_untracked_score;
+        result.objects.retain(|o| o.track.is_some() || o.detection.score >= min);
+    }
+}
+
+#[cfg(test)]
+mod scenario_tests;
