@@ -21,6 +21,8 @@ struct Cli {
 enum Command {
     /// Detect road users in images, directories, videos or a camera, and measure their distance.
     Run(commands::run::RunArgs),
+    /// Describe a photo with the measured distances (template, or a vision-language model).
+    Describe(commands::describe::DescribeArgs),
     /// Score distance estimators on boxes with true distances.
     Eval(commands::eval::EvalArgs),
     /// Measure detector latency and pipeline throughput per runtime and precision.
@@ -36,6 +38,7 @@ fn main() -> std::process::ExitCode {
     let outcome = match cli.command {
         Command::Run(args) => commands::run::run(args),
         Command::Eval(args) => commands::eval::eval(args),
+        Command::Describe(args) => commands::describe::describe(args),
         Command::Fit(args) => commands::fit::fit(args),
         Command::Calibrate(args) => commands::calibrate::calibrate(args),
         Command::Bench(args) => commands::bench::bench(args),

@@ -94,5 +94,58 @@ fn stages(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, stages);
+/// The tracker and range filters with 50 objects moving a little every frame.
+fn tracking(c: &mut Criterion) {
+    use monorange::sink::{FrameResult, MeasuredObject};
+    use monorange::track::{ByteTracker, EgoSpeed, TrackerConfig, TrackingStage, WarningConfig};
+    let mut camera = Camera::from_hfov(1280, 720, 65.5).unwrap();
+    camera.mount_height_m = Some(1.5);
+    let estimator = PinholeEstimator::new(SizeCue::Auto, Default::default());
+    let frame_objects = |k: usize| -> Vec<MeasuredObject> {
+        detections(50)
+            .into_iter()
+            .map(|mut d| {
+                let shift = k as f32 * 0.5;
+                d.bbox = BBox::new(d.bbox.x1 + shift, d.bbox.y1, d.bbox.x2 + shift, d.bbox.y2 + 0.1 * shift);
+                MeasuredObject {
+                    distance: estimator.estimate(&d, &camera),
+                    detection: d,
+                    track: None,
+                }
+            })
+            .collect()
+    };
+    // A second of history first, so every track has a full range filter.
+    let mut stage = TrackingStage::new(
+        Box::new(ByteTracker::new(TrackerConfig::default())),
+        WarningConfig::default(),
+        EgoSpeed::Constant { mps: 20.0 },
+    );
+    for k in 0..25 {
+        let mut r = FrameResult {
+            objects: frame_objects(k),
+            ..Default::default()
+        };
+        stage.apply(k as f64 / 25.0, &camera, &mut r);
+    }
+    let mut k = 25;
+    c.bench_function("tracking, 50 objects per frame", |b| {
+        b.iter_batched(
+            || {
+                k += 1;
+                (
+                    k,
+                    FrameResult {
+                        objects: frame_objects(k % 200),
+                        ..Default::default()
+                    },
+                )
+            },
+            |(k, mut r)| stage.apply(k as f64 / 25.0, &camera, black_box(&mut r)),
+            criterion::BatchSize::SmallInput,
+        )
+    });
+}
+
+criterion_group!(benches, stages, tracking);
 criterion_main!(benches);

@@ -49,16 +49,21 @@ impl Camera {
             return Err(Error::InvalidCamera(format!("image size {width}x{height} is empty")));
         }
         let fx = (width as f64 / 2.0) / (hfov_deg.to_radians() / 2.0).tan();
-        Ok(Camera {
-            fx,
-            fy: fx,
+        Ok(Self::centred(width, height, fx))
+    }
+
+    /// Square pixels of focal length `focal_px`, the principal point at the centre.
+    pub fn centred(width: u32, height: u32, focal_px: f64) -> Camera {
+        Camera {
+            fx: focal_px,
+            fy: focal_px,
             cx: width as f64 / 2.0,
             cy: height as f64 / 2.0,
             width,
             height,
             mount_height_m: None,
             pitch_deg: None,
-        })
+        }
     }
 
     /// Reads a camera TOML file, or a KITTI calibration file (its `P2:` row).

@@ -60,6 +60,9 @@ pub enum Error {
     #[error("{path}: {reason}")]
     ModelFile { path: PathBuf, reason: String },
 
+    #[error("vision-language model at {url}: {reason}")]
+    Vlm { url: String, reason: String },
+
     #[error("invalid argument: {0}")]
     InvalidArgument(String),
 }

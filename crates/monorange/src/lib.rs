@@ -19,6 +19,7 @@
 pub mod assets;
 pub mod backend;
 pub mod camera;
+pub mod describe;
 pub mod detect;
 pub mod distance;
 pub mod engine;

@@ -1,6 +1,7 @@
 //! The frame loop: source -> detector -> distance -> sinks.
 
-use crate::camera::CameraModel;
+use crate::camera::{Camera, CameraModel};
+use crate::detect::Detection;
 use crate::detect::Detector;
 use crate::distance::DistanceEstimator;
 use crate::error::{Error, Result};
@@ -22,6 +23,18 @@ pub struct RunStats {
     pub objects: u64,
     pub objects_with_distance: u64,
     pub source_errors: u64,
+}
+
+/// Gives each detection its distance.
+pub fn measure(detections: Vec<Detection>, estimator: &dyn DistanceEstimator, camera: &Camera) -> Vec<MeasuredObject> {
+    detections
+        .into_iter()
+        .map(|detection| MeasuredObject {
+            distance: estimator.estimate(&detection, camera),
+            detection,
+            track: None,
+        })
+        .collect()
 }
 
 /// Wires the stages together. The library depends only on the stage traits; the
@@ -52,17 +65,7 @@ impl Pipeline {
     pub fn process(&mut self, frame: &Frame) -> Result<FrameResult> {
         let camera = self.camera.for_frame(frame.width(), frame.height())?;
         let detections = self.detector.detect(frame)?;
-        let objects = detections
-            .into_iter()
-            .map(|detection| {
-                let distance = self.estimator.estimate(&detection, &camera);
-                MeasuredObject {
-                    detection,
-                    distance,
-                    track: None,
-                }
-            })
-            .collect();
+        let objects = measure(detections, self.estimator.as_ref(), &camera);
         Ok(FrameResult {
             objects,
             ..Default::default()
@@ -112,13 +115,6 @@ impl Pipeline {
 
     /// Closes every sink; the first error wins.
     pub fn finish(&mut self) -> Result<()> {
-        let mut first = Ok(());
-        for sink in &mut self.sinks {
-            let r = sink.finish();
-            if first.is_ok() {
-                first = r;
-            }
-        }
-        first
+        crate::sink::finish_all(&mut self.sinks)
     }
 }

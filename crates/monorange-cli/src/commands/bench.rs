@@ -10,10 +10,10 @@ use anyhow::Context;
 use clap::Args;
 use monorange::backend::Precision;
 use monorange::camera::{CameraModel, DEFAULT_HFOV_DEG};
-use monorange::distance::{estimator_from_spec, ClassSizes, DEFAULT_ESTIMATOR};
+use monorange::distance::{estimator_from_spec, ClassSizes, DistanceEstimator, DEFAULT_ESTIMATOR};
 use monorange::engine::{Engine, LatencyHistogram, LatencySummary, StageSummary};
 use monorange::pipeline::Event;
-use monorange::sink::{JsonLines, VideoEncoder};
+use monorange::sink::{JsonLines, Sink, VideoEncoder};
 use monorange::source::{FrameSource, VideoSource};
 use monorange::{assets, Detector, DetectorConfig, Pipeline};
 use serde::Serialize;
@@ -262,6 +262,22 @@ fn limited(video: &std::path::Path, frames: u64) -> anyhow::Result<Limited> {
     })
 }
 
+type BenchStages = (Box<dyn DistanceEstimator>, CameraModel, [Box<dyn Sink + Send>; 2]);
+
+/// What both pipeline runs share: the default estimator, a field-of-view camera, and
+/// the sinks of `run --out VIDEO --json FILE` writing into `dir`.
+fn bench_stages(dir: &std::path::Path) -> anyhow::Result<BenchStages> {
+    let estimator = estimator_from_spec(DEFAULT_ESTIMATOR, &ClassSizes::default())?;
+    let camera = CameraModel::FieldOfView {
+        hfov_deg: DEFAULT_HFOV_DEG,
+    };
+    let sinks: [Box<dyn Sink + Send>; 2] = [
+        Box::new(VideoEncoder::to_file(&dir.join("bench.mp4"))),
+        Box::new(JsonLines::create(&dir.join("bench.jsonl"))?),
+    ];
+    Ok((estimator, camera, sinks))
+}
+
 /// The whole pipeline, as `run --out VIDEO --json FILE` does it: decode, detect,
 /// measure, draw, encode and write JSON.
 fn run_pipeline(
@@ -272,13 +288,10 @@ fn run_pipeline(
     precision: &str,
 ) -> anyhow::Result<PipelineResult> {
     let out = tempfile::tempdir()?;
-    let estimator = estimator_from_spec(DEFAULT_ESTIMATOR, &ClassSizes::default())?;
-    let camera = CameraModel::FieldOfView {
-        hfov_deg: DEFAULT_HFOV_DEG,
-    };
+    let (estimator, camera, [video_sink, json_sink]) = bench_stages(out.path())?;
     let mut engine = Engine::new(detector, estimator, camera)
-        .with_sink(Box::new(VideoEncoder::to_file(&out.path().join("bench.mp4"))))
-        .with_sink(Box::new(JsonLines::create(&out.path().join("bench.jsonl"))?));
+        .with_sink(video_sink)
+        .with_sink(json_sink);
     let mut rss_300 = None;
     let mut frames = 0u64;
     let mut on_event = |e: Event| {
@@ -323,13 +336,10 @@ fn run_sequential(
     precision: &str,
 ) -> anyhow::Result<PipelineResult> {
     let out = tempfile::tempdir()?;
-    let estimator = estimator_from_spec(DEFAULT_ESTIMATOR, &ClassSizes::default())?;
-    let camera = CameraModel::FieldOfView {
-        hfov_deg: DEFAULT_HFOV_DEG,
-    };
+    let (estimator, camera, [video_sink, json_sink]) = bench_stages(out.path())?;
     let mut pipeline = Pipeline::new(detector, estimator, camera)
-        .with_sink(Box::new(VideoEncoder::to_file(&out.path().join("bench.mp4"))))
-        .with_sink(Box::new(JsonLines::create(&out.path().join("bench.jsonl"))?));
+        .with_sink(video_sink)
+        .with_sink(json_sink);
     let mut source = limited(video, args.frames)?;
     let started = Instant::now();
     let stats = pipeline.run(&mut source, &mut |_| {})?;

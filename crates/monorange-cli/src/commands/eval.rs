@@ -17,6 +17,7 @@ use monorange::{Detector, DetectorConfig, FrameSource};
 use serde::Serialize;
 
 use super::detector::{load_detector, parse_precision};
+use super::runtime_args::RuntimeArgs;
 use super::{load_dataset, parse_fold, select_fold};
 
 #[derive(Args, Debug)]
@@ -35,15 +36,9 @@ pub struct EvalArgs {
     /// that `monorange fit --fold 0/5` left out.
     #[arg(long, value_name = "K/N")]
     pub fold: Option<String>,
-    /// Detector model for photo folders (ONNX). Default: the installed yolov12n.onnx.
-    #[arg(long)]
-    pub model: Option<PathBuf>,
-    /// Inference runtime for photo folders: auto, openvino, onnxruntime.
-    #[arg(long)]
-    pub backend: Option<String>,
-    /// Inference precision on OpenVINO: auto, f32, bf16.
-    #[arg(long)]
-    pub precision: Option<String>,
+    /// The detector, for photo folders.
+    #[command(flatten)]
+    pub runtime: RuntimeArgs,
     /// Minimum detection score for photo folders.
     #[arg(long, default_value_t = 0.25)]
     pub conf: f32,
@@ -163,9 +158,9 @@ fn eval_photos(
         ..DetectorConfig::default()
     };
     let mut detector = load_detector(
-        args.model.as_deref(),
-        args.backend.as_deref(),
-        parse_precision(args.precision.as_deref())?,
+        args.runtime.model.as_deref(),
+        args.runtime.backend.as_deref(),
+        parse_precision(args.runtime.precision.as_deref())?,
         0,
         config,
     )?;

@@ -1,10 +1,13 @@
 pub mod bench;
 pub mod calibrate;
+pub mod describe;
 pub mod detector;
 pub mod eval;
 pub mod fit;
 pub mod precision;
 pub mod run;
+pub mod runtime_args;
+pub mod vlm_args;
 
 use std::path::Path;
 

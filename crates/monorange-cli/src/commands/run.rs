@@ -8,6 +8,7 @@ use anyhow::bail;
 use clap::Args;
 
 use monorange::camera::{CameraModel, DEFAULT_HFOV_DEG};
+use monorange::describe::worker::DescribeStage;
 use monorange::distance::{estimator_from_spec, ClassSizes, DEFAULT_ESTIMATOR};
 use monorange::engine::Engine;
 use monorange::pipeline::Event;
@@ -16,6 +17,8 @@ use monorange::track::{ByteTracker, EgoSpeed, TrackerConfig, TrackingStage, Warn
 use monorange::{Camera, DetectorConfig, Input};
 
 use super::detector::{load_detector, parse_precision};
+use super::runtime_args::RuntimeArgs;
+use super::vlm_args::VlmArgs;
 use crate::config::RunConfig;
 use crate::progress::frame_bar;
 
@@ -33,16 +36,8 @@ pub struct RunArgs {
     /// Write one JSON object per frame to this file, or `-` for standard output.
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Detector model (ONNX). Default: yolov12n.onnx installed by scripts/setup.
-    #[arg(long)]
-    pub model: Option<PathBuf>,
-    /// Inference runtime: auto (OpenVINO when installed, else ONNX Runtime), openvino,
-    /// onnxruntime, cuda or tensorrt (ONNX Runtime GPU builds; see the README).
-    #[arg(long)]
-    pub backend: Option<String>,
-    /// Inference precision on OpenVINO: auto (bf16 where the CPU has it), f32, bf16.
-    #[arg(long)]
-    pub precision: Option<String>,
+    #[command(flatten)]
+    pub runtime: RuntimeArgs,
     /// Camera TOML file, or a KITTI calibration file (its P2 row is used).
     #[arg(long)]
     pub camera: Option<PathBuf>,
@@ -90,6 +85,13 @@ pub struct RunArgs {
     /// Our own speed per frame: a CSV with ts_ms and speed_mps (or speed_kmh) columns.
     #[arg(long, value_name = "CSV", conflicts_with = "ego_speed_kmh")]
     pub ego_speed_csv: Option<PathBuf>,
+    /// Attach a scene description to the JSON of a frame every this many seconds of
+    /// video: the template narrator's at once, and with --vlm the model's when it
+    /// answers (computed off the frame loop, so a slow model never slows detection).
+    #[arg(long, value_name = "SECONDS")]
+    pub describe_every: Option<f64>,
+    #[command(flatten)]
+    pub vlm: VlmArgs,
     /// Play video files in real time, like a camera: frames the pipeline cannot keep up
     /// with are dropped and counted (how the live path is tested without a camera).
     #[arg(long)]
@@ -108,9 +110,9 @@ pub struct RunArgs {
 impl RunArgs {
     fn flag_config(&self) -> RunConfig {
         RunConfig {
-            model: self.model.clone(),
-            backend: self.backend.clone(),
-            precision: self.precision.clone(),
+            model: self.runtime.model.clone(),
+            backend: self.runtime.backend.clone(),
+            precision: self.runtime.precision.clone(),
             camera: self.camera.clone(),
             hfov_deg: self.hfov,
             estimator: self.estimator.clone(),
@@ -134,14 +136,14 @@ fn is_video_path(path: &Path) -> bool {
         .is_some_and(|e| VIDEO_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
 }
 
-fn check_unit_interval(name: &str, v: Option<f64>) -> anyhow::Result<()> {
+pub(crate) fn check_unit_interval(name: &str, v: Option<f64>) -> anyhow::Result<()> {
     match v {
         Some(x) if !(0.0..=1.0).contains(&x) => bail!("--{name} {x} is outside 0..1"),
         _ => Ok(()),
     }
 }
 
-fn camera_model(cfg: &RunConfig) -> anyhow::Result<CameraModel> {
+pub(crate) fn camera_model(cfg: &RunConfig) -> anyhow::Result<CameraModel> {
     Ok(match (&cfg.camera, cfg.hfov_deg) {
         (Some(path), _) => CameraModel::Calibrated(Camera::from_file(path)?),
         (None, Some(hfov_deg)) => {
@@ -155,7 +157,7 @@ fn camera_model(cfg: &RunConfig) -> anyhow::Result<CameraModel> {
     })
 }
 
-fn detector_config(cfg: &RunConfig) -> DetectorConfig {
+pub(crate) fn detector_config(cfg: &RunConfig) -> DetectorConfig {
     let defaults = DetectorConfig::default();
     DetectorConfig {
         conf: cfg.conf.map_or(defaults.conf, |v| v as f32),
@@ -248,6 +250,16 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     )?;
 
     let mut engine = Engine::new(detector, estimator, camera);
+    if let Some(every) = args.describe_every {
+        if !(every.is_finite() && every >= 0.0) {
+            bail!("--describe-every {every} must be zero or more seconds");
+        }
+        let ego = args.ego_speed_kmh.map(|k| k / 3.6);
+        let stage = DescribeStage::new(every, args.vlm.client()?, args.vlm.template()?).with_ego_speed(ego);
+        engine = engine.with_descriptions(stage);
+    } else if args.vlm.vlm.is_some() {
+        bail!("--vlm needs --describe-every SECONDS in run (or use monorange describe IMAGE)");
+    }
     if args.track {
         let shown = detector_config(&cfg).conf;
         engine = engine.with_tracking(tracking_stage(&args)?.with_min_untracked_score(shown));

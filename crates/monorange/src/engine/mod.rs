@@ -26,12 +26,13 @@ use serde::Serialize;
 pub use latency::{LatencyHistogram, LatencySummary};
 
 use crate::camera::CameraModel;
+use crate::describe::worker::DescribeStage;
 use crate::detect::letterbox::{LetterboxTransform, Letterboxer};
 use crate::detect::Detection;
 use crate::distance::DistanceEstimator;
 use crate::error::{Error, Result};
-use crate::pipeline::{Event, RunStats};
-use crate::sink::{FrameResult, MeasuredObject, Sink};
+use crate::pipeline::{measure, Event, RunStats};
+use crate::sink::{FrameResult, Sink};
 use crate::source::{Frame, FrameSource, RgbImage};
 use crate::track::TrackingStage;
 
@@ -110,6 +111,7 @@ pub struct Engine<D: StagedDetector> {
     sinks: Vec<Box<dyn Sink + Send>>,
     queue_depth: usize,
     tracking: Option<TrackingStage>,
+    describing: Option<DescribeStage>,
 }
 
 impl<D: StagedDetector> Engine<D> {
@@ -121,7 +123,14 @@ impl<D: StagedDetector> Engine<D> {
             sinks: Vec::new(),
             queue_depth: DEFAULT_QUEUE_DEPTH,
             tracking: None,
+            describing: None,
         }
+    }
+
+    /// Describes some frames (template at once, a model off the loop).
+    pub fn with_descriptions(mut self, describing: DescribeStage) -> Self {
+        self.describing = Some(describing);
+        self
     }
 
     /// Tracks objects across frames (in the inference stage, in frame order).
@@ -184,14 +193,7 @@ impl<D: StagedDetector> Engine<D> {
 
     /// Closes every sink; the first error wins.
     pub fn finish(&mut self) -> Result<()> {
-        let mut first = Ok(());
-        for sink in &mut self.sinks {
-            let r = sink.finish();
-            if first.is_ok() {
-                first = r;
-            }
-        }
-        first
+        crate::sink::finish_all(&mut self.sinks)
     }
 
     /// Inference, post-processing and distance, on the calling thread.
@@ -216,17 +218,7 @@ impl<D: StagedDetector> Engine<D> {
             let t0 = Instant::now();
             let detections = self.detector.detect_prepared(&p.input, &p.transform)?;
             let t1 = Instant::now();
-            let objects: Vec<MeasuredObject> = detections
-                .into_iter()
-                .map(|detection| {
-                    let distance = self.estimator.estimate(&detection, &camera);
-                    MeasuredObject {
-                        detection,
-                        distance,
-                        track: None,
-                    }
-                })
-                .collect();
+            let objects = measure(detections, self.estimator.as_ref(), &camera);
             stats.stages.inference.record(t1 - t0);
             stats.stages.postprocess.record(t1.elapsed());
             // The pool is sized for every buffer in flight; a full pool just frees it.
@@ -237,6 +229,9 @@ impl<D: StagedDetector> Engine<D> {
             };
             if let Some(tracking) = self.tracking.as_mut() {
                 tracking.apply(p.frame.ts_ms / 1000.0, &camera, &mut result);
+            }
+            if let Some(describing) = self.describing.as_mut() {
+                describing.apply(&p.frame, &camera, &mut result);
             }
             stats.run.frames += 1;
             stats.run.objects += result.objects.len() as u64;

@@ -95,16 +95,7 @@ pub fn camera_with_focal(width: u32, height: u32, focal_px: f64) -> Result<Camer
             "focal length {focal_px} px is not positive"
         )));
     }
-    Ok(Camera {
-        fx: focal_px,
-        fy: focal_px,
-        cx: width as f64 / 2.0,
-        cy: height as f64 / 2.0,
-        width,
-        height,
-        mount_height_m: None,
-        pitch_deg: None,
-    })
+    Ok(Camera::centred(width, height, focal_px))
 }
 
 /// Lens and sensor as a maker states them.

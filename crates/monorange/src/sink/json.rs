@@ -40,6 +40,14 @@ pub struct FrameRecord {
     pub objects: Vec<ObjectRecord>,
     pub warnings: Vec<crate::track::Warning>,
     pub description: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub description_source: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub description_of_frame: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub description_note: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub unverified_distances: Option<Vec<String>>,
 }
 
 fn round(v: f64, decimals: i32) -> f64 {
@@ -78,7 +86,11 @@ impl FrameRecord {
             height: frame.height(),
             objects,
             warnings: result.warnings.clone(),
-            description: result.description.clone(),
+            description: result.description.as_ref().map(|d| d.text.clone()),
+            description_source: result.description.as_ref().map(|d| d.source.clone()),
+            description_of_frame: result.description.as_ref().map(|d| d.of_frame),
+            description_note: result.description.as_ref().and_then(|d| d.note.clone()),
+            unverified_distances: result.description.as_ref().map(|d| d.unverified_distances.clone()),
         }
     }
 }

@@ -32,7 +32,33 @@ pub struct MeasuredObject {
 pub struct FrameResult {
     pub objects: Vec<MeasuredObject>,
     pub warnings: Vec<crate::track::Warning>,
-    pub description: Option<String>,
+    pub description: Option<FrameDescription>,
+}
+
+/// Finishes every sink, even after one fails; the first error wins.
+pub fn finish_all(sinks: &mut [Box<dyn Sink + Send>]) -> crate::error::Result<()> {
+    let mut first = Ok(());
+    for sink in sinks {
+        let r = sink.finish();
+        if first.is_ok() {
+            first = r;
+        }
+    }
+    first
+}
+
+/// A scene description attached to a frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameDescription {
+    pub text: String,
+    /// `template` or `vlm`.
+    pub source: String,
+    /// The frame it describes (a model's reply arrives some frames later).
+    pub of_frame: u64,
+    /// Why the template stood in, or what the model is doing.
+    pub note: Option<String>,
+    /// Distances in the model's text that match no measured object.
+    pub unverified_distances: Vec<String>,
 }
 
 /// Receives each frame with its result, in order.

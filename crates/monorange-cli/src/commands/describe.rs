@@ -1,0 +1,195 @@
+//! `monorange describe`: a distance-aware description of one photo, from the template
+//! narrator or a vision-language model, with `--compare` for the model's description
+//! without and with the measured distances.
+
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::Args;
+use monorange::describe::prompt::{render, PLAIN_TEMPLATE};
+use monorange::describe::{check_distances, jpeg, narrate, Scene, StatedDistance, VlmClient};
+use monorange::distance::{estimator_from_spec, ClassSizes, DEFAULT_ESTIMATOR};
+use monorange::source::ImageFiles;
+use monorange::{Detector, FrameSource, Pipeline};
+use serde_json::json;
+
+use super::detector::{load_detector, parse_precision};
+use super::run::{camera_model, check_unit_interval, detector_config};
+use super::runtime_args::RuntimeArgs;
+use super::vlm_args::VlmArgs;
+use crate::config::RunConfig;
+
+#[derive(Args, Debug)]
+pub struct DescribeArgs {
+    /// The photo to describe.
+    pub image: PathBuf,
+    #[command(flatten)]
+    pub vlm: VlmArgs,
+    /// Ask the model twice, without the distances and with them, and print both.
+    #[arg(long, requires = "vlm")]
+    pub compare: bool,
+    /// Our own speed in km/h, for the following-distance advice.
+    #[arg(long, value_name = "KMH")]
+    pub ego_speed_kmh: Option<f64>,
+    /// Stream the model's reply as it is written [default: when printing to a terminal].
+    #[arg(long)]
+    pub stream: bool,
+    /// Print the scene, the prompt and the reply as JSON.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub runtime: RuntimeArgs,
+    /// Camera TOML file, or a KITTI calibration file.
+    #[arg(long)]
+    pub camera: Option<PathBuf>,
+    /// Horizontal field of view in degrees, when there is no camera file.
+    #[arg(long, value_name = "DEG")]
+    pub hfov: Option<f64>,
+    /// Distance estimator name or model file.
+    #[arg(long, value_name = "NAME|FILE")]
+    pub estimator: Option<String>,
+    /// Comma-separated classes to detect, or `all`.
+    #[arg(long, value_name = "LIST")]
+    pub classes: Option<String>,
+    /// Minimum detection score [default: 0.25].
+    #[arg(long, value_name = "F")]
+    pub conf: Option<f64>,
+}
+
+struct Asked {
+    prompt: String,
+    reply: String,
+    stated: Vec<StatedDistance>,
+}
+
+fn ask(client: &VlmClient, prompt: String, jpeg: &[u8], scene: &Scene, stream: bool) -> anyhow::Result<Asked> {
+    let reply = if stream {
+        let mut out = std::io::stdout();
+        let text = client.describe_streaming(&prompt, jpeg, &mut |piece| {
+            let _ = out.write_all(piece.as_bytes());
+            let _ = out.flush();
+        })?;
+        println!();
+        text
+    } else {
+        client.describe(&prompt, jpeg)?
+    };
+    let stated = check_distances(&reply, scene);
+    Ok(Asked { prompt, reply, stated })
+}
+
+fn report_unverified(asked: &Asked) {
+    let invented: Vec<&str> = asked
+        .stated
+        .iter()
+        .filter(|d| !d.matches_measurement)
+        .map(|d| d.text.as_str())
+        .collect();
+    if !invented.is_empty() {
+        println!(
+            "(not measured: {} — the model stated distances no detected object has)",
+            invented.join(", ")
+        );
+    }
+}
+
+pub fn describe(args: DescribeArgs) -> anyhow::Result<ExitCode> {
+    let cfg = RunConfig {
+        model: args.runtime.model.clone(),
+        backend: args.runtime.backend.clone(),
+        precision: args.runtime.precision.clone(),
+        camera: args.camera.clone(),
+        hfov_deg: args.hfov,
+        estimator: args.estimator.clone(),
+        classes: args.classes.as_ref().map(|c| {
+            c.split(',')
+                .map(|s| s.trim().to_string())
+                .filter(|s| !s.is_empty())
+                .collect()
+        }),
+        conf: args.conf,
+        ..RunConfig::default()
+    };
+    check_unit_interval("conf", cfg.conf)?;
+    let client = args.vlm.client()?;
+    let template = args.vlm.template()?;
+    let frame = ImageFiles::new(vec![args.image.clone()])
+        .next_frame()?
+        .with_context(|| format!("{}: no image", args.image.display()))?;
+    let camera = camera_model(&cfg)?;
+    let estimator = estimator_from_spec(
+        cfg.estimator.as_deref().unwrap_or(DEFAULT_ESTIMATOR),
+        &ClassSizes::default(),
+    )?;
+    let detector = load_detector(
+        cfg.model.as_deref(),
+        cfg.backend.as_deref(),
+        parse_precision(cfg.precision.as_deref())?,
+        0,
+        detector_config(&cfg),
+    )?;
+    let mut pipeline = Pipeline::new(
+        Box::new(detector) as Box<dyn Detector + Send>,
+        estimator,
+        camera.clone(),
+    );
+    let result = pipeline.process(&frame)?;
+    let cam = camera.for_frame(frame.width(), frame.height())?;
+    let ego = args.ego_speed_kmh.map(|k| k / 3.6);
+    let scene = Scene::from_result(&result, &cam, ego);
+    let narration = narrate(&scene);
+
+    let Some(client) = client else {
+        if args.json {
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&json!({"scene": scene, "description": narration, "source": "template"}))?
+            );
+        } else {
+            println!("{narration}");
+        }
+        return Ok(ExitCode::SUCCESS);
+    };
+    let image = jpeg(&frame.image, 85)?;
+    let stream = !args.json && (args.stream || std::io::stdout().is_terminal());
+    let plain = if args.compare {
+        if !args.json {
+            println!("Without the distances:");
+        }
+        let a = ask(&client, PLAIN_TEMPLATE.to_string(), &image, &scene, stream)?;
+        if !args.json {
+            if !stream {
+                println!("{}", a.reply);
+            }
+            report_unverified(&a);
+            println!("\nWith the measured distances:");
+        }
+        Some(a)
+    } else {
+        None
+    };
+    let with = ask(&client, render(&template, &scene), &image, &scene, stream)?;
+    if args.json {
+        let asked = |a: &Asked| {
+            json!({
+                "prompt": a.prompt,
+                "reply": a.reply,
+                "stated_distances": a.stated,
+                "unverified_distances": a.stated.iter().filter(|d| !d.matches_measurement).map(|d| &d.text).collect::<Vec<_>>(),
+            })
+        };
+        let mut out = json!({"scene": scene, "template_description": narration, "vlm": asked(&with)});
+        if let Some(p) = &plain {
+            out["vlm_without_distances"] = asked(p);
+        }
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        if !stream {
+            println!("{}", with.reply);
+        }
+        report_unverified(&with);
+    }
+    Ok(ExitCode::SUCCESS)
+}

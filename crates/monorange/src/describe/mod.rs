@@ -1,0 +1,28 @@
+//! Scene descriptions with the measured distances: the template narrator (default,
+//! no model needed) and vision-language models over HTTP (the second seed paper's
+//! LLaVA, through Ollama or an OpenAI-compatible server), with a check that the
+//! model's distances are ones that were measured.
+
+pub mod check;
+pub mod narrator;
+pub mod prompt;
+pub mod scene;
+pub mod vlm;
+pub mod worker;
+
+pub use check::{check_distances, StatedDistance};
+pub use narrator::narrate;
+pub use scene::{Scene, SceneObject};
+pub use vlm::{VlmClient, VlmConfig, WireFormat};
+
+use crate::error::{Error, Result};
+use crate::source::RgbImage;
+
+/// A frame as JPEG, for the model.
+pub fn jpeg(image: &RgbImage, quality: u8) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, quality)
+        .encode_image(image)
+        .map_err(|e| Error::InvalidArgument(format!("cannot encode the frame as JPEG: {e}")))?;
+    Ok(out)
+}

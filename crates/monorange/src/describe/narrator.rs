@@ -1,0 +1,164 @@
+//! The template narrator: a deterministic English description of a scene, short
+//! enough to be spoken. It names how many of what, where and how far each object is
+//! (every measured distance exactly once), what is closing fast, and the
+//! following-distance advice of the two-second rule.
+
+use super::scene::{Scene, SceneObject};
+
+/// Closing faster than this with a TTC under `URGENT_TTC_S` is "closing fast".
+const URGENT_TTC_S: f64 = 4.0;
+/// Seconds of the following-distance rule.
+const SAFE_HEADWAY_S: f64 = 2.0;
+
+fn plural(class: &str, n: usize) -> String {
+    let word = match class {
+        "person" if n != 1 => "people".to_string(),
+        "bus" if n != 1 => "buses".to_string(),
+        c if n != 1 => format!("{c}s"),
+        c => c.to_string(),
+    };
+    format!("{n} {word}")
+}
+
+fn article(class: &str) -> &'static str {
+    if class.starts_with(['a', 'e', 'i', 'o', 'u']) {
+        "an"
+    } else {
+        "a"
+    }
+}
+
+fn place(o: &SceneObject) -> String {
+    match (o.in_path, o.side) {
+        (Some(true), _) => "in our lane".to_string(),
+        (_, "centre") => "ahead".to_string(),
+        (_, side) => format!("on the {side}"),
+    }
+}
+
+/// `8.3 m`; one decimal under 20 m, whole metres beyond (the uncertainty is larger).
+pub fn metres(d: f64) -> String {
+    if d < 20.0 {
+        format!("{d:.1} m")
+    } else {
+        format!("{d:.0} m")
+    }
+}
+
+/// Joins `a, b and c`.
+fn and_list(items: &[String]) -> String {
+    match items {
+        [] => String::new(),
+        [one] => one.clone(),
+        [init @ .., last] => format!("{} and {last}", init.join(", ")),
+    }
+}
+
+/// The description of a scene.
+pub fn narrate(scene: &Scene) -> String {
+    if scene.objects.is_empty() {
+        return "No vehicles or people in view.".to_string();
+    }
+    let mut counts: Vec<(String, usize)> = Vec::new();
+    for o in &scene.objects {
+        match counts.iter_mut().find(|(c, _)| *c == o.class) {
+            Some((_, n)) => *n += 1,
+            None => counts.push((o.class.clone(), 1)),
+        }
+    }
+    let summary: Vec<String> = counts.iter().map(|(c, n)| plural(c, *n)).collect();
+    let mut sentences = vec![format!("{} in view.", capitalise(&and_list(&summary)))];
+
+    let measured: Vec<&SceneObject> = scene.objects.iter().filter(|o| o.distance_m.is_some()).collect();
+    for (k, o) in measured.iter().enumerate() {
+        let d = metres(o.distance_m.unwrap_or_default());
+        let lead = if k == 0 { "Nearest is" } else { "Then" };
+        let mut s = format!("{lead} {} {} {}, about {d} away", article(&o.class), o.class, place(o));
+        if let Some(ttc) = o.ttc_s.filter(|t| *t < URGENT_TTC_S) {
+            s.push_str(&format!(", closing fast: {ttc:.1} s to collision"));
+        }
+        s.push('.');
+        sentences.push(s);
+    }
+    let unmeasured = scene.objects.len() - measured.len();
+    if unmeasured > 0 {
+        sentences.push(format!(
+            "{} without a distance.",
+            capitalise(&plural("object", unmeasured))
+        ));
+    }
+    let lead = measured.iter().find(|o| o.in_path == Some(true));
+    if lead.is_none() && !measured.is_empty() {
+        sentences.push("Nothing is in our lane ahead.".to_string());
+    }
+    if let Some(lead) = lead {
+        let d = lead.distance_m.unwrap_or_default();
+        sentences.push(match scene.ego_speed_mps.filter(|v| *v > 1.0) {
+            Some(v) => {
+                let safe = v * SAFE_HEADWAY_S;
+                let headway = d / v;
+                if headway < SAFE_HEADWAY_S {
+                    format!(
+                        "At {:.0} km/h that is {headway:.1} s behind: drop back to at least {safe:.0} m.",
+                        v * 3.6
+                    )
+                } else {
+                    format!("At {:.0} km/h that is {headway:.1} s behind: a safe gap.", v * 3.6)
+                }
+            }
+            None => "Keep at least two seconds behind the vehicle ahead.".to_string(),
+        });
+    }
+    sentences.join(" ")
+}
+
+fn capitalise(s: &str) -> String {
+    let mut c = s.chars();
+    match c.next() {
+        Some(f) => f.to_uppercase().collect::<String>() + c.as_str(),
+        None => String::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn object(class: &str, side: &'static str, d: Option<f64>, in_path: Option<bool>, ttc: Option<f64>) -> SceneObject {
+        SceneObject {
+            class: class.into(),
+            track_id: None,
+            side,
+            range: "mid",
+            distance_m: d,
+            sigma_m: None,
+            in_path,
+            closing_speed_mps: None,
+            ttc_s: ttc,
+            bbox: [0.0; 4],
+        }
+    }
+
+    #[test]
+    fn counts_places_distances_and_advice() {
+        let scene = Scene {
+            width: 1280,
+            height: 720,
+            objects: vec![
+                object("car", "centre", Some(8.34), Some(true), Some(2.1)),
+                object("person", "left", Some(14.0), Some(false), None),
+                object("car", "right", Some(31.6), None, None),
+                object("truck", "right", None, None, None),
+            ],
+            ego_speed_mps: Some(20.0),
+        };
+        assert_eq!(
+            narrate(&scene),
+            "2 cars, 1 person and 1 truck in view. Nearest is a car in our lane, about 8.3 m away, \
+             closing fast: 2.1 s to collision. Then a person on the left, about 14.0 m away. Then a car \
+             on the right, about 32 m away. 1 object without a distance. At 72 km/h that is 0.4 s \
+             behind: drop back to at least 40 m."
+        );
+        assert_eq!(narrate(&Scene::default()), "No vehicles or people in view.");
+    }
+}

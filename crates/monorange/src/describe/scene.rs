@@ -1,0 +1,95 @@
+//! What a frame yields, in the words a description needs: each object's class, where
+//! it is in the image (left / centre / right, near / far, in our path or not), its
+//! distance with the uncertainty, and its motion when tracked.
+
+use serde::Serialize;
+
+use crate::camera::Camera;
+use crate::sink::FrameResult;
+use crate::track::WarningConfig;
+
+/// Distances under this are "near", over `FAR_M` "far", metres.
+const NEAR_M: f64 = 10.0;
+const FAR_M: f64 = 30.0;
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SceneObject {
+    pub class: String,
+    pub track_id: Option<u64>,
+    /// `left`, `centre` or `right` of the image.
+    pub side: &'static str,
+    /// `near`, `mid` or `far`; `unknown` without a distance.
+    pub range: &'static str,
+    pub distance_m: Option<f64>,
+    pub sigma_m: Option<f64>,
+    pub in_path: Option<bool>,
+    pub closing_speed_mps: Option<f64>,
+    pub ttc_s: Option<f64>,
+    #[serde(rename = "box")]
+    pub bbox: [f32; 4],
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Scene {
+    pub width: u32,
+    pub height: u32,
+    /// Nearest first; objects without a distance last.
+    pub objects: Vec<SceneObject>,
+    /// Our own speed, when known, for the following-distance advice.
+    pub ego_speed_mps: Option<f64>,
+}
+
+impl Scene {
+    pub fn from_result(result: &FrameResult, camera: &Camera, ego_speed_mps: Option<f64>) -> Scene {
+        let mut objects: Vec<SceneObject> = result
+            .objects
+            .iter()
+            .map(|o| {
+                let d = &o.detection;
+                let x = d.bbox.center_x() as f64 / camera.width.max(1) as f64;
+                let side = if x < 1.0 / 3.0 {
+                    "left"
+                } else if x > 2.0 / 3.0 {
+                    "right"
+                } else {
+                    "centre"
+                };
+                let distance_m = o.distance.as_ref().map(|x| x.meters);
+                let range = match distance_m {
+                    None => "unknown",
+                    Some(m) if m < NEAR_M => "near",
+                    Some(m) if m > FAR_M => "far",
+                    Some(_) => "mid",
+                };
+                SceneObject {
+                    class: d.class_name.to_string(),
+                    track_id: o.track.as_ref().map(|t| t.id.0),
+                    side,
+                    range,
+                    distance_m,
+                    sigma_m: o.distance.as_ref().and_then(|x| x.sigma_m),
+                    // Tracking decides; without it, the same lane test on this frame.
+                    in_path: o
+                        .track
+                        .as_ref()
+                        .map(|t| t.in_path)
+                        .or_else(|| distance_m.map(|m| WarningConfig::default().in_path(&d.bbox, camera, m))),
+                    closing_speed_mps: o.track.as_ref().and_then(|t| t.closing_speed_mps),
+                    ttc_s: o.track.as_ref().and_then(|t| t.ttc_s),
+                    bbox: d.bbox.as_array(),
+                }
+            })
+            .collect();
+        objects.sort_by(|a, b| {
+            a.distance_m
+                .unwrap_or(f64::INFINITY)
+                .total_cmp(&b.distance_m.unwrap_or(f64::INFINITY))
+        });
+        Scene {
+            width: camera.width,
+            height: camera.height,
+            objects,
+            ego_speed_mps,
+        }
+    }
+}

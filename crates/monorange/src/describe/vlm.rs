@@ -1,0 +1,294 @@
+//! Vision-language models over HTTP, in the two wire formats local servers speak:
+//!
+//! - **Ollama** `POST {base}/api/chat` with the image base64 in `messages[].images`;
+//!   streaming replies are JSON lines with `message.content` pieces.
+//! - **OpenAI-compatible** `POST {base}/v1/chat/completions` (llama.cpp server, vLLM,
+//!   LM Studio, hosted services) with the image as an `image_url` data URI; streaming
+//!   replies are server-sent events `data: {...}` with `choices[0].delta.content`,
+//!   ending in `data: [DONE]`. A base URL that already ends in `/v1` is used as is.
+//!
+//! Plain HTTP only (local servers); the API key comes from an environment variable,
+//! never a flag. Connection failures, timeouts and 5xx answers are retried a bounded
+//! number of times; other failures are reported at once.
+
+use std::io::{BufRead, BufReader};
+use std::time::Duration;
+
+use base64::Engine as _;
+use serde_json::{json, Value};
+
+use crate::error::{Error, Result};
+
+/// The environment variable holding the API key, sent as `Authorization: Bearer`.
+pub const API_KEY_ENV: &str = "MONORANGE_VLM_API_KEY";
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WireFormat {
+    Ollama,
+    OpenAi,
+}
+
+impl WireFormat {
+    pub fn parse(text: &str) -> Option<WireFormat> {
+        match text {
+            "ollama" => Some(WireFormat::Ollama),
+            "openai" => Some(WireFormat::OpenAi),
+            _ => None,
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct VlmConfig {
+    /// Server base URL, such as `http://localhost:11434`.
+    pub base_url: String,
+    pub api: WireFormat,
+    pub model: String,
+    /// Whole-request limit, including the model's thinking time.
+    pub timeout: Duration,
+    /// Extra attempts after a connection failure, timeout or 5xx answer.
+    pub retries: u32,
+    pub api_key: Option<String>,
+}
+
+impl VlmConfig {
+    pub fn new(base_url: &str, api: WireFormat, model: &str) -> Self {
+        VlmConfig {
+            base_url: base_url.trim_end_matches('/').to_string(),
+            api,
+            model: model.to_string(),
+            timeout: Duration::from_secs(60),
+            retries: 2,
+            api_key: std::env::var(API_KEY_ENV).ok().filter(|k| !k.is_empty()),
+        }
+    }
+
+    /// The endpoint of the chat call.
+    pub fn endpoint(&self) -> String {
+        match self.api {
+            WireFormat::Ollama => format!("{}/api/chat", self.base_url),
+            WireFormat::OpenAi if self.base_url.ends_with("/v1") => format!("{}/chat/completions", self.base_url),
+            WireFormat::OpenAi => format!("{}/v1/chat/completions", self.base_url),
+        }
+    }
+
+    /// The request body for a prompt and a JPEG image.
+    pub fn request_body(&self, prompt: &str, jpeg: &[u8], stream: bool) -> Value {
+        let b64 = base64::engine::general_purpose::STANDARD.encode(jpeg);
+        match self.api {
+            WireFormat::Ollama => json!({
+                "model": self.model,
+                "stream": stream,
+                "messages": [{"role": "user", "content": prompt, "images": [b64]}],
+            }),
+            WireFormat::OpenAi => json!({
+                "model": self.model,
+                "stream": stream,
+                "messages": [{"role": "user", "content": [
+                    {"type": "text", "text": prompt},
+                    {"type": "image_url", "image_url": {"url": format!("data:image/jpeg;base64,{b64}")}},
+                ]}],
+            }),
+        }
+    }
+}
+
+/// Pulls the text out of one JSON reply (non-streaming) or one streamed chunk.
+pub fn reply_text(api: WireFormat, v: &Value, streamed: bool) -> Option<String> {
+    let s = match (api, streamed) {
+        (WireFormat::Ollama, _) => v.pointer("/message/content"),
+        (WireFormat::OpenAi, false) => v.pointer("/choices/0/message/content"),
+        (WireFormat::OpenAi, true) => v.pointer("/choices/0/delta/content"),
+    };
+    s.and_then(Value::as_str).map(str::to_string)
+}
+
+/// A client for one server and model.
+pub struct VlmClient {
+    config: VlmConfig,
+    agent: ureq::Agent,
+}
+
+/// Whether another attempt may help.
+fn transient(e: &ureq::Error) -> bool {
+    matches!(
+        e,
+        ureq::Error::Timeout(_) | ureq::Error::ConnectionFailed | ureq::Error::Io(_) | ureq::Error::HostNotFound
+    )
+}
+
+impl VlmClient {
+    pub fn new(config: VlmConfig) -> Result<Self> {
+        if config.base_url.starts_with("https://") {
+            return Err(Error::InvalidArgument(format!(
+                "--vlm {}: only plain http:// servers are supported (a local Ollama, llama.cpp, vLLM or LM Studio); \
+                 for a hosted https service, run a local proxy",
+                config.base_url
+            )));
+        }
+        if !config.base_url.starts_with("http://") {
+            return Err(Error::InvalidArgument(format!(
+                "--vlm {}: give the server's base URL, such as http://localhost:11434",
+                config.base_url
+            )));
+        }
+        let agent: ureq::Agent = ureq::Agent::config_builder()
+            .timeout_global(Some(config.timeout))
+            .http_status_as_error(false)
+            .build()
+            .into();
+        Ok(VlmClient { config, agent })
+    }
+
+    pub fn config(&self) -> &VlmConfig {
+        &self.config
+    }
+
+    fn fail(&self, reason: String) -> Error {
+        Error::Vlm {
+            url: self.config.endpoint(),
+            reason,
+        }
+    }
+
+    /// Sends the prompt and image and returns the model's text.
+    pub fn describe(&self, prompt: &str, jpeg: &[u8]) -> Result<String> {
+        self.run(prompt, jpeg, false, &mut |_| {})
+    }
+
+    /// The same, streamed: each piece of the reply goes to `on_token` as it arrives.
+    pub fn describe_streaming(&self, prompt: &str, jpeg: &[u8], on_token: &mut dyn FnMut(&str)) -> Result<String> {
+        self.run(prompt, jpeg, true, on_token)
+    }
+
+    fn run(&self, prompt: &str, jpeg: &[u8], stream: bool, on_token: &mut dyn FnMut(&str)) -> Result<String> {
+        let body = self.config.request_body(prompt, jpeg, stream);
+        let mut attempt = 0;
+        loop {
+            match self.attempt(&body, stream, on_token) {
+                Ok(text) => return Ok(text),
+                Err((e, retry)) if retry && attempt < self.config.retries => {
+                    attempt += 1;
+                    std::thread::sleep(Duration::from_millis(200 * u64::from(attempt)));
+                    let _ = e;
+                }
+                Err((e, _)) => return Err(e),
+            }
+        }
+    }
+
+    /// One request; the error says whether a retry may help.
+    fn attempt(
+        &self,
+        body: &Value,
+        stream: bool,
+        on_token: &mut dyn FnMut(&str),
+    ) -> std::result::Result<String, (Error, bool)> {
+        let mut request = self
+            .agent
+            .post(&self.config.endpoint())
+            .header("Content-Type", "application/json");
+        if let Some(key) = &self.config.api_key {
+            request = request.header("Authorization", &format!("Bearer {key}"));
+        }
+        let mut response = request.send_json(body).map_err(|e| {
+            let retry = transient(&e);
+            (self.fail(e.to_string()), retry)
+        })?;
+        let status = response.status().as_u16();
+        if status >= 400 {
+            let text = response.body_mut().read_to_string().unwrap_or_default();
+            let detail: String = text.chars().take(300).collect();
+            return Err((self.fail(format!("HTTP {status}: {detail}")), status >= 500));
+        }
+        match stream {
+            false => {
+                let text = response
+                    .body_mut()
+                    .read_to_string()
+                    .map_err(|e| (self.fail(format!("reading the reply: {e}")), transient(&e)))?;
+                let v: Value = serde_json::from_str(&text).map_err(|e| {
+                    (
+                        self.fail(format!(
+                            "the reply is not JSON ({e}): {}",
+                            text.chars().take(200).collect::<String>()
+                        )),
+                        false,
+                    )
+                })?;
+                reply_text(self.config.api, &v, false).ok_or_else(|| {
+                    (
+                        self.fail(format!(
+                            "no text in the reply: {}",
+                            text.chars().take(200).collect::<String>()
+                        )),
+                        false,
+                    )
+                })
+            }
+            true => self.read_stream(response.body_mut().as_reader(), on_token),
+        }
+    }
+
+    fn read_stream(
+        &self,
+        reader: impl std::io::Read,
+        on_token: &mut dyn FnMut(&str),
+    ) -> std::result::Result<String, (Error, bool)> {
+        let mut text = String::new();
+        for line in BufReader::new(reader).lines() {
+            let line = line.map_err(|e| (self.fail(format!("the stream broke off: {e}")), false))?;
+            let line = line.trim();
+            let payload = match self.config.api {
+                WireFormat::Ollama => line,
+                WireFormat::OpenAi => match line.strip_prefix("data:") {
+                    Some(p) => p.trim(),
+                    None => continue,
+                },
+            };
+            if payload.is_empty() {
+                continue;
+            }
+            if payload == "[DONE]" {
+                break;
+            }
+            let v: Value = serde_json::from_str(payload).map_err(|e| {
+                (
+                    self.fail(format!("a streamed chunk is not JSON ({e}): {payload}")),
+                    false,
+                )
+            })?;
+            if let Some(piece) = reply_text(self.config.api, &v, true) {
+                on_token(&piece);
+                text.push_str(&piece);
+            }
+            if v.get("done").and_then(Value::as_bool) == Some(true) {
+                break;
+            }
+        }
+        Ok(text)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn endpoints_and_bodies_follow_each_wire_format() {
+        let o = VlmConfig::new("http://localhost:11434/", WireFormat::Ollama, "llava");
+        assert_eq!(o.endpoint(), "http://localhost:11434/api/chat");
+        let body = o.request_body("hi", b"\xff\xd8jpeg", false);
+        assert_eq!(body["messages"][0]["images"][0], "/9hqcGVn");
+        let a = VlmConfig::new("http://localhost:8080", WireFormat::OpenAi, "llava");
+        let b = VlmConfig::new("http://localhost:8080/v1", WireFormat::OpenAi, "llava");
+        assert_eq!(a.endpoint(), "http://localhost:8080/v1/chat/completions");
+        assert_eq!(a.endpoint(), b.endpoint());
+        let body = a.request_body("hi", b"\xff\xd8jpeg", true);
+        assert_eq!(
+            body["messages"][0]["content"][1]["image_url"]["url"],
+            "data:image/jpeg;base64,/9hqcGVn"
+        );
+        assert_eq!(body["stream"], true);
+    }
+}
