@@ -79,6 +79,11 @@ impl DescribeStage {
         self
     }
 
+    /// Starts the interval afresh for a new source.
+    pub fn reset(&mut self) {
+        self.last_s = None;
+    }
+
     pub fn apply(&mut self, frame: &Frame, camera: &Camera, result: &mut FrameResult) {
         if let Some(reply) = self.replies.as_ref().and_then(|r| r.try_recv().ok()) {
             result.description = Some(match reply.outcome {

@@ -158,6 +158,13 @@ impl<D: StagedDetector> Engine<D> {
     pub fn run(&mut self, source: Box<dyn FrameSource + Send>, on_event: &mut dyn FnMut(Event)) -> Result<EngineStats> {
         let depth = self.queue_depth;
         let started = Instant::now();
+        // Each source has its own time line: tracks and intervals do not carry over.
+        if let Some(t) = self.tracking.as_mut() {
+            t.reset();
+        }
+        if let Some(d) = self.describing.as_mut() {
+            d.reset();
+        }
         let (decoded_tx, decoded_rx) = mpsc::sync_channel::<Item<Frame>>(depth);
         let (prepared_tx, prepared_rx) = mpsc::sync_channel::<Item<Prepared>>(depth);
         let (measured_tx, measured_rx) = mpsc::sync_channel::<(Frame, FrameResult)>(depth);

@@ -18,18 +18,21 @@ fn class_color(class_name: &str) -> Rgb<u8> {
     }
 }
 
-/// The label above a box: `car 0.91 12.3 m`, with tracking `#4 car 0.91 12.3 m TTC 3.2 s`.
+/// The label above a box: `car 0.91 12.3 m`; with tracking `#4 car 12.3 m TTC 3.2s`
+/// (the id replaces the score, to keep labels about as wide as their boxes).
 pub fn label_text(object: &MeasuredObject) -> String {
     let d = &object.detection;
     let mut text = match &object.track {
-        Some(t) => format!("#{} {} {:.2}", t.id.0, d.class_name, d.score),
+        Some(t) => format!("#{} {}", t.id.0, d.class_name),
         None => format!("{} {:.2}", d.class_name, d.score),
     };
     if let Some(dist) = &object.distance {
         text.push_str(&format!(" {:.1} m", dist.meters));
     }
-    if let Some(ttc) = object.track.as_ref().and_then(|t| t.ttc_s) {
-        text.push_str(&format!(" TTC {ttc:.1} s"));
+    match object.track.as_ref().and_then(|t| t.ttc_s) {
+        Some(ttc) if ttc < 10.0 => text.push_str(&format!(" TTC {ttc:.1}s")),
+        Some(ttc) => text.push_str(&format!(" TTC {ttc:.0}s")),
+        None => {}
     }
     text
 }
@@ -173,6 +176,15 @@ mod tests {
             track: None,
         };
         assert_eq!(label_text(&object), "car 0.91 12.3 m");
+        let mut tracked = object.clone();
+        tracked.track = Some(crate::track::TrackInfo {
+            id: crate::track::TrackId(4),
+            closing_speed_mps: Some(3.0),
+            ttc_s: Some(4.11),
+            in_path: true,
+            raw_distance_m: Some(12.0),
+        });
+        assert_eq!(label_text(&tracked), "#4 car 12.3 m TTC 4.1s");
         let mut img = RgbImage::new(200, 100);
         draw_frame(
             &mut img,

@@ -89,6 +89,12 @@ impl TrackingStage {
         self
     }
 
+    /// Starts afresh for a new source.
+    pub fn reset(&mut self) {
+        self.tracker.reset();
+        self.streaks.clear();
+    }
+
     /// The warnings whose condition has held long enough. Each kind keeps its own
     /// count; a frame without the condition (or another track) restarts it.
     fn persistent(&mut self, candidates: Vec<Warning>) -> Vec<Warning> {

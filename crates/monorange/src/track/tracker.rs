@@ -82,6 +82,9 @@ impl Track {
 pub trait Tracker: Send {
     /// Updates the tracks with one frame's objects at `ts_s` seconds of source time.
     fn update(&mut self, ts_s: f64, objects: &[MeasuredObject]) -> &[Track];
+
+    /// Forgets every track: a new source begins (ids keep counting up).
+    fn reset(&mut self);
 }
 
 pub struct ByteTracker {
@@ -118,6 +121,11 @@ impl ByteTracker {
 }
 
 impl Tracker for ByteTracker {
+    fn reset(&mut self) {
+        self.tracks.clear();
+        self.last_ts_s = None;
+    }
+
     fn update(&mut self, ts_s: f64, objects: &[MeasuredObject]) -> &[Track] {
         let dt = self.last_ts_s.map_or(0.0, |t| (ts_s - t).max(0.0));
         self.last_ts_s = Some(ts_s);
