@@ -275,9 +275,23 @@ fn server_failures_are_clear_errors_and_retried_a_bounded_number_of_times() {
     assert_clear_failure(&o, &url);
     assert!(stderr(&o).to_lowercase().contains("refused"), "{}", stderr(&o));
     assert_clear_failure(
-        &monorange(&["describe", &fixture_photo(), "--vlm", "https://example.invalid"]),
-        "http://",
+        &monorange(&["describe", &fixture_photo(), "--vlm", "ftp://example.invalid"]),
+        "base URL",
     );
+    // TLS to a server that speaks plain HTTP: a clear error, not a hang or a panic.
+    let plain = serve(Reply::OllamaJson("never read"));
+    let tls_url = plain.url.replace("http://", "https://");
+    let o = monorange(&[
+        "describe",
+        &fixture_photo(),
+        "--vlm",
+        &tls_url,
+        "--vlm-retries",
+        "0",
+        "--vlm-timeout-s",
+        "5",
+    ]);
+    assert_clear_failure(&o, &tls_url);
     assert_clear_failure(
         &monorange(&["describe", &fixture_photo(), "--vlm", &url, "--vlm-api", "grpc"]),
         "grpc",

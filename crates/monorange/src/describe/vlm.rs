@@ -7,7 +7,8 @@
 //!   replies are server-sent events `data: {...}` with `choices[0].delta.content`,
 //!   ending in `data: [DONE]`. A base URL that already ends in `/v1` is used as is.
 //!
-//! Plain HTTP only (local servers); the API key comes from an environment variable,
+//! HTTP for local servers, HTTPS (rustls with the ring provider and the Mozilla root
+//! certificates) for hosted ones; the API key comes from an environment variable,
 //! never a flag. Connection failures, timeouts and 5xx answers are retried a bounded
 //! number of times; other failures are reported at once.
 
@@ -119,19 +120,17 @@ fn transient(e: &ureq::Error) -> bool {
 
 impl VlmClient {
     pub fn new(config: VlmConfig) -> Result<Self> {
-        if config.base_url.starts_with("https://") {
-            return Err(Error::InvalidArgument(format!(
-                "--vlm {}: only plain http:// servers are supported (a local Ollama, llama.cpp, vLLM or LM Studio); \
-                 for a hosted https service, run a local proxy",
-                config.base_url
-            )));
-        }
-        if !config.base_url.starts_with("http://") {
+        if !(config.base_url.starts_with("http://") || config.base_url.starts_with("https://")) {
             return Err(Error::InvalidArgument(format!(
                 "--vlm {}: give the server's base URL, such as http://localhost:11434",
                 config.base_url
             )));
         }
+        // TLS needs a process-wide crypto provider; a second install is a harmless no-op.
+        // ring rather than aws-lc-rs (rustls' default, which also offers post-quantum key
+        // exchange) because aws-lc-rs needs a CMake build of a C library.
+        #[allow(deprecated)]
+        let _ = rustls::crypto::ring::default_provider().install_default();
         let agent: ureq::Agent = ureq::Agent::config_builder()
             .timeout_global(Some(config.timeout))
             .http_status_as_error(false)
