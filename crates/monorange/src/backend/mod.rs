@@ -31,6 +31,37 @@ pub struct ModelInfo {
 }
 
 impl ModelInfo {
+    /// From the shapes a runtime declares (a dynamic dimension is negative) and the
+    /// model's metadata. Dynamic input dimensions are resolved: batch 1, 3 channels,
+    /// and the size from Ultralytics' `imgsz` (640 x 640 without it).
+    pub fn from_declared(
+        input: &[i64],
+        output: &[i64],
+        metadata: HashMap<String, String>,
+    ) -> std::result::Result<ModelInfo, String> {
+        if input.len() != 4 {
+            return Err(format!("expected an image input [N, 3, H, W], got shape {input:?}"));
+        }
+        let (meta_h, meta_w) = metadata.get("imgsz").and_then(|s| parse_imgsz(s)).unwrap_or((640, 640));
+        let dim = |v: i64, fallback: usize| if v > 0 { v as usize } else { fallback };
+        let input_shape = [
+            dim(input[0], 1),
+            dim(input[1], 3),
+            dim(input[2], meta_h),
+            dim(input[3], meta_w),
+        ];
+        if input_shape[0] != 1 || input_shape[1] != 3 {
+            return Err(format!(
+                "expected an input of batch 1 with 3 channels, got shape {input:?}"
+            ));
+        }
+        Ok(ModelInfo {
+            input_shape,
+            output_shape: output.iter().map(|&d| (d > 0).then_some(d as usize)).collect(),
+            metadata,
+        })
+    }
+
     /// Input height and width in pixels.
     pub fn input_hw(&self) -> (usize, usize) {
         (self.input_shape[2], self.input_shape[3])
@@ -88,5 +119,16 @@ mod tests {
         assert_eq!(parse_imgsz("[384, 640]"), Some((384, 640)));
         assert_eq!(parse_imgsz("512"), Some((512, 512)));
         assert_eq!(parse_imgsz("x"), None);
+    }
+
+    #[test]
+    fn declared_shapes_resolve_dynamic_dimensions_and_refuse_non_images() {
+        let meta: HashMap<String, String> = [("imgsz".to_string(), "[384, 640]".to_string())].into();
+        let info = ModelInfo::from_declared(&[-1, 3, -1, -1], &[1, 84, -1], meta).unwrap();
+        assert_eq!(info.input_shape, [1, 3, 384, 640]);
+        assert_eq!(info.output_shape, vec![Some(1), Some(84), None]);
+        let err = ModelInfo::from_declared(&[1, 3, 640], &[1], HashMap::new()).unwrap_err();
+        assert!(err.contains("[1, 3, 640]"), "{err}");
+        assert!(ModelInfo::from_declared(&[2, 3, 640, 640], &[1], HashMap::new()).is_err());
     }
 }

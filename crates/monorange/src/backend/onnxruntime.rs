@@ -9,7 +9,7 @@ use ort::session::builder::GraphOptimizationLevel;
 use ort::session::Session;
 use ort::value::TensorRef;
 
-use super::{parse_imgsz, Backend, ModelInfo, Tensor};
+use super::{Backend, ModelInfo, Tensor};
 use crate::error::{Error, Result};
 
 /// ONNX Runtime allows one environment per process; the first library loaded wins.
@@ -143,34 +143,14 @@ fn read_model_info(session: &Session) -> std::result::Result<(String, ModelInfo)
         .tensor_shape()
         .map(|s| s.to_vec())
         .ok_or("the model's input is not a tensor")?;
-    if in_shape.len() != 4 {
-        return Err(format!("expected an image input [N, 3, H, W], got shape {in_shape:?}"));
-    }
-    let (meta_h, meta_w) = metadata.get("imgsz").and_then(|s| parse_imgsz(s)).unwrap_or((640, 640));
-    let dim = |v: i64, fallback: usize| if v > 0 { v as usize } else { fallback };
-    let input_shape = [
-        dim(in_shape[0], 1),
-        dim(in_shape[1], 3),
-        dim(in_shape[2], meta_h),
-        dim(in_shape[3], meta_w),
-    ];
-    if input_shape[0] != 1 || input_shape[1] != 3 {
-        return Err(format!(
-            "expected an input of batch 1 with 3 channels, got shape {in_shape:?}"
-        ));
-    }
-    let output_shape = output
+    let out_shape: Vec<i64> = output
         .dtype()
         .tensor_shape()
-        .map(|s| s.iter().map(|&d| (d > 0).then_some(d as usize)).collect())
+        .map(|s| s.to_vec())
         .ok_or("the model's output is not a tensor")?;
     Ok((
         input.name().to_string(),
-        ModelInfo {
-            input_shape,
-            output_shape,
-            metadata,
-        },
+        ModelInfo::from_declared(&in_shape, &out_shape, metadata)?,
     ))
 }
 

@@ -7,7 +7,7 @@ use std::path::Path;
 use openvino::{Core, DeviceType, ElementType, InferRequest, RwPropertyKey, Shape};
 
 use super::onnx_meta::read_metadata;
-use super::{parse_imgsz, Backend, ModelInfo, Tensor};
+use super::{Backend, ModelInfo, Tensor};
 use crate::error::{Error, Result};
 
 /// Inference precision on the CPU.
@@ -154,27 +154,7 @@ fn model_info(
             .get_output_by_index(0)
             .map_err(|e| format!("the model has no outputs ({e})"))?,
     )?;
-    if input.len() != 4 {
-        return Err(format!("expected an image input [N, 3, H, W], got shape {input:?}"));
-    }
-    let (meta_h, meta_w) = metadata.get("imgsz").and_then(|s| parse_imgsz(s)).unwrap_or((640, 640));
-    let dim = |v: i64, fallback: usize| if v > 0 { v as usize } else { fallback };
-    let input_shape = [
-        dim(input[0], 1),
-        dim(input[1], 3),
-        dim(input[2], meta_h),
-        dim(input[3], meta_w),
-    ];
-    if input_shape[0] != 1 || input_shape[1] != 3 {
-        return Err(format!(
-            "expected an input of batch 1 with 3 channels, got shape {input:?}"
-        ));
-    }
-    Ok(ModelInfo {
-        input_shape,
-        output_shape: output.iter().map(|&d| (d > 0).then_some(d as usize)).collect(),
-        metadata,
-    })
+    ModelInfo::from_declared(&input, &output, metadata)
 }
 
 impl Backend for OvBackend {
