@@ -2,7 +2,7 @@
 
 use serde_json::Value;
 
-use super::common::{assert_clear_failure, fixture, monorange, stderr};
+use super::common::{assert_clear_failure, bbox_of, fixture, iou, monorange, stderr};
 
 fn objects(o: &std::process::Output) -> Vec<Value> {
     let line = String::from_utf8_lossy(&o.stdout)
@@ -12,26 +12,6 @@ fn objects(o: &std::process::Output) -> Vec<Value> {
         .to_string();
     let v: Value = serde_json::from_str(&line).expect("a JSON line");
     v["objects"].as_array().cloned().unwrap_or_default()
-}
-
-fn iou(a: &Value, b: &Value) -> f64 {
-    let (a, b): (Vec<f64>, Vec<f64>) = (
-        a["box"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect(),
-        b["box"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect(),
-    );
-    let ix = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
-    let iy = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
-    ix * iy / ((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - ix * iy)
 }
 
 #[test]
@@ -64,7 +44,7 @@ fn openvino_in_f32_finds_what_onnx_runtime_finds() {
             ort.len()
         );
         for a in &ort {
-            let best = other.iter().map(|b| iou(a, b)).fold(0.0, f64::max);
+            let best = other.iter().map(|b| iou(bbox_of(a), bbox_of(b))).fold(0.0, f64::max);
             assert!(
                 best >= min_iou || a["score"].as_f64().unwrap() < 0.35,
                 "{name}: {a} has no twin (best IoU {best})"

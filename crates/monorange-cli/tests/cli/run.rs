@@ -6,7 +6,7 @@ use std::process::Command;
 
 use serde_json::Value;
 
-use super::common::{assert_clear_failure, fixture, fixtures, json_lines, monorange, stderr};
+use super::common::{assert_clear_failure, bbox_of, fixture, fixtures, iou, json_lines, monorange, stderr};
 
 /// A KITTI label row: class, truncation, box, depth.
 struct Label {
@@ -31,18 +31,6 @@ fn kitti_labels(frame: &str) -> Vec<Label> {
             }
         })
         .collect()
-}
-
-fn iou(a: [f64; 4], b: [f64; 4]) -> f64 {
-    let ix = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
-    let iy = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
-    let inter = ix * iy;
-    inter / ((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter)
-}
-
-fn bbox_of(o: &Value) -> [f64; 4] {
-    let b = o["box"].as_array().unwrap();
-    [0, 1, 2, 3].map(|i| b[i].as_f64().unwrap())
 }
 
 #[test]

@@ -44,3 +44,17 @@ pub fn assert_clear_failure(o: &Output, needle: &str) {
         .unwrap_or_else(|| panic!("no error line in: {err}"));
     assert!(line.contains(needle), "error line {line:?} does not name {needle:?}");
 }
+
+/// IoU of two `[x1, y1, x2, y2]` boxes.
+pub fn iou(a: [f64; 4], b: [f64; 4]) -> f64 {
+    let ix = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
+    let iy = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
+    let inter = ix * iy;
+    inter / ((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter)
+}
+
+/// The `box` of a JSON object record.
+pub fn bbox_of(o: &Value) -> [f64; 4] {
+    let b = o["box"].as_array().unwrap();
+    [0, 1, 2, 3].map(|i| b[i].as_f64().unwrap())
+}
