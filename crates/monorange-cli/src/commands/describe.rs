@@ -17,9 +17,8 @@ use serde_json::json;
 
 use super::detector::{load_detector, parse_precision};
 use super::run::{camera_model, check_unit_interval, detector_config};
-use super::runtime_args::RuntimeArgs;
+use super::runtime_args::{MeasureArgs, RuntimeArgs};
 use super::vlm_args::VlmArgs;
-use crate::config::RunConfig;
 
 #[derive(Args, Debug)]
 pub struct DescribeArgs {
@@ -41,21 +40,8 @@ pub struct DescribeArgs {
     pub json: bool,
     #[command(flatten)]
     pub runtime: RuntimeArgs,
-    /// Camera TOML file, or a KITTI calibration file.
-    #[arg(long)]
-    pub camera: Option<PathBuf>,
-    /// Horizontal field of view in degrees, when there is no camera file.
-    #[arg(long, value_name = "DEG")]
-    pub hfov: Option<f64>,
-    /// Distance estimator name or model file.
-    #[arg(long, value_name = "NAME|FILE")]
-    pub estimator: Option<String>,
-    /// Comma-separated classes to detect, or `all`.
-    #[arg(long, value_name = "LIST")]
-    pub classes: Option<String>,
-    /// Minimum detection score [default: 0.25].
-    #[arg(long, value_name = "F")]
-    pub conf: Option<f64>,
+    #[command(flatten)]
+    pub measure: MeasureArgs,
 }
 
 struct Asked {
@@ -96,22 +82,7 @@ fn report_unverified(asked: &Asked) {
 }
 
 pub fn describe(args: DescribeArgs) -> anyhow::Result<ExitCode> {
-    let cfg = RunConfig {
-        model: args.runtime.model.clone(),
-        backend: args.runtime.backend.clone(),
-        precision: args.runtime.precision.clone(),
-        camera: args.camera.clone(),
-        hfov_deg: args.hfov,
-        estimator: args.estimator.clone(),
-        classes: args.classes.as_ref().map(|c| {
-            c.split(',')
-                .map(|s| s.trim().to_string())
-                .filter(|s| !s.is_empty())
-                .collect()
-        }),
-        conf: args.conf,
-        ..RunConfig::default()
-    };
+    let cfg = args.measure.config(&args.runtime);
     check_unit_interval("conf", cfg.conf)?;
     let client = args.vlm.client()?;
     let template = args.vlm.template()?;

@@ -17,7 +17,7 @@ use monorange::track::{ByteTracker, EgoSpeed, TrackerConfig, TrackingStage, Warn
 use monorange::{Camera, DetectorConfig, Input};
 
 use super::detector::{load_detector, parse_precision};
-use super::runtime_args::RuntimeArgs;
+use super::runtime_args::{MeasureArgs, RuntimeArgs};
 use super::vlm_args::VlmArgs;
 use crate::config::RunConfig;
 use crate::progress::frame_bar;
@@ -38,22 +38,8 @@ pub struct RunArgs {
     pub json: Option<PathBuf>,
     #[command(flatten)]
     pub runtime: RuntimeArgs,
-    /// Camera TOML file, or a KITTI calibration file (its P2 row is used).
-    #[arg(long)]
-    pub camera: Option<PathBuf>,
-    /// Horizontal field of view in degrees, when there is no camera file [default: 65.5].
-    #[arg(long, value_name = "DEG")]
-    pub hfov: Option<f64>,
-    /// Distance estimator name or model file: learned (default), pinhole, pinhole-height,
-    /// pinhole-width, ground, paper-eq2, paper-t1-m1..m6, or a file written by `monorange fit`.
-    #[arg(long, value_name = "NAME|FILE")]
-    pub estimator: Option<String>,
-    /// Comma-separated classes to detect, or `all` [default: car,truck,bus,motorcycle,bicycle,person].
-    #[arg(long, value_name = "LIST")]
-    pub classes: Option<String>,
-    /// Minimum detection score [default: 0.25].
-    #[arg(long, value_name = "F")]
-    pub conf: Option<f64>,
+    #[command(flatten)]
+    pub measure: MeasureArgs,
     /// NMS IoU threshold [default: 0.45].
     #[arg(long, value_name = "F")]
     pub iou: Option<f64>,
@@ -110,22 +96,10 @@ pub struct RunArgs {
 impl RunArgs {
     fn flag_config(&self) -> RunConfig {
         RunConfig {
-            model: self.runtime.model.clone(),
-            backend: self.runtime.backend.clone(),
-            precision: self.runtime.precision.clone(),
-            camera: self.camera.clone(),
-            hfov_deg: self.hfov,
-            estimator: self.estimator.clone(),
-            classes: self.classes.as_ref().map(|c| {
-                c.split(',')
-                    .map(|s| s.trim().to_string())
-                    .filter(|s| !s.is_empty())
-                    .collect()
-            }),
-            conf: self.conf,
             iou: self.iou,
             sizes: (!self.sizes.is_empty()).then(|| self.sizes.clone()),
             threads: self.threads,
+            ..self.measure.config(&self.runtime)
         }
     }
 }
