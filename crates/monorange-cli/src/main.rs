@@ -1,7 +1,7 @@
 //! `monorange`: distances to road users from one camera.
 
+mod args;
 mod commands;
-mod config;
 mod progress;
 
 use clap::{Parser, Subcommand};
@@ -20,7 +20,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Detect road users in images, directories, videos or a camera, and measure their distance.
-    Run(commands::run::RunArgs),
+    Run(Box<commands::run::RunArgs>),
     /// Describe a photo with the measured distances (template, or a vision-language model).
     Describe(commands::describe::DescribeArgs),
     /// Score distance estimators on boxes with true distances.
@@ -36,7 +36,7 @@ enum Command {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let outcome = match cli.command {
-        Command::Run(args) => commands::run::run(args),
+        Command::Run(args) => commands::run::run(*args),
         Command::Eval(args) => commands::eval::eval(args),
         Command::Describe(args) => commands::describe::describe(args),
         Command::Fit(args) => commands::fit::fit(args),

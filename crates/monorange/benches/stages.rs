@@ -71,7 +71,8 @@ fn stages(c: &mut Criterion) {
                 &shape,
                 0.25,
                 &|_| true,
-            );
+            )
+            .unwrap_or_default();
             nms(candidates, 0.45, 300)
         })
     });

@@ -8,6 +8,10 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::geometry::BBox;
+
+/// A typical lane, metres: what "in our path" means when nothing else is said.
+pub const DEFAULT_LANE_WIDTH_M: f64 = 3.5;
 
 /// Horizontal field of view assumed when nothing is known about the camera: a
 /// 28 mm-equivalent lens (36 mm film width), typical of phone main cameras and dashcams.
@@ -170,6 +174,18 @@ impl Camera {
     }
 
     /// The camera as TOML, in the format `from_file` reads.
+    /// Lateral offset of a box's centre from the camera axis, metres, at `distance_m`
+    /// (positive to the right).
+    pub fn lateral_offset_m(&self, bbox: &BBox, distance_m: f64) -> f64 {
+        (bbox.center_x() as f64 - self.cx) / self.fx * distance_m
+    }
+
+    /// Whether a box at `distance_m` is within a lane of `lane_width_m` centred on
+    /// the camera axis: in our path.
+    pub fn in_lane(&self, bbox: &BBox, distance_m: f64, lane_width_m: f64) -> bool {
+        self.lateral_offset_m(bbox, distance_m).abs() <= lane_width_m / 2.0
+    }
+
     pub fn to_toml(&self) -> String {
         toml::to_string(self).unwrap_or_default()
     }

@@ -37,8 +37,13 @@ pub enum Error {
     #[error("{what} not found; {hint}")]
     MissingAsset { what: String, hint: String },
 
-    #[error("ONNX Runtime library {path}: {reason}")]
-    Runtime { path: PathBuf, reason: String },
+    /// An inference runtime's library (`runtime` names which: ONNX Runtime, OpenVINO).
+    #[error("{runtime} library {path}: {reason}")]
+    Runtime {
+        runtime: &'static str,
+        path: PathBuf,
+        reason: String,
+    },
 
     #[error("model {path}: {reason}")]
     Model { path: PathBuf, reason: String },
@@ -63,11 +68,27 @@ pub enum Error {
     #[error("vision-language model at {url}: {reason}")]
     Vlm { url: String, reason: String },
 
+    /// A setting with a value it cannot take; `key` is its name in a settings file,
+    /// such as `detector.conf`.
+    #[error("setting {key}: {reason}")]
+    Setting { key: String, reason: String },
+
+    /// A settings file that cannot be used: where, and why.
+    #[error("{path}: {reason}")]
+    Config { path: PathBuf, reason: String },
+
     #[error("invalid argument: {0}")]
     InvalidArgument(String),
 }
 
 impl Error {
+    pub(crate) fn setting(key: &str, reason: impl Into<String>) -> Self {
+        Error::Setting {
+            key: key.to_string(),
+            reason: reason.into(),
+        }
+    }
+
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),

@@ -4,10 +4,24 @@
 //! camera? monorange finds them with a YOLO-family ONNX detector and turns each box
 //! into metres with the camera's intrinsics.
 //!
-//! The crate is built from small stages, each a trait with one verb:
+//! One way in: describe what you want in [`Settings`] (every knob, with the same
+//! defaults as the command line), build a [`Pipeline`] from it, and run inputs
+//! through it or hand it frames one at a time:
+//!
+//! ```no_run
+//! use monorange::{Input, Pipeline, Settings};
+//! let mut settings = Settings::default();
+//! settings.tracking.enabled = true;
+//! settings.output.json = Some("results.jsonl".into());
+//! let mut pipeline = Pipeline::from_settings(&settings)?;
+//! pipeline.run(&[Input::from_path("dashcam.mp4".as_ref())?], &mut |_| {})?;
+//! # Ok::<(), monorange::Error>(())
+//! ```
+//!
+//! The pipeline is built from small stages, each a trait with one verb:
 //! [`source::FrameSource`] yields frames, [`detect::Detector`] finds objects,
-//! [`distance::DistanceEstimator`] measures them, [`sink::Sink`] writes results;
-//! [`pipeline::Pipeline`] wires them together.
+//! [`distance::DistanceEstimator`] measures them, [`track::Tracker`] follows them,
+//! [`sink::Sink`] writes results. They all speak the types of [`frame`].
 //!
 //! ## Conventions
 //! - Pixels: origin top-left, boxes `[x1, y1, x2, y2]` in the original frame.
@@ -16,18 +30,23 @@
 //! - Library functions never panic on bad input; they return [`Error`], which names
 //!   the input and what to do.
 
+#[macro_use]
+mod macros;
+
 pub mod assets;
 pub mod backend;
 pub mod camera;
 pub mod describe;
 pub mod detect;
 pub mod distance;
-pub mod engine;
 pub mod error;
 pub mod eval;
 pub mod fit;
+pub mod frame;
 pub mod geometry;
+pub mod latency;
 pub mod pipeline;
+pub mod settings;
 pub mod sink;
 pub mod source;
 pub mod track;
@@ -36,6 +55,8 @@ pub use camera::{Camera, CameraModel};
 pub use detect::{Detection, Detector, DetectorConfig, YoloDetector};
 pub use distance::{Distance, DistanceEstimator};
 pub use error::{Error, Result};
+pub use frame::{Frame, FrameResult, MeasuredObject};
 pub use geometry::BBox;
 pub use pipeline::{Pipeline, RunStats};
-pub use source::{Frame, FrameSource, Input};
+pub use settings::Settings;
+pub use source::{FrameSource, Input};

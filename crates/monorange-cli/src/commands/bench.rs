@@ -2,23 +2,20 @@
 //! for each installed runtime and precision, measured in one run so the figures can
 //! be compared as ratios.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Instant;
 
 use anyhow::Context;
 use clap::Args;
-use monorange::backend::Precision;
-use monorange::camera::{CameraModel, DEFAULT_HFOV_DEG};
-use monorange::distance::{estimator_from_spec, ClassSizes, DistanceEstimator, DEFAULT_ESTIMATOR};
-use monorange::engine::{Engine, LatencyHistogram, LatencySummary, StageSummary};
-use monorange::pipeline::Event;
-use monorange::sink::{JsonLines, Sink, VideoEncoder};
+use monorange::backend::{BackendChoice, Precision};
+use monorange::detect::timing::{time_detector, DetectorTiming};
+use monorange::eval::precision::compare_detections;
+use monorange::latency::LatencySummary;
+use monorange::pipeline::{load_detector, Event, StageSummary};
+use monorange::settings::{DetectorSettings, Schedule};
 use monorange::source::{FrameSource, VideoSource};
-use monorange::{assets, Detector, DetectorConfig, Pipeline};
+use monorange::{assets, Detector, Input, Pipeline, Settings};
 use serde::Serialize;
-
-use super::detector::{load_detector, BACKENDS};
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
@@ -65,17 +62,15 @@ pub struct BenchArgs {
 struct DetectorResult {
     backend: String,
     precision: String,
-    preprocess: LatencySummary,
-    inference: LatencySummary,
-    postprocess: LatencySummary,
-    total: LatencySummary,
-    frames_per_s: f64,
+    #[serde(flatten)]
+    timing: DetectorTiming,
 }
 
 #[derive(Debug, Serialize)]
 struct PipelineResult {
     backend: String,
     precision: String,
+    /// `pipelined` (the threaded schedule) or `sequential`.
     mode: &'static str,
     frames: u64,
     wall_s: f64,
@@ -104,37 +99,42 @@ fn memory_mb(field: &str) -> Option<f64> {
     Some(kb / 1024.0)
 }
 
-fn combos(args: &BenchArgs) -> anyhow::Result<Vec<(&'static str, Precision)>> {
-    let openvino_installed = assets::openvino_library().is_ok_and(|p| p.exists());
-    let backends: Vec<&'static str> = match args.backend.as_str() {
-        "all" if openvino_installed => vec!["openvino", "onnxruntime"],
-        "all" => vec!["onnxruntime"],
-        "openvino" => vec!["openvino"],
-        "onnxruntime" => vec!["onnxruntime"],
-        other => anyhow::bail!("unknown --backend '{other}'; available: all, {BACKENDS}"),
+fn combos(args: &BenchArgs) -> anyhow::Result<Vec<(BackendChoice, Precision)>> {
+    let backends: Vec<BackendChoice> = match args.backend.as_str() {
+        "all" if BackendChoice::Auto.resolve() == BackendChoice::OpenVino => {
+            vec![BackendChoice::OpenVino, BackendChoice::OnnxRuntime]
+        }
+        "all" => vec![BackendChoice::OnnxRuntime],
+        other => match other.parse::<BackendChoice>() {
+            Ok(b @ (BackendChoice::OpenVino | BackendChoice::OnnxRuntime)) => vec![b],
+            _ => anyhow::bail!("--backend {other}: bench measures all, openvino or onnxruntime"),
+        },
     };
     let precisions: Vec<Precision> = match args.precision.as_str() {
         "all" => vec![Precision::F32, Precision::Bf16],
-        p => vec![Precision::parse(p)
-            .with_context(|| format!("unknown --precision '{p}'; available: all, auto, f32, bf16"))?],
+        p => vec![p.parse().map_err(|e: String| anyhow::anyhow!("--precision {e}"))?],
     };
     let mut out = Vec::new();
     for b in backends {
         for &p in &precisions {
             // ONNX Runtime runs this model in f32 only.
-            if b == "onnxruntime" && p == Precision::Bf16 {
-                continue;
+            let p = if b == BackendChoice::OpenVino {
+                p
+            } else {
+                Precision::F32
+            };
+            if !out.contains(&(b, p)) {
+                out.push((b, p));
             }
-            out.push((b, if b == "onnxruntime" { Precision::F32 } else { p }));
         }
     }
-    out.dedup();
     Ok(out)
 }
 
 pub fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
+    anyhow::ensure!(args.iterations > 0, "--iterations 0: time at least one iteration");
     if !args.compare_precision.is_empty() {
-        return super::precision::compare(&args.compare_precision, args.model.as_deref(), args.json);
+        return compare_precision(&args);
     }
     let video = match &args.video {
         Some(v) => v.clone(),
@@ -149,10 +149,6 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
         .next_frame()?
         .with_context(|| format!("{}: no frames", video.display()))?;
     drop(first);
-    let model = match &args.model {
-        Some(m) => m.clone(),
-        None => assets::default_model()?,
-    };
     let mut report = BenchReport {
         video: video.display().to_string(),
         width: info.width,
@@ -163,67 +159,41 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
         pipeline: Vec::new(),
     };
     for (backend, precision) in combos(&args)? {
-        let mut detector = load_detector(
-            Some(&model),
-            Some(backend),
+        let detector = DetectorSettings {
+            model: args.model.clone(),
+            backend,
             precision,
-            args.threads,
-            DetectorConfig::default(),
-        )?;
-        let precision_name = if backend == "openvino" { precision.name() } else { "f32" };
-        let (mut pre, mut inf, mut post, mut total) = Default::default();
-        for i in 0..args.warmup + args.iterations {
-            let t0 = Instant::now();
-            let transform = detector.preprocess(&frame)?;
-            let t1 = Instant::now();
-            detector.infer()?;
-            let t2 = Instant::now();
-            let _ = detector.postprocess(&transform);
-            let t3 = Instant::now();
-            if i >= args.warmup {
-                let rec = |h: &mut LatencyHistogram, d| h.record(d);
-                rec(&mut pre, t1 - t0);
-                rec(&mut inf, t2 - t1);
-                rec(&mut post, t3 - t2);
-                rec(&mut total, t3 - t0);
-            }
-        }
-        let total_s: LatencySummary = total.summary();
+            threads: args.threads,
+            ..DetectorSettings::default()
+        };
+        let timing = time_detector(&mut load_detector(&detector)?, &frame, args.warmup, args.iterations)?;
         if !args.json {
             eprintln!(
-                "bench: detector {backend}/{precision_name}: {:.1} ms median",
-                total_s.median_ms
+                "bench: detector {backend}/{precision}: {:.1} ms median",
+                timing.total.median_ms
             );
         }
         report.detector.push(DetectorResult {
-            backend: backend.into(),
-            precision: precision_name.into(),
-            preprocess: pre.summary(),
-            inference: inf.summary(),
-            postprocess: post.summary(),
-            total: total_s,
-            frames_per_s: 1000.0 / total_s.mean_ms.max(1e-9),
+            backend: backend.to_string(),
+            precision: precision.to_string(),
+            timing,
         });
-        if !args.detector_only {
-            report
-                .pipeline
-                .push(run_pipeline(&args, &video, detector, backend, precision_name)?);
-            if args.sequential {
-                let detector = load_detector(
-                    Some(&model),
-                    Some(backend),
-                    precision,
-                    args.threads,
-                    DetectorConfig::default(),
-                )?;
-                report.pipeline.push(run_sequential(
-                    &args,
-                    &video,
-                    Box::new(detector),
-                    backend,
-                    precision_name,
-                )?);
+        if args.detector_only {
+            continue;
+        }
+        let mut schedules = vec![Schedule::Threaded];
+        if args.sequential {
+            schedules.push(Schedule::Sequential);
+        }
+        for schedule in schedules {
+            let p = run_pipeline(&args, &video, &detector, schedule)?;
+            if !args.json {
+                eprintln!(
+                    "bench: pipeline {backend}/{precision} {schedule}: {} frames in {:.1} s",
+                    p.frames, p.wall_s
+                );
             }
+            report.pipeline.push(p);
         }
     }
     if args.json {
@@ -234,127 +204,85 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// A frame source that stops after `limit` frames (0: never).
-struct Limited {
-    inner: Box<dyn FrameSource + Send>,
-    left: u64,
-    limited: bool,
-}
-
-impl FrameSource for Limited {
-    fn next_frame(&mut self) -> monorange::Result<Option<monorange::Frame>> {
-        if self.limited && self.left == 0 {
-            return Ok(None);
-        }
-        self.left = self.left.saturating_sub(1);
-        self.inner.next_frame()
-    }
-    fn recycle(&mut self, image: monorange::source::RgbImage) {
-        self.inner.recycle(image);
-    }
-}
-
-fn limited(video: &std::path::Path, frames: u64) -> anyhow::Result<Limited> {
-    Ok(Limited {
-        inner: Box::new(VideoSource::open(video)?),
-        left: frames,
-        limited: frames > 0,
-    })
-}
-
-type BenchStages = (Box<dyn DistanceEstimator>, CameraModel, [Box<dyn Sink + Send>; 2]);
-
-/// What both pipeline runs share: the default estimator, a field-of-view camera, and
-/// the sinks of `run --out VIDEO --json FILE` writing into `dir`.
-fn bench_stages(dir: &std::path::Path) -> anyhow::Result<BenchStages> {
-    let estimator = estimator_from_spec(DEFAULT_ESTIMATOR, &ClassSizes::default())?;
-    let camera = CameraModel::FieldOfView {
-        hfov_deg: DEFAULT_HFOV_DEG,
-    };
-    let sinks: [Box<dyn Sink + Send>; 2] = [
-        Box::new(VideoEncoder::to_file(&dir.join("bench.mp4"))),
-        Box::new(JsonLines::create(&dir.join("bench.jsonl"))?),
-    ];
-    Ok((estimator, camera, sinks))
-}
-
-/// The whole pipeline, as `run --out VIDEO --json FILE` does it: decode, detect,
+/// The whole pipeline, as `run VIDEO --out VIDEO --json FILE` does it: decode, detect,
 /// measure, draw, encode and write JSON.
 fn run_pipeline(
     args: &BenchArgs,
-    video: &std::path::Path,
-    detector: monorange::YoloDetector<Box<dyn monorange::backend::Backend>>,
-    backend: &str,
-    precision: &str,
+    video: &Path,
+    detector: &DetectorSettings,
+    schedule: Schedule,
 ) -> anyhow::Result<PipelineResult> {
     let out = tempfile::tempdir()?;
-    let (estimator, camera, [video_sink, json_sink]) = bench_stages(out.path())?;
-    let mut engine = Engine::new(detector, estimator, camera)
-        .with_sink(video_sink)
-        .with_sink(json_sink);
-    let mut rss_300 = None;
-    let mut frames = 0u64;
-    let mut on_event = |e: Event| {
+    let mut settings = Settings {
+        detector: detector.clone(),
+        ..Settings::default()
+    };
+    settings.run.schedule = schedule;
+    settings.run.max_frames = args.frames;
+    settings.output.out = Some(out.path().join("bench.mp4"));
+    settings.output.json = Some(out.path().join("bench.jsonl"));
+    let mut pipeline = Pipeline::from_settings(&settings)?;
+    let (mut frames, mut rss_300) = (0u64, None);
+    let stats = pipeline.run(&[Input::Video(video.to_path_buf())], &mut |e| {
         if let Event::Frame { .. } = e {
             frames += 1;
             if frames == 300 {
                 rss_300 = memory_mb("VmRSS:");
             }
         }
-    };
-    let started = Instant::now();
-    let outcome = engine.run(Box::new(limited(video, args.frames)?), &mut on_event);
-    let finished = engine.finish();
-    let wall_s = started.elapsed().as_secs_f64();
-    let stats = outcome?;
-    finished?;
-    if !args.json {
-        eprintln!(
-            "bench: pipeline {backend}/{precision}: {} frames in {wall_s:.1} s",
-            stats.run.frames
-        );
-    }
+    })?;
+    let wall_s = stats.wall.as_secs_f64();
+    let threaded = schedule == Schedule::Threaded;
     Ok(PipelineResult {
-        backend: backend.into(),
-        precision: precision.into(),
-        mode: "pipelined",
-        frames: stats.run.frames,
+        backend: detector.backend.to_string(),
+        precision: detector.precision.to_string(),
+        mode: if threaded { "pipelined" } else { "sequential" },
+        frames: stats.frames,
         wall_s,
-        frames_per_s: stats.run.frames as f64 / wall_s,
-        stages: Some(stats.stages.summary()),
-        rss_mb_after_300_frames: rss_300,
-        peak_rss_mb: memory_mb("VmHWM:"),
+        frames_per_s: stats.frames as f64 / wall_s.max(1e-9),
+        stages: threaded.then(|| stats.stages.summary()),
+        rss_mb_after_300_frames: rss_300.filter(|_| threaded),
+        peak_rss_mb: memory_mb("VmHWM:").filter(|_| threaded),
     })
 }
 
-/// The same work on one thread, stage after stage: the baseline of the pipelining.
-fn run_sequential(
-    args: &BenchArgs,
-    video: &std::path::Path,
-    detector: Box<dyn Detector + Send>,
-    backend: &str,
-    precision: &str,
-) -> anyhow::Result<PipelineResult> {
-    let out = tempfile::tempdir()?;
-    let (estimator, camera, [video_sink, json_sink]) = bench_stages(out.path())?;
-    let mut pipeline = Pipeline::new(detector, estimator, camera)
-        .with_sink(video_sink)
-        .with_sink(json_sink);
-    let mut source = limited(video, args.frames)?;
-    let started = Instant::now();
-    let stats = pipeline.run(&mut source, &mut |_| {})?;
-    let wall_s = started.elapsed().as_secs_f64();
-    Ok(PipelineResult {
-        backend: backend.into(),
-        precision: precision.into(),
-        mode: "sequential",
-        frames: stats.frames,
-        wall_s,
-        frames_per_s: stats.frames as f64 / wall_s,
-        stages: None,
-        rss_mb_after_300_frames: None,
-        peak_rss_mb: None,
-    })
+/// Runs the photos (files or folders) through OpenVINO in f32 and in bf16 and
+/// reports how much the detections differ.
+fn compare_precision(args: &BenchArgs) -> anyhow::Result<ExitCode> {
+    let detect_all = |precision: Precision| -> anyhow::Result<Vec<Vec<monorange::Detection>>> {
+        let mut detector = load_detector(&DetectorSettings {
+            model: args.model.clone(),
+            backend: BackendChoice::OpenVino,
+            precision,
+            ..DetectorSettings::default()
+        })?;
+        let mut out = Vec::new();
+        for p in &args.compare_precision {
+            let mut source = Input::from_path(p)?.open()?;
+            while let Some(frame) = source.next_frame()? {
+                out.push(detector.detect(&frame)?);
+            }
+        }
+        Ok(out)
+    };
+    let r = compare_detections(&detect_all(Precision::F32)?, &detect_all(Precision::Bf16)?);
+    if args.json {
+        let mut j = serde_json::to_value(&r)?;
+        // The names of the first reports: f32 is the reference, bf16 the other.
+        j["f32_detections"] = r.reference_detections.into();
+        j["bf16_detections"] = r.other_detections.into();
+        println!("{}", serde_json::to_string_pretty(&j)?);
+    } else {
+        println!(
+            "{} photos: f32 {} detections, bf16 {}; {} matched (IoU >= 0.5, same class), {} changed class",
+            r.photos, r.reference_detections, r.other_detections, r.matched, r.class_changed
+        );
+        println!(
+            "score |delta|: mean {:.4}, max {:.4};  box IoU: mean {:.4}, min {:.4};  largest edge move: mean {:.2} px, max {:.2} px",
+            r.mean_abs_score_delta, r.max_abs_score_delta, r.mean_iou, r.min_iou, r.mean_edge_delta_px, r.max_edge_delta_px
+        );
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn print_report(r: &BenchReport) {
@@ -372,14 +300,15 @@ fn print_report(r: &BenchReport) {
     );
     let cell = |s: &LatencySummary| format!("{:.2} / {:.2} / {:.2}", s.median_ms, s.p90_ms, s.p99_ms);
     for d in &r.detector {
+        let t = &d.timing;
         println!(
             "{:<22} {:>20} {:>20} {:>20} {:>20} {:>8.1}",
             format!("{}/{}", d.backend, d.precision),
-            cell(&d.preprocess),
-            cell(&d.inference),
-            cell(&d.postprocess),
-            cell(&d.total),
-            d.frames_per_s
+            cell(&t.preprocess),
+            cell(&t.inference),
+            cell(&t.postprocess),
+            cell(&t.total),
+            t.frames_per_s
         );
     }
     if r.pipeline.is_empty() {

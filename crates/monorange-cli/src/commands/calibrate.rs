@@ -5,14 +5,18 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use monorange::fit::calibrate::{camera_from_lens, camera_with_focal, focal_from_known_objects, KnownObject, LensSpec};
-use monorange::source::ImageFiles;
-use monorange::{BBox, Camera, Detector, DetectorConfig, FrameSource};
+use monorange::fit::calibrate::{
+    camera_from_lens, camera_with_focal, focal_from_known_objects, measure_reference_photos, Extent, LensSpec,
+    ReferencePhoto,
+};
+use monorange::pipeline::load_detector;
+use monorange::settings::DetectorSettings;
+use monorange::{BBox, Camera, Detector};
 
-use super::detector::load_detector;
-use monorange::backend::Precision;
+use crate::args::Flags;
 
 #[derive(Args, Debug)]
+#[command(allow_negative_numbers = true)]
 pub struct CalibrateArgs {
     /// Photo of the reference object (repeatable; one --distance-m per photo).
     #[arg(long = "photo", value_name = "IMAGE")]
@@ -146,9 +150,9 @@ pub fn calibrate(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn from_photos(args: &CalibrateArgs) -> anyhow::Result<Camera> {
-    let (size_m, use_width) = match (args.object_width_m, args.object_height_m) {
-        (Some(w), None) => (w, true),
-        (None, Some(h)) => (h, false),
+    let (size_m, extent) = match (args.object_width_m, args.object_height_m) {
+        (Some(w), None) => (w, Extent::Width),
+        (None, Some(h)) => (h, Extent::Height),
         _ => bail!("give the reference object's real size: --object-width-m M or --object-height-m M"),
     };
     anyhow::ensure!(
@@ -164,72 +168,47 @@ fn from_photos(args: &CalibrateArgs) -> anyhow::Result<Camera> {
         args.boxes.len()
     );
     let boxes: Vec<BBox> = args.boxes.iter().map(|b| parse_box(b)).collect::<anyhow::Result<_>>()?;
-    let mut detector = None;
-    let mut objects = Vec::new();
-    let mut image_size: Option<(u32, u32)> = None;
-    for (i, photo) in args.photos.iter().enumerate() {
-        let frame = ImageFiles::new(vec![photo.clone()])
-            .next_frame()?
-            .with_context(|| format!("{}: no image", photo.display()))?;
-        let size = (frame.width(), frame.height());
-        if let Some(first) = image_size.filter(|s| *s != size) {
-            bail!(
-                "{} is {}x{} but the first photo is {}x{}: calibrate one image size at a time",
-                photo.display(),
-                size.0,
-                size.1,
-                first.0,
-                first.1
-            );
-        }
-        image_size = Some(size);
-        let bbox = match boxes.get(i) {
-            Some(b) => *b,
-            None => {
-                if detector.is_none() {
-                    let config = DetectorConfig {
-                        classes: Some(vec![args.class.clone()]),
-                        ..DetectorConfig::default()
-                    };
-                    detector = Some(load_detector(args.model.as_deref(), None, Precision::Auto, 0, config)?);
-                }
-                let found = detector
-                    .as_mut()
-                    .map(|d| d.detect(&frame))
-                    .transpose()?
-                    .unwrap_or_default();
-                let largest = found
-                    .iter()
-                    .max_by(|a, b| a.bbox.area_px().total_cmp(&b.bbox.area_px()))
-                    .with_context(|| {
-                        format!(
-                            "{}: no {} detected; give its box with --box x1,y1,x2,y2",
-                            photo.display(),
-                            args.class
-                        )
-                    })?;
-                largest.bbox
-            }
-        };
-        let size_px = if use_width { bbox.width_px() } else { bbox.height_px() } as f64;
-        let object = KnownObject {
-            size_px,
-            size_m,
-            distance_m: args.distances_m[i],
-        };
+    let photos: Vec<ReferencePhoto> = args
+        .photos
+        .iter()
+        .zip(&args.distances_m)
+        .enumerate()
+        .map(|(i, (path, &distance_m))| ReferencePhoto {
+            path: path.clone(),
+            distance_m,
+            bbox: boxes.get(i).copied(),
+        })
+        .collect();
+    let detector_settings = DetectorSettings {
+        model: args.model.clone(),
+        classes: vec![args.class.clone()],
+        ..DetectorSettings::default()
+    };
+    let mut load = || load_detector(&detector_settings).map(|d| Box::new(d) as Box<dyn Detector>);
+    let mut flags = Flags::default();
+    flags.set(
+        &mut String::new(),
+        "detector.classes",
+        "class",
+        &Some(args.class.clone()),
+    );
+    let (measured, (w, h)) =
+        measure_reference_photos(&photos, size_m, extent, &args.class, &mut load).map_err(|e| flags.explain(e))?;
+    for m in &measured {
+        let b = m.bbox;
         eprintln!(
             "monorange: {}: box [{:.0}, {:.0}, {:.0}, {:.0}], {:.1} px at {} m -> focal {:.1} px",
-            photo.display(),
-            bbox.x1,
-            bbox.y1,
-            bbox.x2,
-            bbox.y2,
-            size_px,
-            object.distance_m,
-            object.focal_px()
+            m.path.display(),
+            b.x1,
+            b.y1,
+            b.x2,
+            b.y2,
+            m.object.size_px,
+            m.object.distance_m,
+            m.object.focal_px()
         );
-        objects.push(object);
     }
+    let objects: Vec<_> = measured.iter().map(|m| m.object).collect();
     let estimate = focal_from_known_objects(&objects)?;
     if estimate.max_deviation > 0.1 {
         eprintln!(
@@ -237,6 +216,5 @@ fn from_photos(args: &CalibrateArgs) -> anyhow::Result<Camera> {
             100.0 * estimate.max_deviation
         );
     }
-    let (w, h) = image_size.context("no photo")?;
     Ok(camera_with_focal(w, h, estimate.focal_px)?)
 }

@@ -10,20 +10,19 @@ use anyhow::Context;
 use clap::Args;
 use monorange::describe::prompt::{render, PLAIN_TEMPLATE};
 use monorange::describe::{check_distances, jpeg, narrate, Scene, StatedDistance, VlmClient};
-use monorange::distance::{estimator_from_spec, ClassSizes, DEFAULT_ESTIMATOR};
+use monorange::pipeline::{prompt_template, vlm_client};
 use monorange::source::ImageFiles;
-use monorange::{Detector, FrameSource, Pipeline};
+use monorange::{FrameSource, Pipeline, Settings};
 use serde_json::json;
 
-use super::detector::{load_detector, parse_precision};
-use super::run::{camera_model, check_unit_interval, detector_config};
-use super::runtime_args::{MeasureArgs, RuntimeArgs};
-use super::vlm_args::VlmArgs;
+use crate::args::{settings, ConfigArgs, DetectorArgs, Flags, MeasureArgs, VlmArgs};
 
 #[derive(Args, Debug)]
+#[command(allow_negative_numbers = true)]
 pub struct DescribeArgs {
     /// The photo to describe.
-    pub image: PathBuf,
+    #[arg(required_unless_present = "print_config")]
+    pub image: Option<PathBuf>,
     #[command(flatten)]
     pub vlm: VlmArgs,
     /// Ask the model twice, without the distances and with them, and print both.
@@ -39,9 +38,22 @@ pub struct DescribeArgs {
     #[arg(long)]
     pub json: bool,
     #[command(flatten)]
-    pub runtime: RuntimeArgs,
+    pub detector: DetectorArgs,
     #[command(flatten)]
     pub measure: MeasureArgs,
+    #[command(flatten)]
+    pub config: ConfigArgs,
+}
+
+impl DescribeArgs {
+    fn apply(&self, s: &mut Settings, f: &mut Flags) -> anyhow::Result<()> {
+        self.detector.apply(s, f)?;
+        self.measure.apply(s, f)?;
+        self.vlm.apply(s, f)?;
+        let kmh = &mut s.tracking.ego_speed_kmh;
+        f.set_some(kmh, "tracking.ego_speed_kmh", "ego-speed-kmh", &self.ego_speed_kmh);
+        Ok(())
+    }
 }
 
 struct Asked {
@@ -82,34 +94,25 @@ fn report_unverified(asked: &Asked) {
 }
 
 pub fn describe(args: DescribeArgs) -> anyhow::Result<ExitCode> {
-    let cfg = args.measure.config(&args.runtime);
-    check_unit_interval("conf", cfg.conf)?;
-    let client = args.vlm.client()?;
-    let template = args.vlm.template()?;
-    let frame = ImageFiles::new(vec![args.image.clone()])
+    let (settings, flags) = settings(args.config.config.as_deref(), |s, f| args.apply(s, f))?;
+    if args.config.printed(&settings) {
+        return Ok(ExitCode::SUCCESS);
+    }
+    VlmArgs::warn_missing_key(&settings);
+    let client = vlm_client(&settings.describe).map_err(|e| flags.explain(e))?;
+    let template = prompt_template(&settings.describe)?;
+    let image = args.image.clone().context("give the photo to describe")?;
+    let frame = ImageFiles::new(vec![image.clone()])
         .next_frame()?
-        .with_context(|| format!("{}: no image", args.image.display()))?;
-    let camera = camera_model(&cfg)?;
-    let estimator = estimator_from_spec(
-        cfg.estimator.as_deref().unwrap_or(DEFAULT_ESTIMATOR),
-        &ClassSizes::default(),
-    )?;
-    let detector = load_detector(
-        cfg.model.as_deref(),
-        cfg.backend.as_deref(),
-        parse_precision(cfg.precision.as_deref())?,
-        0,
-        detector_config(&cfg),
-    )?;
-    let mut pipeline = Pipeline::new(
-        Box::new(detector) as Box<dyn Detector + Send>,
-        estimator,
-        camera.clone(),
-    );
+        .with_context(|| format!("{}: no image", image.display()))?;
+    // The photo is described here, not in the pipeline's frame loop.
+    let mut measuring = settings.clone();
+    measuring.describe = Default::default();
+    let mut pipeline = Pipeline::from_settings(&measuring).map_err(|e| flags.explain(e))?;
     let result = pipeline.process(&frame)?;
-    let cam = camera.for_frame(frame.width(), frame.height())?;
-    let ego = args.ego_speed_kmh.map(|k| k / 3.6);
-    let scene = Scene::from_result(&result, &cam, ego);
+    let camera = pipeline.camera_for(frame.width(), frame.height())?;
+    let ego = settings.tracking.ego_speed_kmh.map(|k| k / 3.6);
+    let scene = Scene::from_result(&result, &camera, ego, settings.tracking.lane_width_m);
     let narration = narrate(&scene);
 
     let Some(client) = client else {

@@ -6,19 +6,16 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use clap::Args;
-use monorange::distance::{estimator_from_spec, ClassSizes, DistanceEstimator, DEFAULT_ESTIMATOR};
-use monorange::eval::dataset::{fold_of, Sample};
+use monorange::distance::{DistanceEstimator, EstimatorSpec};
+use monorange::eval::dataset::fold_of;
 use monorange::eval::labelled_images::read_dir;
-use monorange::eval::matching::match_boxes;
-use monorange::eval::metrics::{Metrics, Report, Scored, RANGE_BANDS};
+use monorange::eval::metrics::{Metrics, Report, RANGE_BANDS};
+use monorange::eval::photos::{evaluate_photos, Recall};
 use monorange::eval::score::score;
-use monorange::source::ImageFiles;
-use monorange::{Detector, DetectorConfig, FrameSource};
-use serde::Serialize;
+use monorange::pipeline::load_detector;
 
-use super::detector::{load_detector, parse_precision};
-use super::runtime_args::RuntimeArgs;
-use super::{load_dataset, parse_fold, select_fold};
+use super::{load_dataset, select_fold};
+use crate::args::{parse_fold, settings, DetectorArgs};
 
 #[derive(Args, Debug)]
 pub struct EvalArgs {
@@ -38,10 +35,10 @@ pub struct EvalArgs {
     pub fold: Option<String>,
     /// The detector, for photo folders.
     #[command(flatten)]
-    pub runtime: RuntimeArgs,
-    /// Minimum detection score for photo folders.
-    #[arg(long, default_value_t = 0.25)]
-    pub conf: f32,
+    pub detector: DetectorArgs,
+    /// Minimum detection score for photo folders [default: as run].
+    #[arg(long)]
+    pub conf: Option<f64>,
     /// IoU a detection needs with a label to be matched to it.
     #[arg(long, default_value_t = 0.5)]
     pub min_iou: f32,
@@ -63,36 +60,39 @@ fn row(name: &str, m: Option<&Metrics>, coverage: &str) -> String {
 const HEADER: &str =
     "estimator                       n   cover  d<1.25 d<1.56 d<1.95  AbsRel   SqRel    RMSE RMSElog    MAE";
 
-/// How many labelled objects of a class the detector found.
-#[derive(Debug, Default, Clone, Copy, Serialize)]
-struct Recall {
-    labelled: usize,
-    matched: usize,
-    /// Labels that are not truncated, not occluded and at least 25 px tall.
-    clear_labelled: usize,
-    clear_matched: usize,
-}
-
-fn is_clear(s: &Sample) -> bool {
-    s.is_clean() && s.bbox.height_px() >= 25.0
-}
-
 pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
     let fold = args.fold.as_deref().map(parse_fold).transpose()?;
     let names = if args.estimators.is_empty() {
-        vec![DEFAULT_ESTIMATOR.to_string()]
+        vec![EstimatorSpec::default().to_string()]
     } else {
         args.estimators.clone()
     };
-    let sizes = ClassSizes::default();
-    let estimators: Vec<Box<dyn DistanceEstimator>> = names
-        .iter()
-        .map(|n| estimator_from_spec(n, &sizes))
-        .collect::<Result<_, _>>()?;
+    let (settings, _) = settings(None, |s, f| {
+        args.detector.apply(s, f)?;
+        f.set(&mut s.detector.conf, "detector.conf", "conf", &args.conf);
+        Ok(())
+    })?;
+    let sizes = settings.distance.class_sizes();
+    let mut estimators: Vec<Box<dyn DistanceEstimator>> = Vec::new();
+    for name in &names {
+        let spec: EstimatorSpec = name.parse().map_err(|e: String| anyhow::anyhow!("--estimator {e}"))?;
+        estimators.push(spec.build(&sizes)?);
+    }
 
     let (reports, recall, rows) = if args.dataset.is_dir() {
-        let (reports, recall, rows) = eval_photos(&args, fold, &estimators)?;
-        (reports, Some(recall), rows)
+        let photos: Vec<_> = read_dir(&args.dataset)?
+            .into_iter()
+            .filter(|p| fold.is_none_or(|(k, n)| fold_of(&p.frame, n) == k))
+            .collect();
+        anyhow::ensure!(
+            !photos.is_empty(),
+            "{}: no photos in fold {:?}",
+            args.dataset.display(),
+            args.fold
+        );
+        let mut detector = load_detector(&settings.detector)?;
+        let e = evaluate_photos(&mut detector, &photos, &estimators, args.min_iou)?;
+        (e.reports, Some(e.recall), e.photos)
     } else {
         let dataset = load_dataset(&args.dataset, args.camera.as_deref())?;
         let samples = select_fold(&dataset.samples, fold, true);
@@ -109,7 +109,8 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
             "estimators": by_name,
         });
         if let Some(recall) = &recall {
-            json["detection"] = serde_json::json!({ "min_iou": args.min_iou, "conf": args.conf, "by_class": recall });
+            json["detection"] =
+                serde_json::json!({ "min_iou": args.min_iou, "conf": settings.detector.conf, "by_class": recall });
         }
         println!("{}", serde_json::to_string_pretty(&json)?);
         return Ok(std::process::ExitCode::SUCCESS);
@@ -125,6 +126,7 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
             );
             println!("\nDetected (matched / labelled; clear = not truncated, not occluded, >= 25 px tall)");
             for (class, r) in recall {
+                let r: &Recall = r;
                 println!(
                     "  {class:<15} all {:>3}/{:<3}  clear {:>3}/{:<3}",
                     r.matched, r.labelled, r.clear_matched, r.clear_labelled
@@ -134,70 +136,6 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
     }
     print_tables(&names, &reports);
     Ok(std::process::ExitCode::SUCCESS)
-}
-
-/// Detects on every photo of the folder (in the fold, if one is given), matches the
-/// detections to the labels and scores each estimator on the matched detector boxes.
-fn eval_photos(
-    args: &EvalArgs,
-    fold: Option<(u32, u32)>,
-    estimators: &[Box<dyn DistanceEstimator>],
-) -> anyhow::Result<(Vec<Report>, BTreeMap<String, Recall>, usize)> {
-    let photos: Vec<_> = read_dir(&args.dataset)?
-        .into_iter()
-        .filter(|p| fold.is_none_or(|(k, n)| fold_of(&p.frame, n) == k))
-        .collect();
-    anyhow::ensure!(
-        !photos.is_empty(),
-        "{}: no photos in fold {:?}",
-        args.dataset.display(),
-        args.fold
-    );
-    let config = DetectorConfig {
-        conf: args.conf,
-        ..DetectorConfig::default()
-    };
-    let mut detector = load_detector(
-        args.runtime.model.as_deref(),
-        args.runtime.backend.as_deref(),
-        parse_precision(args.runtime.precision.as_deref())?,
-        0,
-        config,
-    )?;
-    let mut scored: Vec<Vec<Scored>> = vec![Vec::new(); estimators.len()];
-    let mut recall: BTreeMap<String, Recall> = BTreeMap::new();
-    for photo in &photos {
-        let Some(frame) = ImageFiles::new(vec![photo.image.clone()]).next_frame()? else {
-            continue;
-        };
-        let camera = photo.camera_for(frame.width(), frame.height());
-        let detections = detector.detect(&frame)?;
-        let det_boxes: Vec<_> = detections.iter().map(|d| d.bbox).collect();
-        let label_boxes: Vec<_> = photo.labels.iter().map(|s| s.bbox).collect();
-        let matches = match_boxes(&det_boxes, &label_boxes, args.min_iou);
-        for (l, label) in photo.labels.iter().enumerate() {
-            let r = recall.entry(label.dataset_class.clone()).or_default();
-            let found = matches.iter().find(|(_, ml)| *ml == l);
-            r.labelled += 1;
-            r.matched += found.is_some() as usize;
-            if is_clear(label) {
-                r.clear_labelled += 1;
-                r.clear_matched += found.is_some() as usize;
-            }
-            let (Some(&(d, _)), Some(_)) = (found, label.class) else {
-                continue;
-            };
-            for (e, estimator) in estimators.iter().enumerate() {
-                scored[e].push(Scored {
-                    class: label.dataset_class.clone(),
-                    truth_m: label.distance_m,
-                    estimate_m: estimator.estimate(&detections[d], &camera).map(|x| x.meters),
-                    clean: label.is_clean(),
-                });
-            }
-        }
-    }
-    Ok((scored.iter().map(|s| Report::of(s)).collect(), recall, photos.len()))
 }
 
 fn print_tables(names: &[String], reports: &[Report]) {

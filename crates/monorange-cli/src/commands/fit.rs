@@ -10,7 +10,8 @@ use monorange::fit::learn::{train, LearnParams};
 use monorange::fit::ols::OlsFit;
 use monorange::fit::regress::fit_form;
 
-use super::{load_dataset, parse_fold, select_fold};
+use super::{load_dataset, select_fold};
+use crate::args::parse_fold;
 
 #[derive(Args, Debug)]
 pub struct FitArgs {

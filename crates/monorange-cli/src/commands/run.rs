@@ -1,33 +1,20 @@
 //! `monorange run`: detect and measure over images, directories, videos and cameras.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Instant;
 
-use anyhow::bail;
 use clap::Args;
-
-use monorange::camera::{CameraModel, DEFAULT_HFOV_DEG};
-use monorange::describe::worker::DescribeStage;
-use monorange::distance::{estimator_from_spec, ClassSizes, DEFAULT_ESTIMATOR};
-use monorange::engine::Engine;
 use monorange::pipeline::Event;
-use monorange::sink::{AnnotatedDir, JsonLines, Sink, VideoEncoder};
-use monorange::track::{ByteTracker, EgoSpeed, TrackerConfig, TrackingStage, WarningConfig};
-use monorange::{Camera, DetectorConfig, Input};
+use monorange::{Input, Pipeline, Settings};
 
-use super::detector::{load_detector, parse_precision};
-use super::runtime_args::{MeasureArgs, RuntimeArgs};
-use super::vlm_args::VlmArgs;
-use crate::config::RunConfig;
+use crate::args::{settings, ConfigArgs, DetectorArgs, Flags, MeasureArgs, VlmArgs};
 use crate::progress::frame_bar;
 
-const VIDEO_EXTENSIONS: &[&str] = &["mp4", "mkv", "mov", "avi", "webm", "m4v"];
-
 #[derive(Args, Debug)]
+#[command(allow_negative_numbers = true)]
 pub struct RunArgs {
     /// Images, directories of images, video files or a camera (/dev/videoN).
-    #[arg(required = true)]
+    #[arg(required_unless_present = "print_config")]
     pub inputs: Vec<PathBuf>,
     /// Annotated output: a folder (images and videos named after their inputs) or a
     /// video file such as out.mp4 (every frame into that one video).
@@ -37,10 +24,10 @@ pub struct RunArgs {
     #[arg(long)]
     pub json: Option<PathBuf>,
     #[command(flatten)]
-    pub runtime: RuntimeArgs,
+    pub detector: DetectorArgs,
     #[command(flatten)]
     pub measure: MeasureArgs,
-    /// NMS IoU threshold [default: 0.45].
+    /// NMS IoU threshold.
     #[arg(long, value_name = "F")]
     pub iou: Option<f64>,
     /// Real size of a class, CLASS=HEIGHTxWIDTH in metres (repeatable), e.g. car=1.50x1.80.
@@ -49,28 +36,8 @@ pub struct RunArgs {
     /// Inference threads (0 = one per core).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Track objects across frames: stable ids, filtered distance, closing speed, time
-    /// to collision and warnings (videos and cameras).
-    #[arg(long)]
-    pub track: bool,
-    /// Drop a track after this many seconds without a detection.
-    #[arg(long, value_name = "S", default_value_t = 1.0)]
-    pub max_age_s: f64,
-    /// Width of our lane, metres: objects within it are in our path.
-    #[arg(long, value_name = "M", default_value_t = 3.5)]
-    pub lane_width_m: f64,
-    /// Forward collision warning below this time to collision, seconds.
-    #[arg(long, value_name = "S", default_value_t = 2.5)]
-    pub fcw_ttc_s: f64,
-    /// Following-distance warning below this time headway, seconds (the two-second rule).
-    #[arg(long, value_name = "S", default_value_t = 2.0)]
-    pub min_headway_s: f64,
-    /// Our own speed in km/h, for the following-distance check.
-    #[arg(long, value_name = "KMH")]
-    pub ego_speed_kmh: Option<f64>,
-    /// Our own speed per frame: a CSV with ts_ms and speed_mps (or speed_kmh) columns.
-    #[arg(long, value_name = "CSV", conflicts_with = "ego_speed_kmh")]
-    pub ego_speed_csv: Option<PathBuf>,
+    #[command(flatten)]
+    pub tracking: TrackingArgs,
     /// Attach a scene description to the JSON of a frame every this many seconds of
     /// video: the template narrator's at once, and with --vlm the model's when it
     /// answers (computed off the frame loop, so a slow model never slows detection).
@@ -82,111 +49,135 @@ pub struct RunArgs {
     /// with are dropped and counted (how the live path is tested without a camera).
     #[arg(long)]
     pub realtime: bool,
-    /// Read settings from a TOML file; flags override it.
-    #[arg(long, value_name = "FILE")]
-    pub config: Option<PathBuf>,
-    /// Print the effective configuration as TOML and exit.
-    #[arg(long)]
-    pub print_config: bool,
+    #[command(flatten)]
+    pub config: ConfigArgs,
     /// No progress bar and no summary.
     #[arg(long, short)]
     pub quiet: bool,
 }
 
+/// Tracking, time to collision and warnings.
+#[derive(Args, Debug, Clone, Default)]
+pub struct TrackingArgs {
+    /// Track objects across frames: stable ids, filtered distance, closing speed, time
+    /// to collision and warnings (videos and cameras).
+    #[arg(long)]
+    pub track: bool,
+    /// Drop a track after this many seconds without a detection.
+    #[arg(long, value_name = "S")]
+    pub max_age_s: Option<f64>,
+    /// Width of our lane, metres: objects within it are in our path.
+    #[arg(long, value_name = "M")]
+    pub lane_width_m: Option<f64>,
+    /// Forward collision warning below this time to collision, seconds.
+    #[arg(long, value_name = "S")]
+    pub fcw_ttc_s: Option<f64>,
+    /// Following-distance warning below this time headway, seconds (the two-second rule).
+    #[arg(long, value_name = "S")]
+    pub min_headway_s: Option<f64>,
+    /// Our own speed in km/h, for the following-distance check.
+    #[arg(long, value_name = "KMH")]
+    pub ego_speed_kmh: Option<f64>,
+    /// Our own speed per frame: a CSV with ts_ms and speed_mps (or speed_kmh) columns.
+    #[arg(long, value_name = "CSV", conflicts_with = "ego_speed_kmh")]
+    pub ego_speed_csv: Option<PathBuf>,
+}
+
+impl TrackingArgs {
+    fn apply(&self, s: &mut Settings, f: &mut Flags) {
+        let t = &mut s.tracking;
+        t.enabled |= self.track;
+        f.set(&mut t.max_age_s, "tracking.max_age_s", "max-age-s", &self.max_age_s);
+        f.set(
+            &mut t.lane_width_m,
+            "tracking.lane_width_m",
+            "lane-width-m",
+            &self.lane_width_m,
+        );
+        f.set(&mut t.fcw_ttc_s, "tracking.fcw_ttc_s", "fcw-ttc-s", &self.fcw_ttc_s);
+        f.set(
+            &mut t.min_headway_s,
+            "tracking.min_headway_s",
+            "min-headway-s",
+            &self.min_headway_s,
+        );
+        if self.ego_speed_kmh.is_some() {
+            t.ego_speed_csv = None;
+        }
+        f.set_some(
+            &mut t.ego_speed_kmh,
+            "tracking.ego_speed_kmh",
+            "ego-speed-kmh",
+            &self.ego_speed_kmh,
+        );
+        if let Some(csv) = &self.ego_speed_csv {
+            t.ego_speed_kmh = None;
+            t.ego_speed_csv = Some(csv.clone());
+        }
+    }
+}
+
 impl RunArgs {
-    fn flag_config(&self) -> RunConfig {
-        RunConfig {
-            iou: self.iou,
-            sizes: (!self.sizes.is_empty()).then(|| self.sizes.clone()),
-            threads: self.threads,
-            ..self.measure.config(&self.runtime)
+    fn apply(&self, s: &mut Settings, f: &mut Flags) -> anyhow::Result<()> {
+        self.detector.apply(s, f)?;
+        self.measure.apply(s, f)?;
+        f.set(&mut s.detector.iou, "detector.iou", "iou", &self.iou);
+        f.set(&mut s.detector.threads, "detector.threads", "threads", &self.threads);
+        for spec in &self.sizes {
+            let o = monorange::distance::parse_size_override(spec).map_err(|e| anyhow::anyhow!("--size {e}"))?;
+            let sizes = &mut s.distance.sizes;
+            let width_m = o
+                .width_m
+                .or(sizes.get(&o.class).map(|r| r.width_m))
+                .unwrap_or(o.height_m);
+            sizes.insert(
+                o.class,
+                monorange::settings::SizeSetting {
+                    height_m: o.height_m,
+                    width_m,
+                },
+            );
+        }
+        self.tracking.apply(s, f);
+        f.set_some(
+            &mut s.describe.every_s,
+            "describe.every_s",
+            "describe-every",
+            &self.describe_every,
+        );
+        self.vlm.apply(s, f)?;
+        s.run.realtime |= self.realtime;
+        if let Some(out) = &self.out {
+            s.output.out = Some(out.clone());
+        }
+        if let Some(json) = &self.json {
+            s.output.json = Some(json.clone());
+        }
+        Ok(())
+    }
+}
+
+/// The nearest object of the whole run, for the summary.
+#[derive(Default)]
+struct Nearest(Option<(f64, String, String)>);
+
+impl Nearest {
+    fn see(&mut self, frame: &monorange::Frame, result: &monorange::FrameResult) {
+        for o in &result.objects {
+            if let Some(d) = &o.distance {
+                if self.0.as_ref().is_none_or(|(m, _, _)| d.meters < *m) {
+                    self.0 = Some((d.meters, o.detection.class_name.to_string(), frame.source.clone()));
+                }
+            }
         }
     }
-}
-
-fn is_video_path(path: &Path) -> bool {
-    path.extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| VIDEO_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
-}
-
-pub(crate) fn check_unit_interval(name: &str, v: Option<f64>) -> anyhow::Result<()> {
-    match v {
-        Some(x) if !(0.0..=1.0).contains(&x) => bail!("--{name} {x} is outside 0..1"),
-        _ => Ok(()),
-    }
-}
-
-pub(crate) fn camera_model(cfg: &RunConfig) -> anyhow::Result<CameraModel> {
-    Ok(match (&cfg.camera, cfg.hfov_deg) {
-        (Some(path), _) => CameraModel::Calibrated(Camera::from_file(path)?),
-        (None, Some(hfov_deg)) => {
-            // Validate now rather than on the first frame.
-            Camera::from_hfov(640, 480, hfov_deg)?;
-            CameraModel::FieldOfView { hfov_deg }
-        }
-        (None, None) => CameraModel::FieldOfView {
-            hfov_deg: DEFAULT_HFOV_DEG,
-        },
-    })
-}
-
-pub(crate) fn detector_config(cfg: &RunConfig) -> DetectorConfig {
-    let defaults = DetectorConfig::default();
-    DetectorConfig {
-        conf: cfg.conf.map_or(defaults.conf, |v| v as f32),
-        iou: cfg.iou.map_or(defaults.iou, |v| v as f32),
-        classes: match &cfg.classes {
-            Some(list) if list.iter().any(|c| c == "all") => None,
-            Some(list) => Some(list.clone()),
-            None => defaults.classes,
-        },
-        ..defaults
-    }
-}
-
-fn tracking_stage(args: &RunArgs) -> anyhow::Result<TrackingStage> {
-    for (name, v) in [
-        ("max-age-s", args.max_age_s),
-        ("lane-width-m", args.lane_width_m),
-        ("fcw-ttc-s", args.fcw_ttc_s),
-        ("min-headway-s", args.min_headway_s),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            bail!("--{name} {v} must be a positive number");
-        }
-    }
-    let ego = match (&args.ego_speed_csv, args.ego_speed_kmh) {
-        (Some(csv), _) => EgoSpeed::from_csv(csv)?,
-        (None, Some(kmh)) if kmh.is_finite() && kmh >= 0.0 => EgoSpeed::Constant { mps: kmh / 3.6 },
-        (None, Some(kmh)) => bail!("--ego-speed-kmh {kmh} must be zero or more"),
-        (None, None) => EgoSpeed::Unknown,
-    };
-    let tracker = ByteTracker::new(TrackerConfig {
-        max_age_s: args.max_age_s,
-        ..TrackerConfig::default()
-    });
-    let warnings = WarningConfig {
-        lane_width_m: args.lane_width_m,
-        fcw_ttc_s: args.fcw_ttc_s,
-        min_headway_s: args.min_headway_s,
-    };
-    Ok(TrackingStage::new(Box::new(tracker), warnings, ego))
 }
 
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
-    let file_cfg = match &args.config {
-        Some(p) => RunConfig::from_file(p)?,
-        None => RunConfig::default(),
-    };
-    let cfg = file_cfg.merged(args.flag_config());
-    if args.print_config {
-        print!("{}", cfg.to_toml());
+    let (settings, flags) = settings(args.config.config.as_deref(), |s, f| args.apply(s, f))?;
+    if args.config.printed(&settings) {
         return Ok(ExitCode::SUCCESS);
     }
-    check_unit_interval("conf", cfg.conf)?;
-    check_unit_interval("iou", cfg.iou)?;
-
     // Classify every input before loading the model, so typos fail fast.
     let mut failures = 0u64;
     let mut inputs = Vec::new();
@@ -202,131 +193,50 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     if inputs.is_empty() {
         return Ok(ExitCode::FAILURE);
     }
+    VlmArgs::warn_missing_key(&settings);
+    let mut pipeline = Pipeline::from_settings(&settings).map_err(|e| flags.explain(e))?;
 
-    let camera = camera_model(&cfg)?;
-    let mut sizes = ClassSizes::default();
-    for spec in cfg.sizes.iter().flatten() {
-        sizes = sizes.with_override(spec).map_err(anyhow::Error::msg)?;
-    }
-    let estimator = estimator_from_spec(cfg.estimator.as_deref().unwrap_or(DEFAULT_ESTIMATOR), &sizes)?;
-
-    let mut config = detector_config(&cfg);
-    if args.track {
-        // The tracker's second pass takes detections down to its low threshold.
-        config.conf = config.conf.min(TrackerConfig::default().low_score);
-    }
-    let detector = load_detector(
-        cfg.model.as_deref(),
-        cfg.backend.as_deref(),
-        parse_precision(cfg.precision.as_deref())?,
-        cfg.threads.unwrap_or(0),
-        config,
-    )?;
-
-    let mut engine = Engine::new(detector, estimator, camera);
-    if let Some(every) = args.describe_every {
-        if !(every.is_finite() && every >= 0.0) {
-            bail!("--describe-every {every} must be zero or more seconds");
-        }
-        let ego = args.ego_speed_kmh.map(|k| k / 3.6);
-        let stage = DescribeStage::new(every, args.vlm.client()?, args.vlm.template()?).with_ego_speed(ego);
-        engine = engine.with_descriptions(stage);
-    } else if args.vlm.vlm.is_some() {
-        bail!("--vlm needs --describe-every SECONDS in run (or use monorange describe IMAGE)");
-    }
-    if args.track {
-        let shown = detector_config(&cfg).conf;
-        engine = engine.with_tracking(tracking_stage(&args)?.with_min_untracked_score(shown));
-    }
-    let mut outputs: Vec<String> = Vec::new();
-    if let Some(out) = &args.out {
-        if is_video_path(out) {
-            engine = engine.with_sink(Box::new(VideoEncoder::to_file(out)));
-        } else {
-            engine = engine.with_sink(Box::new(AnnotatedDir::new(out)?) as Box<dyn Sink + Send>);
-        }
-        outputs.push(out.display().to_string());
-    }
-    if let Some(json) = &args.json {
-        engine = engine.with_sink(Box::new(JsonLines::create(json)?));
-        if json.as_os_str() != "-" {
-            outputs.push(json.display().to_string());
-        }
-    }
-
-    let started = Instant::now();
-    let mut total = monorange::RunStats::default();
-    let mut nearest: Option<(f64, String, String)> = None;
-    for input in &inputs {
-        let opened = if args.realtime {
-            input.open_realtime()
-        } else {
-            input.open()
-        };
-        let source = match opened {
-            Ok(s) => s,
-            Err(e) => {
-                eprintln!("monorange: error: {e}");
-                failures += 1;
-                continue;
+    let mut nearest = Nearest::default();
+    let mut bar = indicatif::ProgressBar::hidden();
+    let stats = pipeline.run(&inputs, &mut |event| match event {
+        Event::SourceStarted { len_hint } => {
+            if !args.quiet {
+                bar = frame_bar(len_hint);
             }
-        };
-        let bar = if args.quiet {
-            indicatif::ProgressBar::hidden()
-        } else {
-            frame_bar(source.len_hint())
-        };
-        let mut on_event = |event: Event| match event {
-            Event::Frame { frame, result } => {
-                bar.inc(1);
-                for o in &result.objects {
-                    if let Some(d) = &o.distance {
-                        if nearest.as_ref().is_none_or(|(m, _, _)| d.meters < *m) {
-                            nearest = Some((d.meters, o.detection.class_name.to_string(), frame.source.clone()));
-                        }
-                    }
-                }
-            }
-            Event::SourceError(e) => {
-                bar.suspend(|| eprintln!("monorange: error: {e}"));
-            }
-        };
-        let outcome = engine.run(source, &mut on_event);
-        bar.finish_and_clear();
-        let stats = match outcome {
-            Ok(s) => s,
-            Err(e) => {
-                // Close what was written so far before reporting.
-                let _ = engine.finish();
-                return Err(e.into());
-            }
-        };
-        if stats.dropped_frames > 0 {
-            eprintln!(
-                "monorange: dropped {} camera frame(s) to keep up in real time",
-                stats.dropped_frames
-            );
         }
-        failures += stats.run.source_errors;
-        total.frames += stats.run.frames;
-        total.objects += stats.run.objects;
-        total.objects_with_distance += stats.run.objects_with_distance;
-    }
-    engine.finish()?;
+        Event::Frame { frame, result } => {
+            bar.inc(1);
+            nearest.see(frame, result);
+        }
+        Event::SourceError(e) => bar.suspend(|| eprintln!("monorange: error: {e}")),
+        Event::SourceFinished { dropped_frames } => {
+            bar.finish_and_clear();
+            if dropped_frames > 0 {
+                eprintln!("monorange: dropped {dropped_frames} camera frame(s) to keep up in real time");
+            }
+        }
+    })?;
+    failures += stats.source_errors;
 
     if !args.quiet {
-        let secs = started.elapsed().as_secs_f64();
+        let secs = stats.wall.as_secs_f64();
         eprintln!(
             "monorange: {} frame(s), {} object(s), {} with a distance, in {:.1} s ({:.1} frames/s)",
-            total.frames,
-            total.objects,
-            total.objects_with_distance,
+            stats.frames,
+            stats.objects,
+            stats.objects_with_distance,
             secs,
-            total.frames as f64 / secs.max(1e-9)
+            stats.frames as f64 / secs.max(1e-9)
         );
-        if let Some((m, class, source)) = &nearest {
+        if let Some((m, class, source)) = &nearest.0 {
             eprintln!("monorange: nearest: {class} at {m:.1} m in {source}");
         }
+        let outputs: Vec<String> = [&settings.output.out, &settings.output.json]
+            .into_iter()
+            .flatten()
+            .filter(|p| p.as_os_str() != "-")
+            .map(|p| p.display().to_string())
+            .collect();
         if !outputs.is_empty() {
             eprintln!("monorange: wrote {}", outputs.join(", "));
         }

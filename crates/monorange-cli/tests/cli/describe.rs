@@ -4,7 +4,7 @@
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use serde_json::Value;
 
@@ -18,13 +18,36 @@ enum Reply {
     OpenAiStream(Vec<&'static str>),
     Status500,
     Malformed,
-    Slow(Duration),
+    /// Holds the request unanswered until the client hangs up (or a minute passes,
+    /// then answers "late").
+    Hang,
 }
 
 struct Server {
     url: String,
     /// (request line, body) of every request.
     requests: Arc<Mutex<Vec<(String, Value)>>>,
+    /// Requests whose client hung up before any answer.
+    hung_up: Arc<Mutex<u32>>,
+}
+
+/// Waits, without answering, until the client closes the connection: true when it
+/// did within `limit`.
+fn client_hangs_up(stream: &mut TcpStream, limit: Duration) -> bool {
+    let _ = stream.set_read_timeout(Some(Duration::from_millis(50)));
+    let mut waited = Duration::ZERO;
+    let mut byte = [0u8; 1];
+    while waited < limit {
+        match stream.read(&mut byte) {
+            Ok(0) => return true,
+            Ok(_) => {}
+            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {
+                waited += Duration::from_millis(50);
+            }
+            Err(_) => return true,
+        }
+    }
+    false
 }
 
 fn read_request(stream: &mut TcpStream) -> Option<(String, Value)> {
@@ -65,8 +88,7 @@ fn respond(stream: &mut TcpStream, reply: &Reply) {
         }
         Reply::Status500 => head("500 Internal Server Error", "text/plain") + "model crashed",
         Reply::Malformed => head("200 OK", "application/json") + "{\"message\": {\"content\": ",
-        Reply::Slow(d) => {
-            std::thread::sleep(*d);
+        Reply::Hang => {
             head("200 OK", "application/json")
                 + &json(serde_json::json!({"message": {"content": "late"}, "done": true}))
         }
@@ -112,20 +134,25 @@ fn serve(reply: Reply) -> Server {
     let listener = TcpListener::bind("127.0.0.1:0").unwrap();
     let url = format!("http://{}", listener.local_addr().unwrap());
     let requests = Arc::new(Mutex::new(Vec::new()));
-    let seen = requests.clone();
+    let hung_up = Arc::new(Mutex::new(0));
+    let (seen, gone) = (requests.clone(), hung_up.clone());
     std::thread::spawn(move || {
         for stream in listener.incoming() {
             let Ok(mut stream) = stream else { continue };
-            let (seen, reply) = (seen.clone(), reply.clone());
+            let (seen, gone, reply) = (seen.clone(), gone.clone(), reply.clone());
             std::thread::spawn(move || {
                 if let Some(req) = read_request(&mut stream) {
                     seen.lock().unwrap().push(req);
+                    if matches!(reply, Reply::Hang) && client_hangs_up(&mut stream, Duration::from_secs(60)) {
+                        *gone.lock().unwrap() += 1;
+                        return;
+                    }
                     respond(&mut stream, &reply);
                 }
             });
         }
     });
-    Server { url, requests }
+    Server { url, requests, hung_up }
 }
 
 fn describe_json(args: &[&str]) -> (std::process::Output, Value) {
@@ -251,8 +278,9 @@ fn server_failures_are_clear_errors_and_retried_a_bounded_number_of_times() {
         "not JSON",
     );
 
-    let server = serve(Reply::Slow(Duration::from_secs(4)));
-    let started = Instant::now();
+    // A model that never answers: the client gives up after its timeout and hangs
+    // up (a client without a timeout would get "late" a minute later, and succeed).
+    let server = serve(Reply::Hang);
     let o = monorange(&[
         "describe",
         &fixture_photo(),
@@ -264,7 +292,7 @@ fn server_failures_are_clear_errors_and_retried_a_bounded_number_of_times() {
         "0",
     ]);
     assert_clear_failure(&o, "timeout");
-    assert!(started.elapsed() < Duration::from_secs(4), "gave up after the timeout");
+    assert_eq!(*server.hung_up.lock().unwrap(), 1, "the client hung up unanswered");
 
     let refused = {
         let l = TcpListener::bind("127.0.0.1:0").unwrap();
@@ -302,33 +330,29 @@ fn server_failures_are_clear_errors_and_retried_a_bounded_number_of_times() {
 fn a_slow_model_does_not_slow_the_frame_loop() {
     let dir = tempfile::tempdir().unwrap();
     let video = fixture("udacity/test_video.mp4");
-    let timed = |extra: &[&str], json: &std::path::Path| {
-        let mut args = vec![
-            "run",
-            &video,
-            "--backend",
-            "openvino",
-            "--describe-every",
-            "0.2",
-            "--json",
-            json.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        let started = Instant::now();
-        let o = monorange(&args);
-        assert!(o.status.success(), "{}", stderr(&o));
-        started.elapsed()
-    };
-    let baseline = timed(&[], &dir.path().join("a.jsonl"));
-    // Every request takes 30 s: far longer than the whole run.
-    let server = serve(Reply::Slow(Duration::from_secs(30)));
-    let slow_json = dir.path().join("b.jsonl");
-    let with_slow = timed(&["--vlm", &server.url, "--vlm-retries", "0"], &slow_json);
-    assert!(
-        with_slow < baseline * 2 + Duration::from_secs(1),
-        "{with_slow:?} vs {baseline:?}"
-    );
-    let frames = json_lines(&slow_json);
+    // The model never answers while the run lasts. Were the frame loop waiting on
+    // it, the run could not end before the model answered; it does end, with every
+    // frame written, and leaves the model's request unanswered.
+    let server = serve(Reply::Hang);
+    let json = dir.path().join("b.jsonl");
+    let o = monorange(&[
+        "run",
+        &video,
+        "--backend",
+        "openvino",
+        "--describe-every",
+        "0.2",
+        "--vlm",
+        &server.url,
+        "--vlm-retries",
+        "0",
+        "--vlm-timeout-s",
+        "120",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let frames = json_lines(&json);
     assert_eq!(frames.len(), 38);
     let described: Vec<&Value> = frames.iter().filter(|f| f["description"].is_string()).collect();
     assert!(described.len() >= 6, "every 0.2 s of a 1.5 s clip");
@@ -336,6 +360,19 @@ fn a_slow_model_does_not_slow_the_frame_loop() {
     assert!(described
         .iter()
         .any(|f| f["description_note"].as_str().unwrap_or_default().contains("busy")));
+    assert_eq!(server.requests.lock().unwrap().len(), 1, "one request at a time");
+    // The server notices the hang-up within its poll interval.
+    for _ in 0..100 {
+        if *server.hung_up.lock().unwrap() == 1 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert_eq!(
+        *server.hung_up.lock().unwrap(),
+        1,
+        "the run ended with the model's answer still pending"
+    );
 }
 
 #[test]

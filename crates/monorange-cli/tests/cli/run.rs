@@ -321,13 +321,42 @@ fn print_config_merges_file_and_flags() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let printed: toml::Value = toml::from_str(&String::from_utf8_lossy(&o.stdout)).unwrap();
-    assert_eq!(printed["conf"].as_float(), Some(0.3));
-    assert_eq!(printed["iou"].as_float(), Some(0.6));
-    assert_eq!(printed["estimator"].as_str(), Some("pinhole-height"));
+    // Settings are printed in their sections; files of the first, flat form still read.
+    assert_eq!(printed["detector"]["conf"].as_float(), Some(0.3));
+    assert_eq!(printed["detector"]["iou"].as_float(), Some(0.6));
+    assert_eq!(printed["distance"]["estimator"].as_str(), Some("pinhole-height"));
 
     std::fs::write(&cfg, "confidence = 0.5\n").unwrap();
     assert_clear_failure(
         &monorange(&["run", "x.png", "--config", cfg.to_str().unwrap()]),
         "confidence",
     );
+}
+
+#[test]
+fn print_config_without_an_input_shows_every_default_and_reads_back() {
+    let o = monorange(&["run", "--print-config"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    let printed: toml::Value = toml::from_str(&text).unwrap();
+    assert_eq!(printed["detector"]["conf"].as_float(), Some(0.25));
+    assert_eq!(printed["tracking"]["fcw_ttc_s"].as_float(), Some(2.5));
+    assert_eq!(printed["describe"]["vlm_model"].as_str(), Some("llava"));
+    assert_eq!(printed["camera"]["hfov_deg"].as_float(), Some(65.5));
+    assert!(text.contains("# ego_speed_kmh = "), "unset keys are shown: {text}");
+    // What is printed is a settings file: fed back, it prints the same.
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("all.toml");
+    std::fs::write(&cfg, &text).unwrap();
+    let again = monorange(&["run", "--config", cfg.to_str().unwrap(), "--print-config"]);
+    assert_eq!(String::from_utf8_lossy(&again.stdout), text);
+    // A bad value in a file names the file and the key; from a flag, the flag.
+    std::fs::write(&cfg, "[tracking]\nfcw_ttc_s = -1.0\n").unwrap();
+    let o = monorange(&["run", "x.png", "--config", cfg.to_str().unwrap()]);
+    assert_clear_failure(&o, "all.toml");
+    assert_clear_failure(&o, "tracking.fcw_ttc_s");
+    assert_clear_failure(&monorange(&["run", "x.png", "--conf", "-0.5"]), "--conf -0.5");
+    let d = monorange(&["describe", "--print-config", "--ego-speed-kmh", "50"]);
+    let printed: toml::Value = toml::from_str(&String::from_utf8_lossy(&d.stdout)).unwrap();
+    assert_eq!(printed["tracking"]["ego_speed_kmh"].as_float(), Some(50.0));
 }

@@ -61,10 +61,14 @@ fn tracked_cars_keep_their_ids_and_carry_closing_speed_and_ttc_fields() {
 }
 
 #[test]
-fn a_video_played_in_real_time_drops_frames_the_pipeline_cannot_keep_up_with() {
+fn a_video_played_in_real_time_accounts_for_every_frame() {
     let dir = tempfile::tempdir().unwrap();
     let json = dir.path().join("live.jsonl");
-    // One inference thread on the portable runtime: far slower than the video's 25 FPS.
+    // One inference thread on the portable runtime. Whether this machine keeps up
+    // with 25 FPS or not, every frame is either processed or counted as dropped, and
+    // the gaps in the source's own timestamps are exactly the dropped frames. (That
+    // frames are dropped when the pipeline is slower is the library's
+    // `a_live_source_drops_frames_instead_of_falling_behind`, made slow on purpose.)
     let o = monorange(&[
         "run",
         &fixture("udacity/test_video.mp4"),
@@ -87,18 +91,21 @@ fn a_video_played_in_real_time_drops_frames_the_pipeline_cannot_keep_up_with() {
                 .parse()
                 .ok()
         })
-        .unwrap_or_else(|| panic!("no dropped-frames line in {err}"));
+        .unwrap_or(0);
     let frames = json_lines(&json);
-    assert!(dropped > 0);
     assert_eq!(
         frames.len() as u64 + dropped,
         38,
-        "every frame is either processed or counted as dropped"
+        "every frame is either processed or counted as dropped: {err}"
     );
-    // Timestamps are the source's own, so dropped frames leave gaps.
+    // Timestamps are the source's own (40 ms apart), so dropped frames leave gaps.
     let ts: Vec<f64> = frames.iter().map(|f| f["ts_ms"].as_f64().unwrap()).collect();
     assert!(ts.windows(2).all(|w| w[1] > w[0]));
-    assert!(ts.windows(2).any(|w| w[1] - w[0] > 41.0), "{ts:?}");
+    let missing: f64 = ts.windows(2).map(|w| ((w[1] - w[0]) / 40.0).round() - 1.0).sum();
+    let index: Vec<u64> = frames.iter().map(|f| f["frame"].as_u64().unwrap()).collect();
+    let trailing = 37 - index.last().copied().unwrap_or(37);
+    let leading = index.first().copied().unwrap_or(0);
+    assert_eq!(missing as u64 + leading + trailing, dropped, "{index:?}");
 }
 
 #[test]

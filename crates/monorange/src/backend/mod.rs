@@ -12,6 +12,80 @@ pub use openvino::{OvBackend, OvOptions, Precision};
 
 use crate::error::Result;
 
+named_enum! {
+    /// Which inference runtime runs the detector.
+    #[derive(Default)]
+    pub enum BackendChoice("backend") {
+        /// OpenVINO when it is installed (about twice as fast as ONNX Runtime on x86
+        /// CPUs), else ONNX Runtime.
+        #[default]
+        Auto = "auto",
+        OpenVino = "openvino" | "ov",
+        OnnxRuntime = "onnxruntime" | "ort",
+        /// ONNX Runtime with its CUDA execution provider (GPU builds only).
+        Cuda = "cuda",
+        /// ONNX Runtime with its TensorRT execution provider (GPU builds only).
+        TensorRt = "tensorrt" | "trt",
+    }
+}
+
+impl BackendChoice {
+    /// `auto` made concrete: OpenVINO where its runtime is installed.
+    pub fn resolve(self) -> BackendChoice {
+        match self {
+            BackendChoice::Auto if crate::assets::openvino_library().is_ok_and(|p| p.exists()) => {
+                BackendChoice::OpenVino
+            }
+            BackendChoice::Auto => BackendChoice::OnnxRuntime,
+            other => other,
+        }
+    }
+
+    /// The ONNX Runtime execution provider, for the choices that run on ONNX Runtime.
+    pub fn ort_provider(self) -> Option<OrtProvider> {
+        match self {
+            BackendChoice::OnnxRuntime => Some(OrtProvider::Cpu),
+            BackendChoice::Cuda => Some(OrtProvider::Cuda),
+            BackendChoice::TensorRt => Some(OrtProvider::TensorRt),
+            BackendChoice::Auto | BackendChoice::OpenVino => None,
+        }
+    }
+}
+
+/// Loads a model on the chosen runtime (`auto` resolved first). ONNX Runtime runs
+/// this family of models in f32 only, so bf16 is refused there rather than ignored.
+pub fn load(
+    model: &std::path::Path,
+    choice: BackendChoice,
+    precision: Precision,
+    threads: usize,
+) -> Result<Box<dyn Backend>> {
+    let choice = choice.resolve();
+    match choice.ort_provider() {
+        None => Ok(Box::new(OvBackend::load(
+            model,
+            &crate::assets::openvino_library()?,
+            &OvOptions { precision, threads },
+        )?)),
+        Some(provider) => {
+            if precision == Precision::Bf16 {
+                return Err(crate::error::Error::setting(
+                    "detector.precision",
+                    format!("bf16 needs the openvino backend; {choice} runs this model in f32"),
+                ));
+            }
+            Ok(Box::new(OrtBackend::load(
+                model,
+                &crate::assets::onnxruntime_library()?,
+                &OrtOptions {
+                    intra_threads: threads,
+                    provider,
+                },
+            )?))
+        }
+    }
+}
+
 /// A dense f32 tensor: its shape and row-major data.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Tensor {

@@ -27,6 +27,7 @@ fn environment(library: &Path) -> Result<&'static Environment> {
             .map_err(|e| e.to_string())
     });
     env.as_ref().map_err(|reason| Error::Runtime {
+        runtime: "ONNX Runtime",
         path: library.to_path_buf(),
         reason: reason.clone(),
     })
@@ -43,17 +44,6 @@ pub enum OrtProvider {
     /// NVIDIA TensorRT (falls back to CUDA, then CPU, for unsupported nodes); needs
     /// TensorRT's libraries as well. The first run builds an engine, which takes minutes.
     TensorRt,
-}
-
-impl OrtProvider {
-    pub fn parse(text: &str) -> Option<OrtProvider> {
-        match text {
-            "cpu" => Some(OrtProvider::Cpu),
-            "cuda" => Some(OrtProvider::Cuda),
-            "tensorrt" | "trt" => Some(OrtProvider::TensorRt),
-            _ => None,
-        }
-    }
 }
 
 /// Session settings.
@@ -97,6 +87,7 @@ impl OrtBackend {
         };
         if !gpu.is_empty() {
             builder = builder.with_execution_providers(gpu).map_err(|e| Error::Runtime {
+        runtime: "ONNX Runtime",
                 path: library.to_path_buf(),
                 reason: format!(
                     "cannot start the {:?} execution provider ({e}); it needs the GPU build of ONNX Runtime and the NVIDIA libraries",

@@ -10,32 +10,15 @@ use super::onnx_meta::read_metadata;
 use super::{Backend, ModelInfo, Tensor};
 use crate::error::{Error, Result};
 
-/// Inference precision on the CPU.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Precision {
-    /// The runtime's choice: bf16 where the CPU has it, else f32.
-    #[default]
-    Auto,
-    F32,
-    Bf16,
-}
-
-impl Precision {
-    pub fn parse(text: &str) -> Option<Precision> {
-        match text {
-            "auto" => Some(Precision::Auto),
-            "f32" => Some(Precision::F32),
-            "bf16" => Some(Precision::Bf16),
-            _ => None,
-        }
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Precision::Auto => "auto",
-            Precision::F32 => "f32",
-            Precision::Bf16 => "bf16",
-        }
+named_enum! {
+    /// Inference precision on the CPU.
+    #[derive(Default)]
+    pub enum Precision("precision") {
+        /// The runtime's choice: bf16 where the CPU has it, else f32.
+        #[default]
+        Auto = "auto",
+        F32 = "f32",
+        Bf16 = "bf16",
     }
 }
 
@@ -70,11 +53,13 @@ impl OvBackend {
     pub fn load(model: &Path, library: &Path, options: &OvOptions) -> Result<OvBackend> {
         if !library.exists() {
             return Err(Error::Runtime {
+                runtime: "OpenVINO",
                 path: library.to_path_buf(),
                 reason: "file not found; run scripts/setup, or set MONORANGE_OPENVINO_LIB".into(),
             });
         }
         openvino_sys::library::load_from(library).map_err(|reason| Error::Runtime {
+            runtime: "OpenVINO",
             path: library.to_path_buf(),
             reason: format!("cannot load it ({reason})"),
         })?;
@@ -87,13 +72,14 @@ impl OvBackend {
         })?;
         let metadata = read_metadata(&bytes);
         let mut core = Core::new().map_err(|e| Error::Runtime {
+            runtime: "OpenVINO",
             path: library.to_path_buf(),
             reason: e.to_string(),
         })?;
         let cpu = DeviceType::CPU;
         let text = |e: openvino::InferenceError| e.to_string();
         if options.precision != Precision::Auto {
-            core.set_property(&cpu, &RwPropertyKey::HintInferencePrecision, options.precision.name())
+            core.set_property(&cpu, &RwPropertyKey::HintInferencePrecision, options.precision.as_str())
                 .map_err(|e| model_err(text(e)))?;
         }
         core.set_property(&cpu, &RwPropertyKey::HintPerformanceMode, "LATENCY")

@@ -92,8 +92,8 @@ mod tests {
             scene.objects.push(SceneObject {
                 class: "car".into(),
                 track_id: None,
-                side: "left",
-                range: "near",
+                side: crate::describe::Side::Left,
+                range: crate::describe::RangeBand::Near,
                 distance_m: Some(d),
                 sigma_m: None,
                 in_path: None,

@@ -12,11 +12,11 @@ pub mod worker;
 
 pub use check::{check_distances, StatedDistance};
 pub use narrator::narrate;
-pub use scene::{Scene, SceneObject};
+pub use scene::{RangeBand, Scene, SceneObject, Side};
 pub use vlm::{VlmClient, VlmConfig, WireFormat};
 
 use crate::error::{Error, Result};
-use crate::source::RgbImage;
+use crate::frame::RgbImage;
 
 /// A frame as JPEG, for the model.
 pub fn jpeg(image: &RgbImage, quality: u8) -> Result<Vec<u8>> {

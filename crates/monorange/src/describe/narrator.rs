@@ -3,7 +3,7 @@
 //! (every measured distance exactly once), what is closing fast, and the
 //! following-distance advice of the two-second rule.
 
-use super::scene::{Scene, SceneObject};
+use super::scene::{Scene, SceneObject, Side};
 
 /// Closing faster than this with a TTC under `URGENT_TTC_S` is "closing fast".
 const URGENT_TTC_S: f64 = 4.0;
@@ -31,7 +31,7 @@ fn article(class: &str) -> &'static str {
 fn place(o: &SceneObject) -> String {
     match (o.in_path, o.side) {
         (Some(true), _) => "in our lane".to_string(),
-        (_, "centre") => "ahead".to_string(),
+        (_, Side::Centre) => "ahead".to_string(),
         (_, side) => format!("on the {side}"),
     }
 }
@@ -123,13 +123,14 @@ fn capitalise(s: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::describe::scene::RangeBand;
 
-    fn object(class: &str, side: &'static str, d: Option<f64>, in_path: Option<bool>, ttc: Option<f64>) -> SceneObject {
+    fn object(class: &str, side: Side, d: Option<f64>, in_path: Option<bool>, ttc: Option<f64>) -> SceneObject {
         SceneObject {
             class: class.into(),
             track_id: None,
             side,
-            range: "mid",
+            range: RangeBand::Mid,
             distance_m: d,
             sigma_m: None,
             in_path,
@@ -145,10 +146,10 @@ mod tests {
             width: 1280,
             height: 720,
             objects: vec![
-                object("car", "centre", Some(8.34), Some(true), Some(2.1)),
-                object("person", "left", Some(14.0), Some(false), None),
-                object("car", "right", Some(31.6), None, None),
-                object("truck", "right", None, None, None),
+                object("car", Side::Centre, Some(8.34), Some(true), Some(2.1)),
+                object("person", Side::Left, Some(14.0), Some(false), None),
+                object("car", Side::Right, Some(31.6), None, None),
+                object("truck", Side::Right, None, None, None),
             ],
             ego_speed_mps: Some(20.0),
         };

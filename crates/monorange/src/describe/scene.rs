@@ -5,21 +5,50 @@
 use serde::Serialize;
 
 use crate::camera::Camera;
-use crate::sink::FrameResult;
-use crate::track::WarningConfig;
+use crate::frame::FrameResult;
 
 /// Distances under this are "near", over `FAR_M` "far", metres.
 const NEAR_M: f64 = 10.0;
 const FAR_M: f64 = 30.0;
 
+/// Where an object is across the image, by thirds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Side {
+    Left,
+    Centre,
+    Right,
+}
+
+impl std::fmt::Display for Side {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Side::Left => "left",
+            Side::Centre => "centre",
+            Side::Right => "right",
+        })
+    }
+}
+
+/// How far away an object is, in words.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RangeBand {
+    /// Under 10 m.
+    Near,
+    Mid,
+    /// Over 30 m.
+    Far,
+    /// No distance was measured.
+    Unknown,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SceneObject {
     pub class: String,
     pub track_id: Option<u64>,
-    /// `left`, `centre` or `right` of the image.
-    pub side: &'static str,
-    /// `near`, `mid` or `far`; `unknown` without a distance.
-    pub range: &'static str,
+    pub side: Side,
+    pub range: RangeBand,
     pub distance_m: Option<f64>,
     pub sigma_m: Option<f64>,
     pub in_path: Option<bool>,
@@ -40,7 +69,9 @@ pub struct Scene {
 }
 
 impl Scene {
-    pub fn from_result(result: &FrameResult, camera: &Camera, ego_speed_mps: Option<f64>) -> Scene {
+    /// The scene of a frame's result. `lane_width_m` decides which untracked objects
+    /// are in our path (tracking has decided for tracked ones).
+    pub fn from_result(result: &FrameResult, camera: &Camera, ego_speed_mps: Option<f64>, lane_width_m: f64) -> Scene {
         let mut objects: Vec<SceneObject> = result
             .objects
             .iter()
@@ -48,18 +79,18 @@ impl Scene {
                 let d = &o.detection;
                 let x = d.bbox.center_x() as f64 / camera.width.max(1) as f64;
                 let side = if x < 1.0 / 3.0 {
-                    "left"
+                    Side::Left
                 } else if x > 2.0 / 3.0 {
-                    "right"
+                    Side::Right
                 } else {
-                    "centre"
+                    Side::Centre
                 };
                 let distance_m = o.distance.as_ref().map(|x| x.meters);
                 let range = match distance_m {
-                    None => "unknown",
-                    Some(m) if m < NEAR_M => "near",
-                    Some(m) if m > FAR_M => "far",
-                    Some(_) => "mid",
+                    None => RangeBand::Unknown,
+                    Some(m) if m < NEAR_M => RangeBand::Near,
+                    Some(m) if m > FAR_M => RangeBand::Far,
+                    Some(_) => RangeBand::Mid,
                 };
                 SceneObject {
                     class: d.class_name.to_string(),
@@ -73,7 +104,7 @@ impl Scene {
                         .track
                         .as_ref()
                         .map(|t| t.in_path)
-                        .or_else(|| distance_m.map(|m| WarningConfig::default().in_path(&d.bbox, camera, m))),
+                        .or_else(|| distance_m.map(|m| camera.in_lane(&d.bbox, m, lane_width_m))),
                     closing_speed_mps: o.track.as_ref().and_then(|t| t.closing_speed_mps),
                     ttc_s: o.track.as_ref().and_then(|t| t.ttc_s),
                     bbox: d.bbox.as_array(),

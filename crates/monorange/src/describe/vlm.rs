@@ -23,19 +23,18 @@ use crate::error::{Error, Result};
 /// The environment variable holding the API key, sent as `Authorization: Bearer`.
 pub const API_KEY_ENV: &str = "MONORANGE_VLM_API_KEY";
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum WireFormat {
-    Ollama,
-    OpenAi,
-}
+/// The model asked for when none is named: LLaVA, the second seed paper's.
+pub const DEFAULT_MODEL: &str = "llava";
 
-impl WireFormat {
-    pub fn parse(text: &str) -> Option<WireFormat> {
-        match text {
-            "ollama" => Some(WireFormat::Ollama),
-            "openai" => Some(WireFormat::OpenAi),
-            _ => None,
-        }
+named_enum! {
+    /// How a vision-language model server is spoken to.
+    #[derive(Default)]
+    pub enum WireFormat("wire format") {
+        /// Ollama's `/api/chat`.
+        #[default]
+        Ollama = "ollama",
+        /// `/v1/chat/completions` (llama.cpp server, vLLM, LM Studio, hosted services).
+        OpenAi = "openai",
     }
 }
 
@@ -122,7 +121,7 @@ impl VlmClient {
     pub fn new(config: VlmConfig) -> Result<Self> {
         if !(config.base_url.starts_with("http://") || config.base_url.starts_with("https://")) {
             return Err(Error::InvalidArgument(format!(
-                "--vlm {}: give the server's base URL, such as http://localhost:11434",
+                "{}: give the server's base URL, such as http://localhost:11434",
                 config.base_url
             )));
         }
@@ -163,15 +162,28 @@ impl VlmClient {
     fn run(&self, prompt: &str, jpeg: &[u8], stream: bool, on_token: &mut dyn FnMut(&str)) -> Result<String> {
         let body = self.config.request_body(prompt, jpeg, stream);
         let mut attempt = 0;
+        let mut earlier: Vec<String> = Vec::new();
         loop {
             match self.attempt(&body, stream, on_token) {
                 Ok(text) => return Ok(text),
                 Err((e, retry)) if retry && attempt < self.config.retries => {
                     attempt += 1;
+                    earlier.push(e.to_string());
                     std::thread::sleep(Duration::from_millis(200 * u64::from(attempt)));
-                    let _ = e;
                 }
-                Err((e, _)) => return Err(e),
+                // The last failure, and how the earlier tries failed when that differs.
+                Err((e, _)) => {
+                    let last = e.to_string();
+                    earlier.retain(|r| *r != last);
+                    return Err(match earlier.first() {
+                        Some(first) if attempt > 0 => self.fail(format!(
+                            "{} (after {attempt} retr{}; first: {first})",
+                            strip_url(&last, &self.config.endpoint()),
+                            if attempt == 1 { "y" } else { "ies" }
+                        )),
+                        _ => e,
+                    });
+                }
             }
         }
     }
@@ -267,6 +279,12 @@ impl VlmClient {
         }
         Ok(text)
     }
+}
+
+/// A failure's text without the "model at URL: " it already carries.
+fn strip_url(text: &str, url: &str) -> String {
+    let prefix = format!("vision-language model at {url}: ");
+    text.strip_prefix(&prefix).unwrap_or(text).to_string()
 }
 
 #[cfg(test)]

@@ -12,8 +12,8 @@ use super::prompt::render;
 use super::scene::Scene;
 use super::{jpeg, narrate, VlmClient};
 use crate::camera::Camera;
-use crate::sink::{FrameDescription, FrameResult};
-use crate::source::Frame;
+use crate::frame::Frame;
+use crate::frame::{DescriptionSource, FrameDescription, FrameResult};
 
 struct Job {
     frame: u64,
@@ -35,6 +35,7 @@ pub struct DescribeStage {
     jobs: Option<SyncSender<Job>>,
     replies: Option<Receiver<Reply>>,
     ego_speed_mps: Option<f64>,
+    lane_width_m: f64,
 }
 
 impl DescribeStage {
@@ -71,11 +72,18 @@ impl DescribeStage {
             jobs,
             replies,
             ego_speed_mps: None,
+            lane_width_m: crate::camera::DEFAULT_LANE_WIDTH_M,
         }
     }
 
     pub fn with_ego_speed(mut self, mps: Option<f64>) -> Self {
         self.ego_speed_mps = mps;
+        self
+    }
+
+    /// The lane that decides which untracked objects are in our path.
+    pub fn with_lane_width(mut self, lane_width_m: f64) -> Self {
+        self.lane_width_m = lane_width_m;
         self
     }
 
@@ -94,13 +102,13 @@ impl DescribeStage {
                         .map(|d| d.text)
                         .collect(),
                     text,
-                    source: "vlm".into(),
+                    source: DescriptionSource::Vlm,
                     of_frame: reply.frame,
                     note: None,
                 },
                 Err(reason) => FrameDescription {
                     text: narrate(&reply.scene),
-                    source: "template".into(),
+                    source: DescriptionSource::Template,
                     of_frame: reply.frame,
                     note: Some(format!("the model failed: {reason}")),
                     unverified_distances: vec![],
@@ -113,7 +121,7 @@ impl DescribeStage {
             return;
         }
         self.last_s = Some(ts_s);
-        let scene = Scene::from_result(result, camera, self.ego_speed_mps);
+        let scene = Scene::from_result(result, camera, self.ego_speed_mps, self.lane_width_m);
         let mut note = None;
         if let Some(jobs) = &self.jobs {
             let job = jpeg(&frame.image, 85).map(|jpeg| Job {
@@ -133,7 +141,7 @@ impl DescribeStage {
         }
         result.description = Some(FrameDescription {
             text: narrate(&scene),
-            source: "template".into(),
+            source: DescriptionSource::Template,
             of_frame: frame.index,
             note,
             unverified_distances: vec![],

@@ -85,7 +85,7 @@ pub const COCO80: [&str; 80] = [
     "toothbrush",
 ];
 
-/// Classes detected unless `--classes` says otherwise.
+/// Classes detected unless the settings (`detector.classes`) say otherwise.
 pub const DEFAULT_ROAD_USERS: [&str; 6] = ["car", "truck", "bus", "motorcycle", "bicycle", "person"];
 
 /// Parses Ultralytics' `names` metadata, a Python dict literal such as

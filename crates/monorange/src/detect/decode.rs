@@ -11,20 +11,43 @@ pub struct Candidate {
     pub class_id: usize,
 }
 
-/// Keeps candidates with score ≥ `conf` whose class passes `keep_class`.
+/// Keeps candidates with score ≥ `conf` whose class passes `keep_class`. An output
+/// whose shape does not fit the layout is an error (a wrong model), never "nothing found".
 pub fn decode(
     layout: OutputLayout,
     data: &[f32],
     shape: &[usize],
     conf: f32,
     keep_class: &dyn Fn(usize) -> bool,
-) -> Vec<Candidate> {
+) -> Result<Vec<Candidate>, String> {
     let (rows, cols) = match shape {
         [1, a, b] | [a, b] => (*a, *b),
-        _ => return Vec::new(),
+        _ => {
+            return Err(format!(
+                "the model's output has shape {shape:?}; expected [1, rows, columns]"
+            ))
+        }
     };
     if data.len() < rows * cols {
-        return Vec::new();
+        return Err(format!(
+            "the model's output has {} values, fewer than its shape {shape:?} needs",
+            data.len()
+        ));
+    }
+    let min_cols = match layout {
+        OutputLayout::EndToEnd => 6,
+        OutputLayout::ChannelsLast { num_classes } => 4 + num_classes.min(1),
+        OutputLayout::WithObjectness { num_classes } => 5 + num_classes.min(1),
+        OutputLayout::ChannelsFirst { .. } => 0,
+    };
+    let min_rows = match layout {
+        OutputLayout::ChannelsFirst { num_classes } => 4 + num_classes.min(1),
+        _ => 0,
+    };
+    if cols < min_cols || rows < min_rows {
+        return Err(format!(
+            "the model's output shape {shape:?} does not fit the {layout:?} layout"
+        ));
     }
     let mut out = Vec::new();
     match layout {
@@ -81,7 +104,7 @@ pub fn decode(
         }
         OutputLayout::EndToEnd => {
             for row in data.chunks_exact(cols).take(rows) {
-                if cols < 6 || row[4] < conf || !row[5].is_finite() || row[5] < 0.0 {
+                if row[4] < conf || !row[5].is_finite() || row[5] < 0.0 {
                     continue;
                 }
                 let class_id = row[5].round() as usize;
@@ -95,7 +118,7 @@ pub fn decode(
             }
         }
     }
-    out
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -122,7 +145,7 @@ mod tests {
             [100.0, 50.0, 20.0, 10.0, 0.1, 0.9, 0.2],
             [10.0, 10.0, 4.0, 4.0, 0.1, 0.1, 0.1],
         ]);
-        let out = decode(OutputLayout::ChannelsFirst { num_classes: 3 }, &data, &shape, 0.25, ALL);
+        let out = decode(OutputLayout::ChannelsFirst { num_classes: 3 }, &data, &shape, 0.25, ALL).unwrap();
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].class_id, 1);
         assert!((out[0].score - 0.9).abs() < 1e-6);
@@ -139,7 +162,8 @@ mod tests {
             &shape,
             0.25,
             &only_zero,
-        );
+        )
+        .unwrap();
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].class_id, 0);
         assert!((out[0].score - 0.3).abs() < 1e-6);
@@ -154,7 +178,8 @@ mod tests {
             &[1, 1, 7],
             0.25,
             ALL,
-        );
+        )
+        .unwrap();
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].class_id, 1);
     }
@@ -172,7 +197,8 @@ mod tests {
             &[1, 2, 7],
             0.25,
             ALL,
-        );
+        )
+        .unwrap();
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].class_id, 1);
         assert!((out[0].score - 0.4).abs() < 1e-6);
@@ -184,15 +210,19 @@ mod tests {
             1.0, 2.0, 30.0, 40.0, 0.9, 2.0, //
             5.0, 5.0, 9.0, 9.0, 0.1, 0.0,
         ];
-        let out = decode(OutputLayout::EndToEnd, &data, &[1, 2, 6], 0.25, ALL);
+        let out = decode(OutputLayout::EndToEnd, &data, &[1, 2, 6], 0.25, ALL).unwrap();
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].class_id, 2);
         assert_eq!(out[0].bbox, BBox::new(1.0, 2.0, 30.0, 40.0));
     }
 
     #[test]
-    fn short_data_yields_nothing() {
-        let out = decode(OutputLayout::EndToEnd, &[1.0, 2.0], &[1, 2, 6], 0.25, ALL);
-        assert!(out.is_empty());
+    fn wrong_shapes_are_errors_not_empty_frames() {
+        let err = decode(OutputLayout::EndToEnd, &[1.0, 2.0], &[1, 2, 6], 0.25, ALL).unwrap_err();
+        assert!(err.contains("fewer"), "{err}");
+        let err = decode(OutputLayout::EndToEnd, &[0.0; 8], &[2, 2, 2], 0.25, ALL).unwrap_err();
+        assert!(err.contains("[2, 2, 2]"), "{err}");
+        let err = decode(OutputLayout::EndToEnd, &[0.0; 8], &[1, 2, 4], 0.25, ALL).unwrap_err();
+        assert!(err.contains("layout"), "{err}");
     }
 }

@@ -6,8 +6,8 @@ use fast_image_resize::images::{Image, ImageRef};
 use fast_image_resize::{FilterType, PixelType, ResizeAlg, ResizeOptions, Resizer};
 
 use crate::error::{Error, Result};
+use crate::frame::RgbImage;
 use crate::geometry::BBox;
-use crate::source::RgbImage;
 
 const PAD_VALUE: f32 = 114.0 / 255.0;
 

@@ -8,39 +8,42 @@ pub mod decode;
 pub mod layout;
 pub mod letterbox;
 pub mod nms;
+pub mod timing;
 
 use std::sync::Arc;
 
-use serde::Serialize;
-
 use crate::backend::{Backend, Tensor};
 use crate::error::{Error, Result};
-use crate::geometry::BBox;
-use crate::source::Frame;
+pub use crate::frame::Detection;
+use crate::frame::Frame;
 pub use layout::OutputLayout;
-use letterbox::{LetterboxTransform, Letterboxer};
+pub use letterbox::{LetterboxTransform, Letterboxer};
 
-/// One detected object, its box in original-frame pixels.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Detection {
-    pub bbox: BBox,
-    pub score: f32,
-    pub class_id: usize,
-    pub class_name: Arc<str>,
-}
+/// Finds objects in a frame. A detector is split at its pre-processing, so that a
+/// threaded schedule can letterbox the next frame on another thread while this one
+/// is in inference; [`Detector::detect`] runs both halves in turn.
+pub trait Detector: Send {
+    /// A pre-processor for this detector's input, to be moved to another thread.
+    fn preprocessor(&self) -> Letterboxer;
 
-/// Finds objects in a frame.
-pub trait Detector {
-    fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>>;
+    /// Inference and post-processing of an input prepared by the pre-processor.
+    fn detect_prepared(&mut self, input: &[f32], transform: &LetterboxTransform) -> Result<Vec<Detection>>;
+
+    /// Pre-processing, inference and post-processing of one frame.
+    fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>> {
+        let mut letterboxer = self.preprocessor();
+        let transform = letterboxer.apply(&frame.image)?;
+        self.detect_prepared(&letterboxer.tensor, &transform)
+    }
 }
 
 /// Thresholds and the class filter.
 #[derive(Debug, Clone)]
 pub struct DetectorConfig {
     /// Minimum score a box needs, 0..1.
-    pub conf: f32,
+    pub conf: f64,
     /// IoU above which NMS drops the lower-scoring of two same-class boxes.
-    pub iou: f32,
+    pub iou: f64,
     /// Class names to keep; `None` keeps every class.
     pub classes: Option<Vec<String>>,
     /// At most this many boxes per frame.
@@ -97,10 +100,13 @@ impl<B: Backend> YoloDetector<B> {
                 .filter(|w| !names.iter().any(|n| &**n == w.as_str()))
                 .collect();
             if !unknown.is_empty() {
-                return Err(Error::InvalidArgument(format!(
-                    "--classes names {unknown:?}, which the model {model_label} does not detect; it knows: {}",
-                    names.iter().map(|n| &**n).collect::<Vec<_>>().join(", ")
-                )));
+                return Err(Error::setting(
+                    "detector.classes",
+                    format!(
+                        "{unknown:?} are not classes of the model {model_label}; it knows: {}",
+                        names.iter().map(|n| &**n).collect::<Vec<_>>().join(", ")
+                    ),
+                ));
             }
         }
         let keep = names
@@ -157,23 +163,25 @@ impl<B: Backend> YoloDetector<B> {
     }
 
     /// Decodes the last output, applies NMS, and maps boxes to the original frame.
-    pub fn postprocess(&self, transform: &LetterboxTransform) -> Vec<Detection> {
+    pub fn postprocess(&self, transform: &LetterboxTransform) -> Result<Vec<Detection>> {
         let keep = |c: usize| self.keep.get(c).copied().unwrap_or(false);
         let candidates = decode::decode(
             self.layout,
             &self.output.data,
             &self.output.shape,
-            self.config.conf,
+            self.config.conf as f32,
             &keep,
-        );
+        )
+        .map_err(Error::Inference)?;
         let kept = if self.layout == OutputLayout::EndToEnd {
             let mut c = candidates;
             c.truncate(self.config.max_detections);
             c
         } else {
-            nms::nms(candidates, self.config.iou, self.config.max_detections)
+            nms::nms(candidates, self.config.iou as f32, self.config.max_detections)
         };
-        kept.into_iter()
+        Ok(kept
+            .into_iter()
             .map(|c| Detection {
                 bbox: transform.to_original(&c.bbox),
                 score: c.score,
@@ -185,25 +193,24 @@ impl<B: Backend> YoloDetector<B> {
                     .unwrap_or_else(|| Arc::from("unknown")),
             })
             .filter(|d| d.bbox.area_px() > 0.0)
-            .collect()
+            .collect())
     }
 }
 
-impl<B: Backend> crate::engine::StagedDetector for YoloDetector<B> {
+impl<B: Backend> Detector for YoloDetector<B> {
     fn preprocessor(&self) -> Letterboxer {
         Letterboxer::new(self.letterboxer.dst_size().0, self.letterboxer.dst_size().1)
     }
 
     fn detect_prepared(&mut self, input: &[f32], transform: &LetterboxTransform) -> Result<Vec<Detection>> {
         self.backend.infer(input, &mut self.output)?;
-        Ok(self.postprocess(transform))
+        self.postprocess(transform)
     }
-}
 
-impl<B: Backend> Detector for YoloDetector<B> {
+    /// Uses the detector's own input buffer: no allocation per frame.
     fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>> {
         let t = self.preprocess(frame)?;
         self.infer()?;
-        Ok(self.postprocess(&t))
+        self.postprocess(&t)
     }
 }

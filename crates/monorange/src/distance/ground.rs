@@ -7,7 +7,7 @@
 
 use super::{Distance, DistanceEstimator};
 use crate::camera::Camera;
-use crate::detect::Detection;
+use crate::frame::{Detection, DistanceMethod};
 use crate::geometry::BorderContact;
 
 /// Uncertainty of the bottom edge, pixels (box jitter plus the contact point's blur).
@@ -42,7 +42,7 @@ impl DistanceEstimator for GroundPlaneEstimator {
         Some(Distance {
             meters,
             sigma_m: Some(sigma_m),
-            method: "ground",
+            method: DistanceMethod::Ground,
         })
     }
 }

@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use super::trees::TreeEnsemble;
 use super::{ClassSizes, Distance, DistanceEstimator};
 use crate::camera::Camera;
-use crate::detect::Detection;
+use crate::frame::{Detection, DistanceMethod};
 use crate::geometry::{BBox, BorderContact};
 
 /// Feature names, in column order.
@@ -152,7 +152,7 @@ impl DistanceEstimator for LearnedEstimator {
         (meters.is_finite() && meters > 0.0).then(|| Distance {
             meters,
             sigma_m: log_sigma.map(|s| meters * s),
-            method: "learned",
+            method: DistanceMethod::Learned,
         })
     }
 }

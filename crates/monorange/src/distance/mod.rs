@@ -10,29 +10,17 @@ pub mod regression;
 mod sizes;
 pub mod trees;
 
-use std::path::Path;
-
-use serde::Serialize;
+use std::path::{Path, PathBuf};
 
 pub use ground::GroundPlaneEstimator;
 pub use learned::{LearnedEstimator, LearnedModel};
 pub use pinhole::{PinholeEstimator, SizeCue};
 pub use regression::{RegressionForm, RegressionModel, PAPER_FOCAL_PX};
-pub use sizes::{ClassSizes, ObjectSize};
+pub use sizes::{parse_size_override, ClassSizes, ObjectSize, SizeOverride};
 
 use crate::camera::Camera;
-use crate::detect::Detection;
 use crate::error::{Error, Result};
-
-/// A distance with its one-sigma uncertainty and the method that produced it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Distance {
-    pub meters: f64,
-    /// One-sigma uncertainty, metres, where the method can tell.
-    pub sigma_m: Option<f64>,
-    /// Short name of the method, such as `pinhole-height`.
-    pub method: &'static str,
-}
+pub use crate::frame::{Detection, Distance, DistanceMethod};
 
 /// Turns one detection into a distance. `None` when the method cannot say (unknown
 /// class, a box too small, outside the method's valid range).
@@ -43,34 +31,93 @@ pub trait DistanceEstimator: Send + Sync {
     fn estimate(&self, detection: &Detection, camera: &Camera) -> Option<Distance>;
 }
 
-/// The estimator used when none is named.
-pub const DEFAULT_ESTIMATOR: &str = "learned";
+named_enum! {
+    /// The estimators known by name.
+    #[derive(Default)]
+    pub enum EstimatorName("estimator") {
+        /// Boosted trees on intrinsics-normalised box features, trained on KITTI.
+        #[default]
+        Learned = "learned",
+        /// Triangle similarity on box height, width only where the height is cut off.
+        Pinhole = "pinhole",
+        /// Triangle similarity on box height only.
+        PinholeHeight = "pinhole-height",
+        /// Triangle similarity on box width only (the second seed paper's form).
+        PinholeWidth = "pinhole-width",
+        /// Ground-plane geometry from the box's bottom edge and the camera's mount height.
+        Ground = "ground",
+        /// The first seed paper's equation (2), as printed, for cars (Table I, m6).
+        PaperEq2 = "paper-eq2",
+        PaperT1M1 = "paper-t1-m1",
+        PaperT1M2 = "paper-t1-m2",
+        PaperT1M3 = "paper-t1-m3",
+        PaperT1M4 = "paper-t1-m4",
+        PaperT1M5 = "paper-t1-m5",
+        PaperT1M6 = "paper-t1-m6",
+    }
+}
 
-/// Names accepted by `--estimator`, with a line on each.
-pub const ESTIMATOR_NAMES: &[(&str, &str)] = &[
-    (
-        "learned",
-        "boosted trees on intrinsics-normalised box features, trained on KITTI (default)",
-    ),
-    (
-        "pinhole",
-        "triangle similarity on box height, width only where the height is cut off",
-    ),
-    ("pinhole-height", "triangle similarity on box height only"),
-    (
-        "pinhole-width",
-        "triangle similarity on box width only (the second seed paper's form)",
-    ),
-    (
-        "ground",
-        "ground-plane geometry from the box's bottom edge and the camera's mount height",
-    ),
-    ("paper-eq2", "the first seed paper's equation (2), as printed, for cars"),
-    (
-        "paper-t1-m1",
-        "the first paper's Table I, model 1 (up to m6; m6 is equation 2)",
-    ),
-];
+/// An estimator: a known name, or a model file written by `monorange fit`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum EstimatorSpec {
+    Named(EstimatorName),
+    File(PathBuf),
+}
+
+impl Default for EstimatorSpec {
+    fn default() -> Self {
+        EstimatorSpec::Named(EstimatorName::default())
+    }
+}
+
+impl std::str::FromStr for EstimatorSpec {
+    type Err = String;
+    /// A known name, else a path to a model file (checked when it is loaded).
+    fn from_str(text: &str) -> std::result::Result<Self, String> {
+        match text.parse::<EstimatorName>() {
+            Ok(name) => Ok(EstimatorSpec::Named(name)),
+            Err(_) if text.trim().is_empty() => Err("an estimator name or model file is needed".into()),
+            Err(_) => Ok(EstimatorSpec::File(PathBuf::from(text))),
+        }
+    }
+}
+
+impl std::fmt::Display for EstimatorSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            EstimatorSpec::Named(n) => f.write_str(n.as_str()),
+            EstimatorSpec::File(p) => write!(f, "{}", p.display()),
+        }
+    }
+}
+
+impl serde::Serialize for EstimatorSpec {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for EstimatorSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let text = String::deserialize(d)?;
+        text.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+impl EstimatorSpec {
+    /// Builds the estimator with the given class sizes.
+    pub fn build(&self, sizes: &ClassSizes) -> Result<Box<dyn DistanceEstimator>> {
+        match self {
+            EstimatorSpec::Named(name) => estimator_by_name(*name, sizes),
+            EstimatorSpec::File(path) if path.exists() => Ok(model_file::load(path)?.into_estimator()),
+            EstimatorSpec::File(path) => Err(Error::InvalidArgument(format!(
+                "estimator '{}' is neither an estimator name ({}) nor an existing model file",
+                path.display(),
+                EstimatorName::NAMES.join(", ")
+            ))),
+        }
+    }
+}
 
 /// The learned model shipped in the binary: trained with `monorange fit --form
 /// learned` on all rows of the KITTI training-split labels.
@@ -86,35 +133,32 @@ pub fn embedded_learned() -> Result<LearnedEstimator> {
     }
 }
 
-/// Builds a named estimator with the given class sizes; `None` for an unknown name.
-pub fn estimator_by_name(name: &str, sizes: &ClassSizes) -> Option<Result<Box<dyn DistanceEstimator>>> {
-    let boxed = |e: Box<dyn DistanceEstimator>| Some(Ok(e));
-    match name {
-        "learned" => Some(embedded_learned().map(|e| Box::new(e) as Box<dyn DistanceEstimator>)),
-        "pinhole" => boxed(Box::new(PinholeEstimator::new(SizeCue::Auto, sizes.clone()))),
-        "pinhole-height" => boxed(Box::new(PinholeEstimator::new(SizeCue::Height, sizes.clone()))),
-        "pinhole-width" => boxed(Box::new(PinholeEstimator::new(SizeCue::Width, sizes.clone()))),
-        "ground" => boxed(Box::new(GroundPlaneEstimator)),
-        "paper-eq2" => boxed(Box::new(RegressionModel::paper_equation_2())),
-        _ => {
-            let k = name.strip_prefix("paper-t1-m")?.parse::<u8>().ok()?;
-            RegressionModel::paper_table1(k).map(|m| Ok(Box::new(m) as Box<dyn DistanceEstimator>))
-        }
-    }
+/// Builds a named estimator with the given class sizes.
+pub fn estimator_by_name(name: EstimatorName, sizes: &ClassSizes) -> Result<Box<dyn DistanceEstimator>> {
+    let paper = |k: u8| {
+        RegressionModel::paper_table1(k)
+            .map(|m| Box::new(m) as Box<dyn DistanceEstimator>)
+            .ok_or_else(|| Error::InvalidArgument(format!("the first paper's Table I has no model {k}")))
+    };
+    Ok(match name {
+        EstimatorName::Learned => Box::new(embedded_learned()?),
+        EstimatorName::Pinhole => Box::new(PinholeEstimator::new(SizeCue::Auto, sizes.clone())),
+        EstimatorName::PinholeHeight => Box::new(PinholeEstimator::new(SizeCue::Height, sizes.clone())),
+        EstimatorName::PinholeWidth => Box::new(PinholeEstimator::new(SizeCue::Width, sizes.clone())),
+        EstimatorName::Ground => Box::new(GroundPlaneEstimator),
+        EstimatorName::PaperEq2 => Box::new(RegressionModel::paper_equation_2()),
+        EstimatorName::PaperT1M1 => paper(1)?,
+        EstimatorName::PaperT1M2 => paper(2)?,
+        EstimatorName::PaperT1M3 => paper(3)?,
+        EstimatorName::PaperT1M4 => paper(4)?,
+        EstimatorName::PaperT1M5 => paper(5)?,
+        EstimatorName::PaperT1M6 => paper(6)?,
+    })
 }
 
 /// An estimator from a name or, when the text is no known name, a model file.
 pub fn estimator_from_spec(spec: &str, sizes: &ClassSizes) -> Result<Box<dyn DistanceEstimator>> {
-    if let Some(e) = estimator_by_name(spec, sizes) {
-        return e;
-    }
-    let path = Path::new(spec);
-    if path.exists() {
-        return Ok(model_file::load(path)?.into_estimator());
-    }
-    let known: Vec<&str> = ESTIMATOR_NAMES.iter().map(|(n, _)| *n).collect();
-    Err(Error::InvalidArgument(format!(
-        "--estimator '{spec}' is neither an estimator name ({}, paper-t1-m1..m6) nor a model file",
-        known.join(", ")
-    )))
+    spec.parse::<EstimatorSpec>()
+        .map_err(Error::InvalidArgument)?
+        .build(sizes)
 }

@@ -3,7 +3,7 @@
 
 use super::{ClassSizes, Distance, DistanceEstimator};
 use crate::camera::Camera;
-use crate::detect::Detection;
+use crate::frame::{Detection, DistanceMethod};
 use crate::geometry::BorderContact;
 
 /// Which box dimension to use.
@@ -60,11 +60,11 @@ impl DistanceEstimator for PinholeEstimator {
         let size = self.sizes.get(&det.class_name)?;
         let by_height = || {
             Self::similar_triangles(size.height_m, size.height_sd_m, camera.fy, det.bbox.height_px() as f64)
-                .map(|(d, s)| (d, s, "pinhole-height"))
+                .map(|(d, s)| (d, s, DistanceMethod::PinholeHeight))
         };
         let by_width = || {
             Self::similar_triangles(size.width_m, size.width_sd_m, camera.fx, det.bbox.width_px() as f64)
-                .map(|(d, s)| (d, s, "pinhole-width"))
+                .map(|(d, s)| (d, s, DistanceMethod::PinholeWidth))
         };
         let (meters, sigma_m, method) = match self.cue {
             SizeCue::Height => by_height()?,
@@ -125,7 +125,7 @@ mod tests {
         let expected = 1.53 * 721.5377 / (284.77 - 181.78);
         assert!((d.meters - expected).abs() < 1e-3, "{d:?}");
         assert!((d.meters - 13.22).abs() / 13.22 < 0.2);
-        assert_eq!(d.method, "pinhole-height");
+        assert_eq!(d.method, DistanceMethod::PinholeHeight);
         assert!(d.sigma_m.unwrap() > 0.0);
     }
 
@@ -135,7 +135,7 @@ mod tests {
         let d = est
             .estimate(&car(BBox::new(500.0, 250.0, 800.0, 375.0)), &kitti_camera())
             .unwrap();
-        assert_eq!(d.method, "pinhole-width");
+        assert_eq!(d.method, DistanceMethod::PinholeWidth);
         assert!((d.meters - 1.62 * 721.5377 / 300.0).abs() < 1e-3);
     }
 

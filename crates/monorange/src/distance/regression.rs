@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{Distance, DistanceEstimator};
 use crate::camera::Camera;
-use crate::detect::Detection;
+use crate::frame::{Detection, DistanceMethod};
 
 /// The functional forms `monorange fit` knows. `h` and `w` are box height and width
 /// in the model's pixels.
@@ -203,7 +203,7 @@ impl DistanceEstimator for RegressionModel {
         (meters.is_finite() && meters > 0.0).then_some(Distance {
             meters,
             sigma_m: self.residual_se_m,
-            method: "regression",
+            method: DistanceMethod::Regression,
         })
     }
 }

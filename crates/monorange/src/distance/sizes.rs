@@ -65,33 +65,78 @@ impl ClassSizes {
         self
     }
 
+    /// Every class with its size.
+    pub fn iter(&self) -> impl Iterator<Item = (&str, &ObjectSize)> {
+        let mut rows: Vec<(&str, &ObjectSize)> = self.sizes.iter().map(|(k, v)| (k.as_str(), v)).collect();
+        rows.sort_by(|a, b| a.0.cmp(b.0));
+        rows.into_iter()
+    }
+
+    /// Sets a class's height and width, keeping the relative spread of the size it
+    /// replaces (of a generic object for a new class).
+    pub fn with_dimensions(self, class_name: &str, height_m: f64, width_m: f64) -> Self {
+        let base = self
+            .get(class_name)
+            .copied()
+            .unwrap_or(ObjectSize::new(1.0, 1.0, 0.1, 0.1));
+        if (base.height_m, base.width_m) == (height_m, width_m) {
+            return self;
+        }
+        let size = ObjectSize::new(
+            height_m,
+            width_m,
+            base.height_sd_m / base.height_m * height_m,
+            base.width_sd_m / base.width_m * width_m,
+        );
+        self.with_size(class_name, size)
+    }
+
     /// Parses an override such as `car=1.50x1.80` (height x width, metres) or
     /// `person=1.70` (height only; the width stays as it was).
     pub fn with_override(self, spec: &str) -> Result<Self, String> {
-        let (class, dims) = spec
-            .split_once('=')
-            .ok_or_else(|| format!("size '{spec}' is not CLASS=HEIGHTxWIDTH (metres)"))?;
-        let parse = |v: &str| {
-            v.trim()
-                .parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite() && *x > 0.0)
-                .ok_or_else(|| format!("size '{spec}': '{v}' is not a positive number of metres"))
-        };
-        let base = self.get(class).copied().unwrap_or(ObjectSize::new(1.0, 1.0, 0.1, 0.1));
-        let (h, w) = match dims.split_once(['x', 'X']) {
-            Some((h, w)) => (parse(h)?, parse(w)?),
-            None => (parse(dims)?, base.width_m),
-        };
-        // Keep the relative spread of the default.
-        let size = ObjectSize::new(
-            h,
-            w,
-            base.height_sd_m / base.height_m * h,
-            base.width_sd_m / base.width_m * w,
-        );
-        Ok(self.with_size(class.trim(), size))
+        let o = parse_size_override(spec)?;
+        let width_m = o
+            .width_m
+            .or_else(|| self.get(&o.class).map(|s| s.width_m))
+            .unwrap_or(1.0);
+        Ok(self.with_dimensions(&o.class, o.height_m, width_m))
     }
+}
+
+/// A size given as text: `car=1.50x1.80` (height x width, metres) or `person=1.70`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SizeOverride {
+    pub class: String,
+    pub height_m: f64,
+    /// Unset: the class keeps its width.
+    pub width_m: Option<f64>,
+}
+
+/// Parses `CLASS=HEIGHTxWIDTH` or `CLASS=HEIGHT`, metres.
+pub fn parse_size_override(spec: &str) -> Result<SizeOverride, String> {
+    let (class, dims) = spec
+        .split_once('=')
+        .ok_or_else(|| format!("size '{spec}' is not CLASS=HEIGHTxWIDTH (metres)"))?;
+    let parse = |v: &str| {
+        v.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite() && *x > 0.0)
+            .ok_or_else(|| format!("size '{spec}': '{v}' is not a positive number of metres"))
+    };
+    let (height_m, width_m) = match dims.split_once(['x', 'X']) {
+        Some((h, w)) => (parse(h)?, Some(parse(w)?)),
+        None => (parse(dims)?, None),
+    };
+    let class = class.trim();
+    if class.is_empty() {
+        return Err(format!("size '{spec}' names no class"));
+    }
+    Ok(SizeOverride {
+        class: class.to_string(),
+        height_m,
+        width_m,
+    })
 }
 
 #[cfg(test)]

@@ -114,7 +114,7 @@ impl Dataset {
             return Err(bad(
                 1,
                 "fx",
-                "no intrinsics columns (fx, fy, cx, cy); pass --camera FILE or --hfov".into(),
+                "no intrinsics columns (fx, fy, cx, cy); give a camera file for the whole file".into(),
             ));
         }
         let (frame_col, trunc_col, occ_col) = (col("frame"), col("truncated"), col("occluded"));
@@ -279,7 +279,7 @@ mod tests {
         let err = read("class,x1,y1,x2,y2,distance_m\ncar,10,10,50,40,12.5\n", None)
             .unwrap_err()
             .to_string();
-        assert!(err.contains("--camera"), "{err}");
+        assert!(err.contains("camera file"), "{err}");
     }
 
     #[test]

@@ -2,6 +2,7 @@
 
 pub mod dataset;
 pub mod labelled_images;
-pub mod matching;
 pub mod metrics;
+pub mod photos;
+pub mod precision;
 pub mod score;

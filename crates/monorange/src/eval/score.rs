@@ -4,8 +4,8 @@ use std::sync::Arc;
 
 use super::dataset::Sample;
 use super::metrics::{Report, Scored};
-use crate::detect::Detection;
 use crate::distance::DistanceEstimator;
+use crate::frame::Detection;
 
 /// A detection standing for a labelled box: score 1, the mapped detector class.
 pub fn detection_of(sample: &Sample, class: &'static str) -> Detection {

@@ -7,8 +7,13 @@
 //! - From lens specifications: focal length in millimetres with the sensor size, or
 //!   the 35 mm-equivalent focal length, and the image resolution.
 
+use std::path::PathBuf;
+
 use crate::camera::Camera;
+use crate::detect::Detector;
 use crate::error::{Error, Result};
+use crate::geometry::BBox;
+use crate::source::{FrameSource, ImageFiles};
 
 /// Which extent of the object was measured.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -146,6 +151,95 @@ pub fn camera_from_lens(spec: LensSpec, width: u32, height: u32) -> Result<Camer
             camera_with_focal(width, height, f * diagonal_px / FULL_FRAME_DIAGONAL_MM)
         }
     }
+}
+
+/// A photo of the reference object: where it is, how far the object was, and its
+/// box when known (else it is detected).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferencePhoto {
+    pub path: PathBuf,
+    pub distance_m: f64,
+    pub bbox: Option<BBox>,
+}
+
+/// A reference photo with the object's box and what it says about the focal length.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeasuredPhoto {
+    pub path: PathBuf,
+    pub bbox: BBox,
+    pub object: KnownObject,
+}
+
+/// The reference object in each photo: the given box, or the largest detection of
+/// `class` (the detector is loaded on first need). All photos must be one size,
+/// which is returned with the measurements.
+pub fn measure_reference_photos(
+    photos: &[ReferencePhoto],
+    size_m: f64,
+    extent: Extent,
+    class: &str,
+    load_detector: &mut dyn FnMut() -> Result<Box<dyn Detector>>,
+) -> Result<(Vec<MeasuredPhoto>, (u32, u32))> {
+    let mut detector: Option<Box<dyn Detector>> = None;
+    let mut measured = Vec::new();
+    let mut image_size: Option<(u32, u32)> = None;
+    for photo in photos {
+        let frame = ImageFiles::new(vec![photo.path.clone()])
+            .next_frame()?
+            .ok_or_else(|| Error::NotFound {
+                path: photo.path.clone(),
+            })?;
+        let size = (frame.width(), frame.height());
+        if let Some(first) = image_size.filter(|s| *s != size) {
+            return Err(Error::InvalidArgument(format!(
+                "{} is {}x{} but the first photo is {}x{}: calibrate one image size at a time",
+                photo.path.display(),
+                size.0,
+                size.1,
+                first.0,
+                first.1
+            )));
+        }
+        image_size = Some(size);
+        let bbox = match photo.bbox {
+            Some(b) => b,
+            None => {
+                if detector.is_none() {
+                    detector = Some(load_detector()?);
+                }
+                let found = match detector.as_mut() {
+                    Some(d) => d.detect(&frame)?,
+                    None => Vec::new(),
+                };
+                found
+                    .iter()
+                    .filter(|d| &*d.class_name == class)
+                    .max_by(|a, b| a.bbox.area_px().total_cmp(&b.bbox.area_px()))
+                    .map(|d| d.bbox)
+                    .ok_or_else(|| {
+                        Error::InvalidArgument(format!(
+                            "{}: no {class} detected; give its box (x1,y1,x2,y2)",
+                            photo.path.display()
+                        ))
+                    })?
+            }
+        };
+        let size_px = match extent {
+            Extent::Width => bbox.width_px(),
+            Extent::Height => bbox.height_px(),
+        } as f64;
+        measured.push(MeasuredPhoto {
+            path: photo.path.clone(),
+            bbox,
+            object: KnownObject {
+                size_px,
+                size_m,
+                distance_m: photo.distance_m,
+            },
+        });
+    }
+    let size = image_size.ok_or_else(|| Error::InvalidArgument("calibration needs at least one photo".into()))?;
+    Ok((measured, size))
 }
 
 #[cfg(test)]

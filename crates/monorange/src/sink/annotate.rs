@@ -4,7 +4,7 @@ use image::Rgb;
 
 use super::font::{draw_text, text_width, GLYPH_PX};
 use super::{FrameResult, MeasuredObject};
-use crate::source::RgbImage;
+use crate::frame::RgbImage;
 
 fn class_color(class_name: &str) -> Rgb<u8> {
     match class_name {
@@ -154,8 +154,8 @@ pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::detect::Detection;
-    use crate::distance::Distance;
+    use crate::frame::Detection;
+    use crate::frame::Distance;
     use crate::geometry::BBox;
     use std::sync::Arc;
 
@@ -171,14 +171,14 @@ mod tests {
             distance: Some(Distance {
                 meters: 12.34,
                 sigma_m: None,
-                method: "pinhole-height",
+                method: crate::frame::DistanceMethod::PinholeHeight,
             }),
             track: None,
         };
         assert_eq!(label_text(&object), "car 0.91 12.3 m");
         let mut tracked = object.clone();
-        tracked.track = Some(crate::track::TrackInfo {
-            id: crate::track::TrackId(4),
+        tracked.track = Some(crate::frame::TrackInfo {
+            id: crate::frame::TrackId(4),
             closing_speed_mps: Some(3.0),
             ttc_s: Some(4.11),
             in_path: true,

@@ -4,7 +4,7 @@
 use font8x8::UnicodeFonts;
 use image::Rgb;
 
-use crate::source::RgbImage;
+use crate::frame::RgbImage;
 
 pub const GLYPH_PX: u32 = 8;
 

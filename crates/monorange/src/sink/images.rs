@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use super::{draw_frame, FrameResult, Sink};
 use crate::error::{Error, Result};
-use crate::source::Frame;
+use crate::frame::Frame;
 
 pub struct AnnotatedImages {
     dir: PathBuf,

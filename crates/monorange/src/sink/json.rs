@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use super::{FrameResult, Sink};
 use crate::error::{Error, Result};
-use crate::source::Frame;
+use crate::frame::Frame;
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ObjectRecord {
@@ -38,10 +38,10 @@ pub struct FrameRecord {
     pub width: u32,
     pub height: u32,
     pub objects: Vec<ObjectRecord>,
-    pub warnings: Vec<crate::track::Warning>,
+    pub warnings: Vec<crate::frame::Warning>,
     pub description: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub description_source: Option<String>,
+    pub description_source: Option<crate::frame::DescriptionSource>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub description_of_frame: Option<u64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -87,7 +87,7 @@ impl FrameRecord {
             objects,
             warnings: result.warnings.clone(),
             description: result.description.as_ref().map(|d| d.text.clone()),
-            description_source: result.description.as_ref().map(|d| d.source.clone()),
+            description_source: result.description.as_ref().map(|d| d.source),
             description_of_frame: result.description.as_ref().map(|d| d.of_frame),
             description_note: result.description.as_ref().and_then(|d| d.note.clone()),
             unverified_distances: result.description.as_ref().map(|d| d.unverified_distances.clone()),

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use super::{AnnotatedImages, FrameResult, Sink, VideoEncoder};
 use crate::error::Result;
-use crate::source::{Frame, SourceKind};
+use crate::frame::{Frame, SourceKind};
 
 pub struct AnnotatedDir {
     images: AnnotatedImages,

@@ -11,43 +11,11 @@ mod video;
 use std::path::{Path, PathBuf};
 
 pub use images::ImageFiles;
-pub use paced::Paced;
+pub use paced::{Clock, Paced, WallClock};
 pub use video::{probe_video, VideoInfo, VideoSource};
 
 use crate::error::{Error, Result};
-
-/// An RGB frame with 8 bits per channel.
-pub type RgbImage = image::RgbImage;
-
-/// Where a frame came from, so sinks can write a video back as a video.
-#[derive(Debug, Clone, PartialEq)]
-pub enum SourceKind {
-    Image,
-    Video { fps: f64 },
-}
-
-/// One frame: its pixels, its index within its source and its timestamp from the
-/// source itself (never the wall clock, so tests can drive time).
-#[derive(Debug, Clone)]
-pub struct Frame {
-    pub image: RgbImage,
-    /// Path or device the frame came from.
-    pub source: String,
-    /// Index of the frame within its source, from 0.
-    pub index: u64,
-    /// Presentation time within the source, milliseconds.
-    pub ts_ms: f64,
-    pub kind: SourceKind,
-}
-
-impl Frame {
-    pub fn width(&self) -> u32 {
-        self.image.width()
-    }
-    pub fn height(&self) -> u32 {
-        self.image.height()
-    }
-}
+pub use crate::frame::{Frame, RgbImage, SourceKind};
 
 /// Yields frames one at a time.
 pub trait FrameSource {

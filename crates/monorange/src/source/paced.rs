@@ -8,26 +8,62 @@ use std::time::{Duration, Instant};
 use super::{Frame, FrameSource, RgbImage};
 use crate::error::Result;
 
-pub struct Paced<S: FrameSource> {
+/// The time a paced source keeps: the wall clock, or one a test drives.
+pub trait Clock: Send {
+    /// Time since some fixed origin.
+    fn now(&self) -> Duration;
+    fn sleep(&mut self, duration: Duration);
+}
+
+/// The wall clock.
+pub struct WallClock(Instant);
+
+impl Default for WallClock {
+    fn default() -> Self {
+        WallClock(Instant::now())
+    }
+}
+
+impl Clock for WallClock {
+    fn now(&self) -> Duration {
+        self.0.elapsed()
+    }
+    fn sleep(&mut self, duration: Duration) {
+        std::thread::sleep(duration);
+    }
+}
+
+pub struct Paced<S: FrameSource, C: Clock = WallClock> {
     inner: S,
-    /// Wall-clock time of the first frame, and that frame's timestamp.
-    start: Option<(Instant, f64)>,
+    clock: C,
+    /// Clock time of the first frame, and that frame's timestamp.
+    start: Option<(Duration, f64)>,
 }
 
 impl<S: FrameSource> Paced<S> {
     pub fn new(inner: S) -> Self {
-        Paced { inner, start: None }
+        Paced::with_clock(inner, WallClock::default())
     }
 }
 
-impl<S: FrameSource> FrameSource for Paced<S> {
+impl<S: FrameSource, C: Clock> Paced<S, C> {
+    pub fn with_clock(inner: S, clock: C) -> Self {
+        Paced {
+            inner,
+            clock,
+            start: None,
+        }
+    }
+}
+
+impl<S: FrameSource, C: Clock> FrameSource for Paced<S, C> {
     fn next_frame(&mut self) -> Result<Option<Frame>> {
         let frame = self.inner.next_frame()?;
         if let Some(f) = &frame {
-            let (t0, ts0) = *self.start.get_or_insert((Instant::now(), f.ts_ms));
+            let (t0, ts0) = *self.start.get_or_insert((self.clock.now(), f.ts_ms));
             let due = t0 + Duration::from_secs_f64(((f.ts_ms - ts0) / 1000.0).max(0.0));
-            if let Some(wait) = due.checked_duration_since(Instant::now()) {
-                std::thread::sleep(wait);
+            if let Some(wait) = due.checked_sub(self.clock.now()).filter(|w| !w.is_zero()) {
+                self.clock.sleep(wait);
             }
         }
         Ok(frame)
@@ -65,18 +101,45 @@ mod tests {
         }
     }
 
-    #[test]
-    fn frames_come_at_their_own_time() {
-        let started = Instant::now();
-        let mut s = Paced::new(Ten(0));
-        let mut n = 0;
-        while s.next_frame().unwrap().is_some() {
-            n += 1;
+    /// A clock that moves only when slept on, or when the test moves it.
+    struct TestClock {
+        now: Duration,
+        sleeps: Vec<Duration>,
+    }
+
+    impl Clock for TestClock {
+        fn now(&self) -> Duration {
+            self.now
         }
-        let took = started.elapsed();
-        assert_eq!(n, 10);
-        // Nine intervals of 20 ms.
-        assert!(took >= Duration::from_millis(180), "{took:?}");
+        fn sleep(&mut self, d: Duration) {
+            self.sleeps.push(d);
+            self.now += d;
+        }
+    }
+
+    #[test]
+    fn frames_come_at_their_own_time_and_a_late_reader_is_not_made_to_wait() {
+        let clock = TestClock {
+            now: Duration::from_secs(5),
+            sleeps: Vec::new(),
+        };
+        let mut s = Paced::with_clock(Ten(0), clock);
+        let mut released = Vec::new();
+        while let Some(f) = s.next_frame().unwrap() {
+            released.push((s.clock.now - Duration::from_secs(5), f.ts_ms));
+            if f.index == 4 {
+                // The reader falls 50 ms behind: frames 5 and 6 are already due.
+                s.clock.now += Duration::from_millis(50);
+            }
+        }
+        assert_eq!(released.len(), 10);
+        for (at, ts_ms) in &released {
+            let due = Duration::from_secs_f64(ts_ms / 1000.0);
+            assert!(*at >= due, "frame at {ts_ms} ms released at {at:?}");
+        }
+        // No sleep for frames 5 and 6; frame 7 (140 ms) waits until 140 ms again.
+        assert_eq!(s.clock.sleeps.len(), 10 - 1 - 2);
+        assert_eq!(released[7].0, Duration::from_millis(140));
         assert!(s.is_live());
     }
 }

@@ -8,30 +8,14 @@ pub mod range;
 pub mod tracker;
 pub mod warn;
 
-use serde::Serialize;
-
+pub use crate::frame::{TrackInfo, Warning, WarningKind};
 pub use ego::EgoSpeed;
 pub use range::{RangeEstimate, RangeFilter};
 pub use tracker::{ByteTracker, Track, TrackId, Tracker, TrackerConfig};
-pub use warn::{Warning, WarningConfig};
+pub use warn::WarningConfig;
 
 use crate::camera::Camera;
-use crate::distance::Distance;
-use crate::sink::FrameResult;
-
-/// What tracking adds to a measured object.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct TrackInfo {
-    pub id: TrackId,
-    /// Positive while the gap closes, m/s.
-    pub closing_speed_mps: Option<f64>,
-    /// Only while the gap closes.
-    pub ttc_s: Option<f64>,
-    /// Within our lane.
-    pub in_path: bool,
-    /// This frame's own estimate, before filtering.
-    pub raw_distance_m: Option<f64>,
-}
+use crate::frame::{Distance, FrameResult};
 
 /// Boxes of the same object under two classes of one group (the detector's NMS is
 /// per class, so a van can come out as a car and as a truck): the weaker one goes,
@@ -64,7 +48,7 @@ pub struct TrackingStage {
     ego: EgoSpeed,
     min_untracked_score: f32,
     /// Consecutive frames each warning kind has held, per track.
-    streaks: Vec<(TrackId, &'static str, u32)>,
+    streaks: Vec<(TrackId, WarningKind, u32)>,
 }
 
 /// A warning is raised once its condition has held this many frames in a row, so a
@@ -98,7 +82,7 @@ impl TrackingStage {
     /// The warnings whose condition has held long enough. Each kind keeps its own
     /// count; a frame without the condition (or another track) restarts it.
     fn persistent(&mut self, candidates: Vec<Warning>) -> Vec<Warning> {
-        let mut streaks: Vec<(TrackId, &'static str, u32)> = Vec::new();
+        let mut streaks: Vec<(TrackId, WarningKind, u32)> = Vec::new();
         let mut out = Vec::new();
         for w in candidates {
             let before = self

@@ -5,11 +5,11 @@
 use std::sync::Arc;
 
 use super::*;
-use crate::detect::Detection;
 use crate::distance::{DistanceEstimator, PinholeEstimator, SizeCue};
 use crate::fit::augment::Rng;
+use crate::frame::Detection;
+use crate::frame::MeasuredObject;
 use crate::geometry::BBox;
-use crate::sink::MeasuredObject;
 
 const FPS: f64 = 25.0;
 const CAR_HEIGHT_M: f64 = 1.50;
@@ -161,7 +161,7 @@ fn fcw_in_time(seed: u64) {
     let steps = approach(40.0, 10.0, 3.0, 1.0, 0.1, seed);
     let first = steps
         .iter()
-        .find(|s| s.warnings.iter().any(|w| w.kind == "forward_collision"))
+        .find(|s| s.warnings.iter().any(|w| w.kind == WarningKind::ForwardCollision))
         .expect("a warning fires");
     assert!(
         (first.t_s - 1.5).abs() <= 0.5,
@@ -219,10 +219,10 @@ fn following_distance_warning_uses_the_ego_speed() {
     }
     let w = last
         .iter()
-        .find(|w| w.kind == "following_distance")
+        .find(|w| w.kind == WarningKind::FollowingDistance)
         .expect("headway warning");
     assert!((w.headway_s.unwrap_or_default() - 1.2).abs() < 0.1, "{w:?}");
-    assert!(!last.iter().any(|w| w.kind == "forward_collision"));
+    assert!(!last.iter().any(|w| w.kind == WarningKind::ForwardCollision));
 }
 
 #[test]

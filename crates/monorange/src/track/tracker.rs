@@ -5,12 +5,11 @@
 //! few frames keeps its id. Unmatched confident detections start tracks; tracks
 //! without a match die after `max_age_s` of the source's own time.
 
-use serde::Serialize;
-
 use super::kalman::BoxFilter;
 use super::range::{RangeEstimate, RangeFilter};
-use crate::eval::matching::match_boxes;
-use crate::sink::MeasuredObject;
+use crate::frame::MeasuredObject;
+pub use crate::frame::TrackId;
+use crate::geometry::match_boxes;
 
 /// Classes a detector confuses from frame to frame (a van is a car in one frame and
 /// a truck in the next): a track may take any class of its group.
@@ -25,10 +24,6 @@ pub fn class_group(class_name: &str) -> &str {
 fn same_group(a: &str, b: &str) -> bool {
     class_group(a) == class_group(b)
 }
-
-/// A track's id, stable for its life.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
-pub struct TrackId(pub u64);
 
 #[derive(Debug, Clone)]
 pub struct TrackerConfig {

@@ -1,11 +1,9 @@
 //! Driver warnings from tracks: which object is in our path, forward collision
 //! warning on time to collision, and the following-distance (time headway) check.
 
-use serde::Serialize;
-
 use super::range::RangeEstimate;
-use super::tracker::TrackId;
 use crate::camera::Camera;
+use crate::frame::{TrackId, Warning, WarningKind};
 use crate::geometry::BBox;
 
 #[derive(Debug, Clone)]
@@ -22,35 +20,16 @@ pub struct WarningConfig {
 impl Default for WarningConfig {
     fn default() -> Self {
         WarningConfig {
-            lane_width_m: 3.5,
+            lane_width_m: crate::camera::DEFAULT_LANE_WIDTH_M,
             fcw_ttc_s: 2.5,
             min_headway_s: 2.0,
         }
     }
 }
 
-/// A warning in the JSON `warnings` array.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Warning {
-    /// `forward_collision` or `following_distance`.
-    pub kind: &'static str,
-    pub track_id: TrackId,
-    pub distance_m: f64,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub ttc_s: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub headway_s: Option<f64>,
-    pub message: String,
-}
-
-/// Lateral offset of a box's bottom centre from the camera axis, metres, at `distance_m`.
-pub fn lateral_offset_m(bbox: &BBox, camera: &Camera, distance_m: f64) -> f64 {
-    (bbox.center_x() as f64 - camera.cx) / camera.fx * distance_m
-}
-
 impl WarningConfig {
     pub fn in_path(&self, bbox: &BBox, camera: &Camera, distance_m: f64) -> bool {
-        lateral_offset_m(bbox, camera, distance_m).abs() <= self.lane_width_m / 2.0
+        camera.in_lane(bbox, distance_m, self.lane_width_m)
     }
 
     /// The warnings for the nearest in-path object. `ego_speed_mps` enables the
@@ -59,7 +38,7 @@ impl WarningConfig {
         let mut out = Vec::new();
         if let Some(ttc) = range.ttc_s.filter(|t| *t < self.fcw_ttc_s) {
             out.push(Warning {
-                kind: "forward_collision",
+                kind: WarningKind::ForwardCollision,
                 track_id: id,
                 distance_m: range.distance_m,
                 ttc_s: Some(ttc),
@@ -71,7 +50,7 @@ impl WarningConfig {
             let headway = range.distance_m / v;
             if headway < self.min_headway_s {
                 out.push(Warning {
-                    kind: "following_distance",
+                    kind: WarningKind::FollowingDistance,
                     track_id: id,
                     distance_m: range.distance_m,
                     ttc_s: None,

@@ -1,4 +1,4 @@
-//! Per-stage latency in constant memory: a histogram with 2 % wide logarithmic bins
+//! Latency in constant memory: a histogram with 2 % wide logarithmic bins
 //! from 1 µs to about 100 s, so a run of any length keeps the same few kilobytes.
 
 use serde::Serialize;

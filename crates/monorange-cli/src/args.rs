@@ -1,0 +1,259 @@
+//! Flags as settings: each flag sets one key of [`Settings`], over a `--config`
+//! file's values. Defaults live in the library alone (`--print-config` shows them);
+//! a bad value is reported under the flag that gave it.
+
+use std::fmt::Display;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use anyhow::Context;
+use clap::Args;
+use monorange::{Error, Settings};
+
+/// Which keys the flags set, so that a setting's error names the flag.
+#[derive(Default)]
+pub struct Flags {
+    given: Vec<(&'static str, String)>,
+}
+
+impl Flags {
+    /// Records that `--flag value` set `key`.
+    fn note(&mut self, key: &'static str, flag: &str, value: &dyn Display) {
+        self.given.push((key, format!("--{flag} {value}")));
+    }
+
+    /// Sets `slot` from a flag's value, when given.
+    pub fn set<T: Clone + Display>(&mut self, slot: &mut T, key: &'static str, flag: &str, value: &Option<T>) {
+        if let Some(v) = value {
+            self.note(key, flag, v);
+            *slot = v.clone();
+        }
+    }
+
+    /// Sets an optional setting from a flag's value, when given.
+    pub fn set_some<T: Clone + Display>(
+        &mut self,
+        slot: &mut Option<T>,
+        key: &'static str,
+        flag: &str,
+        value: &Option<T>,
+    ) {
+        if let Some(v) = value {
+            self.note(key, flag, v);
+            *slot = Some(v.clone());
+        }
+    }
+
+    /// Sets `slot` from a flag's text, parsed; a bad name is the flag's error.
+    pub fn parse<T: FromStr<Err = String>>(
+        &mut self,
+        slot: &mut T,
+        key: &'static str,
+        flag: &str,
+        text: &Option<String>,
+    ) -> anyhow::Result<()> {
+        if let Some(t) = text {
+            self.note(key, flag, t);
+            *slot = t.parse().map_err(|e: String| anyhow::anyhow!("--{flag} {t}: {e}"))?;
+        }
+        Ok(())
+    }
+
+    /// A setting's error, under the flag that gave the value when a flag did.
+    pub fn explain(&self, e: Error) -> anyhow::Error {
+        if let Error::Setting { key, reason } = &e {
+            if let Some((_, flag)) = self.given.iter().rev().find(|(k, _)| k == key) {
+                return anyhow::anyhow!("{flag}: {reason}");
+            }
+        }
+        e.into()
+    }
+}
+
+/// Settings from a `--config` file (or the defaults), then `apply`'s flags over them,
+/// every value checked. The flags come back too, to explain later errors.
+pub fn settings(
+    config: Option<&Path>,
+    apply: impl FnOnce(&mut Settings, &mut Flags) -> anyhow::Result<()>,
+) -> anyhow::Result<(Settings, Flags)> {
+    let mut settings = match config {
+        Some(path) => Settings::from_file(path)?,
+        None => Settings::default(),
+    };
+    let mut flags = Flags::default();
+    apply(&mut settings, &mut flags)?;
+    settings.validate().map_err(|e| flags.explain(e))?;
+    Ok((settings, flags))
+}
+
+/// The model and the runtime it runs on.
+#[derive(Args, Debug, Clone, Default)]
+pub struct DetectorArgs {
+    /// Detector model (ONNX). Default: yolov12n.onnx installed by scripts/setup.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Inference runtime: auto (OpenVINO when installed, else ONNX Runtime), openvino,
+    /// onnxruntime, cuda or tensorrt (ONNX Runtime GPU builds; see the README).
+    #[arg(long)]
+    pub backend: Option<String>,
+    /// Inference precision on OpenVINO: auto (bf16 where the CPU has it), f32, bf16.
+    #[arg(long)]
+    pub precision: Option<String>,
+}
+
+impl DetectorArgs {
+    pub fn apply(&self, s: &mut Settings, f: &mut Flags) -> anyhow::Result<()> {
+        let d = &mut s.detector;
+        if let Some(m) = &self.model {
+            f.note("detector.model", "model", &m.display());
+            d.model = Some(m.clone());
+        }
+        f.parse(&mut d.backend, "detector.backend", "backend", &self.backend)?;
+        f.parse(&mut d.precision, "detector.precision", "precision", &self.precision)
+    }
+}
+
+/// The camera, the estimator and the detection settings that turn boxes into metres.
+#[derive(Args, Debug, Clone, Default)]
+pub struct MeasureArgs {
+    /// Camera TOML file, or a KITTI calibration file (its P2 row is used).
+    #[arg(long)]
+    pub camera: Option<PathBuf>,
+    /// Horizontal field of view in degrees, when there is no camera file.
+    #[arg(long, value_name = "DEG")]
+    pub hfov: Option<f64>,
+    /// Distance estimator name or model file: learned (default), pinhole, pinhole-height,
+    /// pinhole-width, ground, paper-eq2, paper-t1-m1..m6, or a file written by `monorange fit`.
+    #[arg(long, value_name = "NAME|FILE")]
+    pub estimator: Option<String>,
+    /// Comma-separated classes to detect, or `all` [default: car,truck,bus,motorcycle,bicycle,person].
+    #[arg(long, value_name = "LIST")]
+    pub classes: Option<String>,
+    /// Minimum detection score.
+    #[arg(long, value_name = "F")]
+    pub conf: Option<f64>,
+}
+
+impl MeasureArgs {
+    pub fn apply(&self, s: &mut Settings, f: &mut Flags) -> anyhow::Result<()> {
+        if let Some(c) = &self.camera {
+            f.note("camera.file", "camera", &c.display());
+            s.camera.file = Some(c.clone());
+        }
+        f.set(&mut s.camera.hfov_deg, "camera.hfov_deg", "hfov", &self.hfov);
+        f.parse(
+            &mut s.distance.estimator,
+            "distance.estimator",
+            "estimator",
+            &self.estimator,
+        )?;
+        if let Some(list) = &self.classes {
+            f.note("detector.classes", "classes", list);
+            s.detector.classes = list
+                .split(',')
+                .map(|c| c.trim().to_string())
+                .filter(|c| !c.is_empty())
+                .collect();
+        }
+        f.set(&mut s.detector.conf, "detector.conf", "conf", &self.conf);
+        Ok(())
+    }
+}
+
+/// The vision-language model, shared by `describe` and `run`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct VlmArgs {
+    /// Base URL of a vision-language model server: http://localhost:11434 (Ollama),
+    /// http://localhost:8080 or http://localhost:8080/v1 (OpenAI-compatible). The API
+    /// key, if the server needs one, is read from MONORANGE_VLM_API_KEY.
+    #[arg(long, value_name = "URL")]
+    pub vlm: Option<String>,
+    /// Wire format: ollama (default) or openai.
+    #[arg(long, value_name = "API")]
+    pub vlm_api: Option<String>,
+    /// Model name on the server [default: llava].
+    #[arg(long, value_name = "NAME")]
+    pub vlm_model: Option<String>,
+    /// Give up on one request after this many seconds.
+    #[arg(long, value_name = "S")]
+    pub vlm_timeout_s: Option<f64>,
+    /// Extra attempts after a connection failure, timeout or server error.
+    #[arg(long, value_name = "N")]
+    pub vlm_retries: Option<u32>,
+    /// Prompt template file; `{objects}` becomes the list of detected objects with
+    /// their distances, `{count}` their number [default: built in, see the README].
+    #[arg(long, value_name = "FILE")]
+    pub prompt: Option<PathBuf>,
+}
+
+impl VlmArgs {
+    pub fn apply(&self, s: &mut Settings, f: &mut Flags) -> anyhow::Result<()> {
+        let d = &mut s.describe;
+        f.set_some(&mut d.vlm, "describe.vlm", "vlm", &self.vlm);
+        f.parse(&mut d.vlm_api, "describe.vlm_api", "vlm-api", &self.vlm_api)?;
+        f.set(&mut d.vlm_model, "describe.vlm_model", "vlm-model", &self.vlm_model);
+        f.set(
+            &mut d.vlm_timeout_s,
+            "describe.vlm_timeout_s",
+            "vlm-timeout-s",
+            &self.vlm_timeout_s,
+        );
+        f.set(
+            &mut d.vlm_retries,
+            "describe.vlm_retries",
+            "vlm-retries",
+            &self.vlm_retries,
+        );
+        if let Some(p) = &self.prompt {
+            f.note("describe.prompt", "prompt", &p.display());
+            d.prompt = Some(p.clone());
+        }
+        Ok(())
+    }
+
+    /// A note when a hosted service will likely refuse the request.
+    pub fn warn_missing_key(settings: &Settings) {
+        let d = &settings.describe;
+        let Some(url) = &d.vlm else { return };
+        let key = std::env::var(monorange::describe::vlm::API_KEY_ENV).unwrap_or_default();
+        if key.is_empty()
+            && d.vlm_api == monorange::describe::WireFormat::OpenAi
+            && !url.contains("localhost")
+            && !url.contains("127.0.0.1")
+        {
+            eprintln!(
+                "monorange: note: no {} set; a hosted service will refuse the request",
+                monorange::describe::vlm::API_KEY_ENV
+            );
+        }
+    }
+}
+
+/// `--config` and `--print-config`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct ConfigArgs {
+    /// Read settings from a TOML file; flags override it.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Print every setting (file and flags merged, defaults for the rest) as TOML and exit.
+    #[arg(long)]
+    pub print_config: bool,
+}
+
+impl ConfigArgs {
+    /// Prints the settings when asked; true when it did.
+    pub fn printed(&self, settings: &Settings) -> bool {
+        if self.print_config {
+            print!("{}", settings.to_toml());
+        }
+        self.print_config
+    }
+}
+
+/// Parses `K/N`: fold K of N.
+pub fn parse_fold(text: &str) -> anyhow::Result<(u32, u32)> {
+    let (k, n) = text.split_once('/').context("--fold takes K/N, such as 0/5")?;
+    let (k, n): (u32, u32) = (k.trim().parse()?, n.trim().parse()?);
+    anyhow::ensure!(n >= 2 && k < n, "--fold {text}: need N >= 2 and 0 <= K < N");
+    Ok((k, n))
+}

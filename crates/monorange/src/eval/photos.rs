@@ -1,0 +1,91 @@
+//! End-to-end evaluation on labelled photos: detect, match the detector's boxes to
+//! the labels one-to-one, and score each estimator on the matched detector boxes
+//! (not the labels' boxes: detector boxes are tighter, and that is what users get).
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use super::dataset::Sample;
+use super::labelled_images::LabelledImage;
+use super::metrics::{Report, Scored};
+use crate::detect::Detector;
+use crate::distance::DistanceEstimator;
+use crate::error::Result;
+use crate::geometry::match_boxes;
+use crate::source::{FrameSource, ImageFiles};
+
+/// How many labelled objects of a class the detector found.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Recall {
+    pub labelled: usize,
+    pub matched: usize,
+    /// Labels that are not truncated, not occluded and at least 25 px tall.
+    pub clear_labelled: usize,
+    pub clear_matched: usize,
+}
+
+/// Labels a detector should find: fully visible and at least this tall.
+pub const CLEAR_MIN_HEIGHT_PX: f32 = 25.0;
+
+fn is_clear(s: &Sample) -> bool {
+    s.is_clean() && s.bbox.height_px() >= CLEAR_MIN_HEIGHT_PX
+}
+
+/// What an end-to-end evaluation found.
+#[derive(Debug, Clone)]
+pub struct PhotoEvaluation {
+    /// One report per estimator, in the order given.
+    pub reports: Vec<Report>,
+    /// By the dataset's class names.
+    pub recall: BTreeMap<String, Recall>,
+    pub photos: usize,
+}
+
+/// Detects on every photo, matches detections to labels at `min_iou`, and scores
+/// every estimator on the matched detections.
+pub fn evaluate_photos(
+    detector: &mut dyn Detector,
+    photos: &[LabelledImage],
+    estimators: &[Box<dyn DistanceEstimator>],
+    min_iou: f32,
+) -> Result<PhotoEvaluation> {
+    let mut scored: Vec<Vec<Scored>> = vec![Vec::new(); estimators.len()];
+    let mut recall: BTreeMap<String, Recall> = BTreeMap::new();
+    for photo in photos {
+        let Some(frame) = ImageFiles::new(vec![photo.image.clone()]).next_frame()? else {
+            continue;
+        };
+        let camera = photo.camera_for(frame.width(), frame.height());
+        let detections = detector.detect(&frame)?;
+        let det_boxes: Vec<_> = detections.iter().map(|d| d.bbox).collect();
+        let label_boxes: Vec<_> = photo.labels.iter().map(|s| s.bbox).collect();
+        let matches = match_boxes(&det_boxes, &label_boxes, min_iou);
+        for (l, label) in photo.labels.iter().enumerate() {
+            let r = recall.entry(label.dataset_class.clone()).or_default();
+            let found = matches.iter().find(|(_, ml)| *ml == l);
+            r.labelled += 1;
+            r.matched += found.is_some() as usize;
+            if is_clear(label) {
+                r.clear_labelled += 1;
+                r.clear_matched += found.is_some() as usize;
+            }
+            let (Some(&(d, _)), Some(_)) = (found, label.class) else {
+                continue;
+            };
+            for (e, estimator) in estimators.iter().enumerate() {
+                scored[e].push(Scored {
+                    class: label.dataset_class.clone(),
+                    truth_m: label.distance_m,
+                    estimate_m: estimator.estimate(&detections[d], &camera).map(|x| x.meters),
+                    clean: label.is_clean(),
+                });
+            }
+        }
+    }
+    Ok(PhotoEvaluation {
+        reports: scored.iter().map(|s| Report::of(s)).collect(),
+        recall,
+        photos: photos.len(),
+    })
+}

@@ -1,0 +1,174 @@
+//! The shared vocabulary at the bottom of the house: a frame, what is detected in it,
+//! what is measured about each object, and everything a frame yields. Every stage
+//! speaks these types; none of them needs another stage to name its input or output.
+
+use std::fmt;
+use std::sync::Arc;
+
+use serde::Serialize;
+
+use crate::geometry::BBox;
+
+/// An RGB frame with 8 bits per channel.
+pub type RgbImage = image::RgbImage;
+
+/// Where a frame came from, so sinks can write a video back as a video.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SourceKind {
+    Image,
+    Video { fps: f64 },
+}
+
+/// One frame: its pixels, its index within its source and its timestamp from the
+/// source itself (never the wall clock, so tests can drive time).
+#[derive(Debug, Clone)]
+pub struct Frame {
+    pub image: RgbImage,
+    /// Path or device the frame came from.
+    pub source: String,
+    /// Index of the frame within its source, from 0.
+    pub index: u64,
+    /// Presentation time within the source, milliseconds.
+    pub ts_ms: f64,
+    pub kind: SourceKind,
+}
+
+impl Frame {
+    pub fn width(&self) -> u32 {
+        self.image.width()
+    }
+    pub fn height(&self) -> u32 {
+        self.image.height()
+    }
+}
+
+/// One detected object, its box in original-frame pixels.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Detection {
+    pub bbox: BBox,
+    pub score: f32,
+    pub class_id: usize,
+    pub class_name: Arc<str>,
+}
+
+/// How a distance was obtained; its name is the JSON `method`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum DistanceMethod {
+    Learned,
+    Regression,
+    Ground,
+    PinholeHeight,
+    PinholeWidth,
+}
+
+impl DistanceMethod {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DistanceMethod::Learned => "learned",
+            DistanceMethod::Regression => "regression",
+            DistanceMethod::Ground => "ground",
+            DistanceMethod::PinholeHeight => "pinhole-height",
+            DistanceMethod::PinholeWidth => "pinhole-width",
+        }
+    }
+}
+
+impl fmt::Display for DistanceMethod {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl Serialize for DistanceMethod {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
+    }
+}
+
+/// A distance with its one-sigma uncertainty and the method that produced it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Distance {
+    pub meters: f64,
+    /// One-sigma uncertainty, metres, where the method can tell.
+    pub sigma_m: Option<f64>,
+    pub method: DistanceMethod,
+}
+
+/// A track's id, stable for its life.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+pub struct TrackId(pub u64);
+
+/// What tracking adds to a measured object.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TrackInfo {
+    pub id: TrackId,
+    /// Positive while the gap closes, m/s.
+    pub closing_speed_mps: Option<f64>,
+    /// Only while the gap closes.
+    pub ttc_s: Option<f64>,
+    /// Within our lane.
+    pub in_path: bool,
+    /// This frame's own estimate, before filtering.
+    pub raw_distance_m: Option<f64>,
+}
+
+/// One detected object with what was measured about it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeasuredObject {
+    pub detection: Detection,
+    pub distance: Option<Distance>,
+    /// Set when tracking is on and the object belongs to a track.
+    pub track: Option<TrackInfo>,
+}
+
+/// The kinds of driver warning; the JSON `kind`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WarningKind {
+    ForwardCollision,
+    FollowingDistance,
+}
+
+/// A warning in the JSON `warnings` array.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Warning {
+    pub kind: WarningKind,
+    pub track_id: TrackId,
+    pub distance_m: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ttc_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub headway_s: Option<f64>,
+    pub message: String,
+}
+
+/// Who wrote a description; the JSON `description_source`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DescriptionSource {
+    /// The built-in narrator.
+    Template,
+    /// A vision-language model.
+    Vlm,
+}
+
+/// A scene description attached to a frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameDescription {
+    pub text: String,
+    pub source: DescriptionSource,
+    /// The frame it describes (a model's reply arrives some frames later).
+    pub of_frame: u64,
+    /// Why the template stood in, or what the model is doing.
+    pub note: Option<String>,
+    /// Distances in the model's text that match no measured object.
+    pub unverified_distances: Vec<String>,
+}
+
+/// Everything a frame yields.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FrameResult {
+    pub objects: Vec<MeasuredObject>,
+    pub warnings: Vec<Warning>,
+    pub description: Option<FrameDescription>,
+}

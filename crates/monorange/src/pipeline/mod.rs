@@ -1,0 +1,307 @@
+//! The one way in: [`Pipeline::from_settings`] assembles every stage from
+//! [`Settings`], and [`Pipeline::run`] is the one frame loop, over a list of inputs:
+//!
+//! ```text
+//! source ─▶ decode ─▶ pre-process ─▶ inference + distance + tracking + description ─▶ sinks
+//! ```
+//!
+//! The loop has one contract whichever [`Schedule`] lays it on threads: frames come
+//! out in order, each input starts its own time line (tracks and description
+//! intervals restart), an unreadable item or input is reported as an event and
+//! skipped, a detector or sink error ends the run, and the sinks are always finished
+//! before `run` returns, so what was written stays readable.
+//!
+//! ```no_run
+//! use monorange::{Input, Pipeline, Settings};
+//! let mut settings = Settings::default();
+//! settings.tracking.enabled = true;
+//! let mut pipeline = Pipeline::from_settings(&settings)?;
+//! let inputs = [Input::from_path("dashcam.mp4".as_ref())?];
+//! pipeline.run(&inputs, &mut |event| {
+//!     if let monorange::pipeline::Event::Frame { frame, result } = event {
+//!         println!("frame {}: {} objects", frame.index, result.objects.len());
+//!     }
+//! })?;
+//! # Ok::<(), monorange::Error>(())
+//! ```
+
+mod build;
+mod schedule;
+
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+
+pub use build::{load_detector, prompt_template, vlm_client, PipelineBuilder};
+
+use crate::camera::{Camera, CameraModel};
+use crate::describe::worker::DescribeStage;
+use crate::detect::{Detector, LetterboxTransform, Letterboxer};
+use crate::distance::DistanceEstimator;
+use crate::error::{Error, Result};
+use crate::frame::{Detection, Frame, FrameResult, MeasuredObject};
+use crate::latency::{LatencyHistogram, LatencySummary};
+use crate::settings::{Schedule, Settings};
+use crate::sink::Sink;
+use crate::source::{FrameSource, Input};
+use crate::track::TrackingStage;
+
+/// What happened in a run, in order.
+pub enum Event<'a> {
+    /// An input was opened; its frames follow.
+    SourceStarted { len_hint: Option<u64> },
+    /// A frame was processed; it goes to every sink.
+    Frame { frame: &'a Frame, result: &'a FrameResult },
+    /// An input that could not be opened, or one item of it that could not be read;
+    /// the loop went on.
+    SourceError(&'a Error),
+    /// An input is done.
+    SourceFinished { dropped_frames: u64 },
+}
+
+/// Latency of each stage, per frame.
+#[derive(Debug, Clone, Default)]
+pub struct StageLatencies {
+    pub decode: LatencyHistogram,
+    pub preprocess: LatencyHistogram,
+    pub inference: LatencyHistogram,
+    pub postprocess: LatencyHistogram,
+    pub sinks: LatencyHistogram,
+}
+
+/// Summaries of [`StageLatencies`], for reports.
+#[derive(Debug, Clone, Serialize)]
+pub struct StageSummary {
+    pub decode: LatencySummary,
+    pub preprocess: LatencySummary,
+    pub inference: LatencySummary,
+    pub postprocess: LatencySummary,
+    pub sinks: LatencySummary,
+}
+
+impl StageLatencies {
+    pub fn summary(&self) -> StageSummary {
+        StageSummary {
+            decode: self.decode.summary(),
+            preprocess: self.preprocess.summary(),
+            inference: self.inference.summary(),
+            postprocess: self.postprocess.summary(),
+            sinks: self.sinks.summary(),
+        }
+    }
+}
+
+/// What a run did, over all its inputs.
+#[derive(Debug, Clone, Default)]
+pub struct RunStats {
+    pub frames: u64,
+    pub objects: u64,
+    pub objects_with_distance: u64,
+    /// Inputs that could not be opened and items that could not be read.
+    pub source_errors: u64,
+    /// Frames of a live source dropped because the pipeline was busy.
+    pub dropped_frames: u64,
+    pub stages: StageLatencies,
+    pub wall: Duration,
+}
+
+impl RunStats {
+    fn count(&mut self, result: &FrameResult) {
+        self.frames += 1;
+        self.objects += result.objects.len() as u64;
+        self.objects_with_distance += result.objects.iter().filter(|o| o.distance.is_some()).count() as u64;
+    }
+}
+
+/// Gives each detection its distance.
+pub fn measure(detections: Vec<Detection>, estimator: &dyn DistanceEstimator, camera: &Camera) -> Vec<MeasuredObject> {
+    detections
+        .into_iter()
+        .map(|detection| MeasuredObject {
+            distance: estimator.estimate(&detection, camera),
+            detection,
+            track: None,
+        })
+        .collect()
+}
+
+/// Everything a prepared frame goes through: inference, distance, tracking and
+/// descriptions. Both schedules call this, so a frame's result never depends on
+/// how the loop is laid on threads.
+pub(crate) struct Measure {
+    detector: Box<dyn Detector>,
+    estimator: Box<dyn DistanceEstimator>,
+    camera: CameraModel,
+    tracking: Option<TrackingStage>,
+    describing: Option<DescribeStage>,
+}
+
+impl Measure {
+    /// Each source has its own time line: tracks and intervals do not carry over.
+    fn reset(&mut self) {
+        if let Some(t) = self.tracking.as_mut() {
+            t.reset();
+        }
+        if let Some(d) = self.describing.as_mut() {
+            d.reset();
+        }
+    }
+
+    fn measure(
+        &mut self,
+        frame: &Frame,
+        input: &[f32],
+        transform: &LetterboxTransform,
+        latencies: &mut StageLatencies,
+    ) -> Result<FrameResult> {
+        let camera = self.camera.for_frame(frame.width(), frame.height())?;
+        let t0 = Instant::now();
+        let detections = self.detector.detect_prepared(input, transform)?;
+        let t1 = Instant::now();
+        let objects = measure(detections, self.estimator.as_ref(), &camera);
+        latencies.inference.record(t1 - t0);
+        latencies.postprocess.record(t1.elapsed());
+        let mut result = FrameResult {
+            objects,
+            ..Default::default()
+        };
+        if let Some(tracking) = self.tracking.as_mut() {
+            tracking.apply(frame.ts_ms / 1000.0, &camera, &mut result);
+        }
+        if let Some(describing) = self.describing.as_mut() {
+            describing.apply(frame, &camera, &mut result);
+        }
+        Ok(result)
+    }
+}
+
+/// A detector, an estimator, a camera model, optional tracking and descriptions,
+/// and the sinks, run by one frame loop.
+pub struct Pipeline {
+    settings: Settings,
+    measure: Measure,
+    letterboxer: Letterboxer,
+    sinks: Vec<Box<dyn Sink + Send>>,
+}
+
+impl Pipeline {
+    /// Assembles every stage from the settings: the model on its runtime, the
+    /// camera, the estimator with its class sizes, tracking, descriptions and the
+    /// outputs.
+    pub fn from_settings(settings: &Settings) -> Result<Pipeline> {
+        PipelineBuilder::new(settings).build()
+    }
+
+    /// The same, with parts of your own (a detector, extra sinks).
+    pub fn builder(settings: &Settings) -> PipelineBuilder {
+        PipelineBuilder::new(settings)
+    }
+
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// The camera for a frame of this size.
+    pub fn camera_for(&self, width: u32, height: u32) -> Result<Camera> {
+        self.measure.camera.for_frame(width, height)
+    }
+
+    pub fn estimator(&self) -> &dyn DistanceEstimator {
+        self.measure.estimator.as_ref()
+    }
+
+    /// The detector's boxes of one frame, without distances.
+    pub fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>> {
+        let transform = self.letterboxer.apply(&frame.image)?;
+        self.measure
+            .detector
+            .detect_prepared(&self.letterboxer.tensor, &transform)
+    }
+
+    /// One frame through every stage but the sinks: what `run` would write for it.
+    /// Frames given one after another share tracks and description intervals, as
+    /// the frames of one source do.
+    pub fn process(&mut self, frame: &Frame) -> Result<FrameResult> {
+        let transform = self.letterboxer.apply(&frame.image)?;
+        let mut latencies = StageLatencies::default();
+        self.measure
+            .measure(frame, &self.letterboxer.tensor, &transform, &mut latencies)
+    }
+
+    /// Starts tracks and description intervals afresh, as a new source does.
+    pub fn reset(&mut self) {
+        self.measure.reset();
+    }
+
+    /// Runs every input, in order, through the stages and into the sinks (see the
+    /// module's contract). Inputs that cannot be opened are reported and skipped.
+    pub fn run(&mut self, inputs: &[Input], on_event: &mut dyn FnMut(Event)) -> Result<RunStats> {
+        let realtime = self.settings.run.realtime;
+        let sources = inputs
+            .iter()
+            .map(|input| if realtime { input.open_realtime() } else { input.open() });
+        self.run_sources(sources, on_event)
+    }
+
+    /// Runs sources of your own, with the same contract as [`Pipeline::run`].
+    pub fn run_sources(
+        &mut self,
+        sources: impl IntoIterator<Item = Result<Box<dyn FrameSource + Send>>>,
+        on_event: &mut dyn FnMut(Event),
+    ) -> Result<RunStats> {
+        let started = Instant::now();
+        let mut stats = RunStats::default();
+        let mut outcome = Ok(());
+        for source in sources {
+            let source = match source {
+                Ok(s) => s,
+                Err(e) => {
+                    stats.source_errors += 1;
+                    on_event(Event::SourceError(&e));
+                    continue;
+                }
+            };
+            on_event(Event::SourceStarted {
+                len_hint: source.len_hint(),
+            });
+            self.measure.reset();
+            let dropped_before = stats.dropped_frames;
+            let preprocessor = self.measure.detector.preprocessor();
+            let run = &self.settings.run;
+            let limit = (run.max_frames > 0).then_some(run.max_frames);
+            outcome = match run.schedule {
+                Schedule::Sequential => schedule::sequential(
+                    &mut self.measure,
+                    &mut self.letterboxer,
+                    &mut self.sinks,
+                    source,
+                    limit,
+                    on_event,
+                    &mut stats,
+                ),
+                Schedule::Threaded => schedule::threaded(
+                    &mut self.measure,
+                    preprocessor,
+                    &mut self.sinks,
+                    source,
+                    limit,
+                    run.queue_depth,
+                    on_event,
+                    &mut stats,
+                ),
+            };
+            on_event(Event::SourceFinished {
+                dropped_frames: stats.dropped_frames - dropped_before,
+            });
+            if outcome.is_err() {
+                break;
+            }
+        }
+        let finished = crate::sink::finish_all(&mut self.sinks);
+        stats.wall = started.elapsed();
+        outcome.and(finished).map(|_| stats)
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,255 @@
+//! The loop's contract, under both schedules, with a detector that needs no model.
+
+use std::sync::{Arc, Condvar, Mutex};
+
+use super::*;
+use crate::frame::{RgbImage, SourceKind};
+use crate::geometry::BBox;
+
+/// Frames whose first pixel's red value is the frame index (mod 256); item 3 of a
+/// recorded source is damaged. A live source also counts the frames it produced.
+struct Numbered {
+    next: u64,
+    count: u64,
+    live: bool,
+    produced: Arc<Gate>,
+}
+
+impl FrameSource for Numbered {
+    fn next_frame(&mut self) -> Result<Option<Frame>> {
+        if self.next >= self.count {
+            self.produced.open();
+            return Ok(None);
+        }
+        let i = self.next;
+        self.next += 1;
+        if i == 3 && !self.live {
+            return Err(Error::InvalidArgument("damaged item 3".into()));
+        }
+        let mut image = RgbImage::new(64, 48);
+        image.get_pixel_mut(0, 0).0[0] = (i % 256) as u8;
+        Ok(Some(Frame {
+            image,
+            source: "numbered".into(),
+            index: i,
+            ts_ms: i as f64 * 40.0,
+            kind: SourceKind::Video { fps: 25.0 },
+        }))
+    }
+    fn is_live(&self) -> bool {
+        self.live
+    }
+}
+
+/// A latch: closed until opened, then open for good.
+#[derive(Default)]
+struct Gate {
+    open: Mutex<bool>,
+    changed: Condvar,
+}
+
+impl Gate {
+    fn open(&self) {
+        if let Ok(mut o) = self.open.lock() {
+            *o = true;
+            self.changed.notify_all();
+        }
+    }
+    fn wait(&self) {
+        let Ok(mut o) = self.open.lock() else { return };
+        while !*o {
+            match self.changed.wait(o) {
+                Ok(g) => o = g,
+                Err(_) => return,
+            }
+        }
+    }
+}
+
+/// One car per frame. With a gate, the first inference waits until the gate opens:
+/// a detector that is, deterministically, slower than its source.
+struct FakeDetector {
+    gate: Option<Arc<Gate>>,
+}
+
+impl Detector for FakeDetector {
+    fn preprocessor(&self) -> Letterboxer {
+        Letterboxer::new(32, 32)
+    }
+    fn detect_prepared(&mut self, _input: &[f32], _t: &LetterboxTransform) -> Result<Vec<Detection>> {
+        if let Some(gate) = self.gate.take() {
+            gate.wait();
+        }
+        Ok(vec![Detection {
+            bbox: BBox::new(10.0, 10.0, 30.0, 25.0),
+            score: 0.9,
+            class_id: 2,
+            class_name: Arc::from("car"),
+        }])
+    }
+}
+
+/// Records the frame indices it is given; fails at `fail_at`; counts `finish` calls.
+struct Recorder {
+    seen: Arc<Mutex<Vec<u64>>>,
+    finished: Arc<Mutex<u32>>,
+    fail_at: Option<u64>,
+}
+
+impl Sink for Recorder {
+    fn write(&mut self, frame: &Frame, result: &FrameResult) -> Result<()> {
+        assert_eq!(result.objects.len(), 1);
+        assert_eq!(frame.image.get_pixel(0, 0).0[0] as u64, frame.index % 256);
+        if Some(frame.index) == self.fail_at {
+            return Err(Error::InvalidArgument("disk full".into()));
+        }
+        self.seen
+            .lock()
+            .map_err(|_| Error::InvalidArgument("poisoned".into()))?
+            .push(frame.index);
+        Ok(())
+    }
+    fn finish(&mut self) -> Result<()> {
+        *self
+            .finished
+            .lock()
+            .map_err(|_| Error::InvalidArgument("poisoned".into()))? += 1;
+        Ok(())
+    }
+}
+
+struct Harness {
+    pipeline: Pipeline,
+    seen: Arc<Mutex<Vec<u64>>>,
+    finished: Arc<Mutex<u32>>,
+}
+
+fn harness(schedule: Schedule, gate: Option<Arc<Gate>>, fail_at: Option<u64>) -> Harness {
+    let seen = Arc::new(Mutex::new(Vec::new()));
+    let finished = Arc::new(Mutex::new(0));
+    let mut settings = Settings::default();
+    settings.run.schedule = schedule;
+    settings.distance.estimator = "pinhole-height".parse().unwrap();
+    let pipeline = Pipeline::builder(&settings)
+        .with_detector(Box::new(FakeDetector { gate }))
+        .with_sink(Box::new(Recorder {
+            seen: seen.clone(),
+            finished: finished.clone(),
+            fail_at,
+        }))
+        .build()
+        .unwrap();
+    Harness {
+        pipeline,
+        seen,
+        finished,
+    }
+}
+
+fn numbered(count: u64, live: bool) -> (Box<dyn FrameSource + Send>, Arc<Gate>) {
+    let produced = Arc::new(Gate::default());
+    let source = Numbered {
+        next: 0,
+        count,
+        live,
+        produced: produced.clone(),
+    };
+    (Box::new(source), produced)
+}
+
+const BOTH: [Schedule; 2] = [Schedule::Sequential, Schedule::Threaded];
+
+#[test]
+fn every_frame_comes_out_once_in_order_and_damaged_items_are_reported() {
+    for schedule in BOTH {
+        let mut h = harness(schedule, None, None);
+        let mut events = Vec::new();
+        let (a, _) = numbered(300, false);
+        let (b, _) = numbered(5, false);
+        let missing = Err(Error::NotFound {
+            path: "gone.mp4".into(),
+        });
+        let stats = h
+            .pipeline
+            .run_sources([Ok(a), missing, Ok(b)], &mut |ev| match ev {
+                Event::Frame { frame, .. } => events.push(frame.index as i64),
+                Event::SourceError(_) => events.push(-1),
+                Event::SourceStarted { .. } => events.push(-2),
+                Event::SourceFinished { .. } => events.push(-3),
+            })
+            .unwrap();
+        let mut expected: Vec<u64> = (0..300).filter(|&i| i != 3).collect();
+        expected.extend([0, 1, 2, 4]);
+        assert_eq!(*h.seen.lock().unwrap(), expected, "{schedule}");
+        assert_eq!((stats.frames, stats.source_errors, stats.dropped_frames), (303, 3, 0));
+        assert_eq!(&events[..6], &[-2, 0, 1, 2, -1, 4], "{schedule}");
+        assert_eq!(events.iter().filter(|&&e| e == -3).count(), 2);
+        assert_eq!(stats.stages.inference.summary().count, 303);
+        assert_eq!(*h.finished.lock().unwrap(), 1, "the sinks are finished once, by run");
+    }
+}
+
+#[test]
+fn a_live_source_drops_frames_instead_of_falling_behind() {
+    // The first inference waits until the source has produced all 200 frames, so
+    // whatever the machine's speed, only the frames that fit in the queues between
+    // the stages get through; the rest are dropped and counted.
+    let gate = Arc::new(Gate::default());
+    let mut h = harness(Schedule::Threaded, Some(gate.clone()), None);
+    let (source, produced) = numbered(200, true);
+    let opener = std::thread::spawn(move || {
+        produced.wait();
+        gate.open();
+    });
+    let stats = h.pipeline.run_sources([Ok(source)], &mut |_| {}).unwrap();
+    opener.join().unwrap();
+    let seen = h.seen.lock().unwrap();
+    assert_eq!(stats.frames + stats.dropped_frames, 200);
+    // Queue depth 2 between each pair of stages, and one frame inside each stage.
+    assert!(stats.frames <= 2 * 2 + 3, "{stats:?}");
+    assert!(stats.dropped_frames >= 193, "{stats:?}");
+    assert!(seen.windows(2).all(|w| w[0] < w[1]), "still in order");
+}
+
+#[test]
+fn a_sink_error_stops_the_run_is_returned_and_the_sinks_are_still_finished() {
+    for schedule in BOTH {
+        let mut h = harness(schedule, None, Some(50));
+        let (source, _) = numbered(10_000, false);
+        let err = h.pipeline.run_sources([Ok(source)], &mut |_| {}).unwrap_err();
+        assert!(err.to_string().contains("disk full"), "{err}");
+        assert_eq!(h.seen.lock().unwrap().last(), Some(&49));
+        assert_eq!(*h.finished.lock().unwrap(), 1);
+    }
+}
+
+#[test]
+fn max_frames_limits_each_input() {
+    for schedule in BOTH {
+        let mut h = harness(schedule, None, None);
+        h.pipeline.settings.run.max_frames = 7;
+        let (a, _) = numbered(100, false);
+        let (b, _) = numbered(100, false);
+        let stats = h.pipeline.run_sources([Ok(a), Ok(b)], &mut |_| {}).unwrap();
+        // Item 3 of each is damaged: it counts towards the limit.
+        assert_eq!((stats.frames, stats.source_errors), (12, 2), "{schedule}");
+    }
+}
+
+#[test]
+fn process_gives_what_run_writes() {
+    let mut h = harness(Schedule::Threaded, None, None);
+    let (mut source, _) = numbered(1, false);
+    let frame = source.next_frame().unwrap().unwrap();
+    let direct = h.pipeline.process(&frame).unwrap();
+    let mut via_run = None;
+    let (source, _) = numbered(1, false);
+    h.pipeline
+        .run_sources([Ok(source)], &mut |e| {
+            if let Event::Frame { result, .. } = e {
+                via_run = Some(result.clone());
+            }
+        })
+        .unwrap();
+    assert_eq!(Some(direct), via_run);
+}

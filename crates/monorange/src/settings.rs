@@ -1,0 +1,631 @@
+//! Every knob of a pipeline in one serde type, in sections, with the stages' own
+//! defaults. A settings file is TOML with the same sections (unknown keys are
+//! refused); front ends parse their flags into the same type, over a file's values.
+//!
+//! ```toml
+//! [detector]
+//! conf = 0.3
+//! [tracking]
+//! enabled = true
+//! ego_speed_kmh = 90.0
+//! ```
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::backend::{BackendChoice, Precision};
+use crate::camera::DEFAULT_HFOV_DEG;
+use crate::describe::WireFormat;
+use crate::detect::DetectorConfig;
+use crate::distance::{ClassSizes, EstimatorSpec};
+use crate::error::{Error, Result};
+use crate::track::{TrackerConfig, WarningConfig};
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Settings {
+    pub detector: DetectorSettings,
+    pub camera: CameraSettings,
+    pub distance: DistanceSettings,
+    pub tracking: TrackingSettings,
+    pub describe: DescribeSettings,
+    pub run: RunSettings,
+    pub output: OutputSettings,
+}
+
+/// The model, the runtime it runs on, and what it keeps.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DetectorSettings {
+    /// ONNX model; unset: the model installed by scripts/setup.
+    pub model: Option<PathBuf>,
+    pub backend: BackendChoice,
+    /// OpenVINO inference precision.
+    pub precision: Precision,
+    /// Inference threads; 0: one per core.
+    pub threads: usize,
+    /// Minimum detection score, 0..1.
+    pub conf: f64,
+    /// NMS IoU threshold, 0..1.
+    pub iou: f64,
+    /// Class names to keep; `["all"]` keeps every class the model knows.
+    pub classes: Vec<String>,
+    pub max_detections: usize,
+}
+
+impl Default for DetectorSettings {
+    fn default() -> Self {
+        let d = DetectorConfig::default();
+        DetectorSettings {
+            model: None,
+            backend: BackendChoice::default(),
+            precision: Precision::default(),
+            threads: 0,
+            conf: d.conf,
+            iou: d.iou,
+            classes: d.classes.unwrap_or_else(|| vec![ALL_CLASSES.to_string()]),
+            max_detections: d.max_detections,
+        }
+    }
+}
+
+/// The class list entry that keeps every class.
+pub const ALL_CLASSES: &str = "all";
+
+impl DetectorSettings {
+    /// The detector's thresholds and class filter.
+    pub fn config(&self) -> DetectorConfig {
+        DetectorConfig {
+            conf: self.conf,
+            iou: self.iou,
+            classes: (!self.classes.iter().any(|c| c == ALL_CLASSES)).then(|| self.classes.clone()),
+            max_detections: self.max_detections,
+        }
+    }
+}
+
+/// The camera's intrinsics: a file, or a field of view.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraSettings {
+    /// Camera TOML or KITTI calibration file; unset: the field of view below.
+    pub file: Option<PathBuf>,
+    /// Horizontal field of view when there is no file, degrees.
+    pub hfov_deg: f64,
+}
+
+impl Default for CameraSettings {
+    fn default() -> Self {
+        CameraSettings {
+            file: None,
+            hfov_deg: DEFAULT_HFOV_DEG,
+        }
+    }
+}
+
+/// A class's real size, metres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SizeSetting {
+    pub height_m: f64,
+    pub width_m: f64,
+}
+
+/// How boxes become metres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DistanceSettings {
+    /// An estimator name or a model file from `monorange fit`.
+    pub estimator: EstimatorSpec,
+    /// Real sizes by class (the built-in table; entries here replace its rows).
+    pub sizes: BTreeMap<String, SizeSetting>,
+}
+
+impl Default for DistanceSettings {
+    fn default() -> Self {
+        DistanceSettings {
+            estimator: EstimatorSpec::default(),
+            sizes: ClassSizes::default()
+                .iter()
+                .map(|(class, s)| {
+                    (
+                        class.to_string(),
+                        SizeSetting {
+                            height_m: s.height_m,
+                            width_m: s.width_m,
+                        },
+                    )
+                })
+                .collect(),
+        }
+    }
+}
+
+impl DistanceSettings {
+    /// The built-in sizes with these settings' rows in place of theirs.
+    pub fn class_sizes(&self) -> ClassSizes {
+        self.sizes.iter().fold(ClassSizes::default(), |sizes, (class, s)| {
+            sizes.with_dimensions(class, s.height_m, s.width_m)
+        })
+    }
+}
+
+/// Tracking, closing speed, time to collision and warnings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackingSettings {
+    pub enabled: bool,
+    /// A track without a detection for this long is dropped, seconds of source time.
+    pub max_age_s: f64,
+    /// Width of our lane, metres: objects within it are in our path.
+    pub lane_width_m: f64,
+    /// Forward collision warning below this time to collision, seconds.
+    pub fcw_ttc_s: f64,
+    /// Following-distance warning below this time headway, seconds.
+    pub min_headway_s: f64,
+    /// Our own speed, km/h; unset: unknown (no headway check).
+    pub ego_speed_kmh: Option<f64>,
+    /// Our own speed per frame: a CSV with ts_ms and speed_mps (or speed_kmh).
+    pub ego_speed_csv: Option<PathBuf>,
+}
+
+impl Default for TrackingSettings {
+    fn default() -> Self {
+        let t = TrackerConfig::default();
+        let w = WarningConfig::default();
+        TrackingSettings {
+            enabled: false,
+            max_age_s: t.max_age_s,
+            lane_width_m: w.lane_width_m,
+            fcw_ttc_s: w.fcw_ttc_s,
+            min_headway_s: w.min_headway_s,
+            ego_speed_kmh: None,
+            ego_speed_csv: None,
+        }
+    }
+}
+
+/// Scene descriptions: the template narrator, and a vision-language model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DescribeSettings {
+    /// Describe a frame every this many seconds of source time; unset: never (in runs).
+    pub every_s: Option<f64>,
+    /// Base URL of a vision-language model server; unset: the template narrator only.
+    pub vlm: Option<String>,
+    pub vlm_api: WireFormat,
+    pub vlm_model: String,
+    pub vlm_timeout_s: f64,
+    /// Extra attempts after a connection failure, timeout or server error.
+    pub vlm_retries: u32,
+    /// Prompt template file (`{objects}`, `{count}`); unset: the built-in prompt.
+    pub prompt: Option<PathBuf>,
+}
+
+impl Default for DescribeSettings {
+    fn default() -> Self {
+        let v = crate::describe::VlmConfig::new("", WireFormat::default(), crate::describe::vlm::DEFAULT_MODEL);
+        DescribeSettings {
+            every_s: None,
+            vlm: None,
+            vlm_api: v.api,
+            vlm_model: v.model,
+            vlm_timeout_s: v.timeout.as_secs_f64(),
+            vlm_retries: v.retries,
+            prompt: None,
+        }
+    }
+}
+
+named_enum! {
+    /// How the frame loop is laid on threads.
+    #[derive(Default)]
+    pub enum Schedule("schedule") {
+        /// Decode, pre-processing, inference and the outputs each on a thread of their own.
+        #[default]
+        Threaded = "threaded",
+        /// Every stage in turn on one thread (the baseline of the threaded one).
+        Sequential = "sequential",
+    }
+}
+
+/// How the frame loop runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunSettings {
+    /// Play video files at their own frame rate, like a camera (frames dropped when behind).
+    pub realtime: bool,
+    pub schedule: Schedule,
+    /// Frames in flight between two threaded stages.
+    pub queue_depth: usize,
+    /// At most this many frames of each input; 0: all.
+    pub max_frames: u64,
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        RunSettings {
+            realtime: false,
+            schedule: Schedule::default(),
+            queue_depth: 2,
+            max_frames: 0,
+        }
+    }
+}
+
+/// Where results go.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSettings {
+    /// Annotated output: a folder, or a video file such as out.mp4; unset: none.
+    pub out: Option<PathBuf>,
+    /// JSON lines, one object per frame; `-` is standard output; unset: none.
+    pub json: Option<PathBuf>,
+}
+
+/// Settings that are unset by default, with what unset means: `--print-config`
+/// shows them as comments, so that every setting is on the page.
+const UNSET: &[(&str, &str, &str)] = &[
+    ("detector", "model", "the yolov12n.onnx installed by scripts/setup"),
+    ("camera", "file", "none: the field of view below"),
+    ("tracking", "ego_speed_kmh", "unknown: no following-distance check"),
+    ("tracking", "ego_speed_csv", "none"),
+    ("describe", "every_s", "no descriptions in runs"),
+    ("describe", "vlm", "none: the template narrator only"),
+    ("describe", "prompt", "the built-in prompt"),
+    ("output", "out", "none"),
+    ("output", "json", "none"),
+];
+
+/// Top-level keys of the first settings files, before there were sections.
+const FLAT_KEYS: &[(&str, &str, &str)] = &[
+    ("model", "detector", "model"),
+    ("backend", "detector", "backend"),
+    ("precision", "detector", "precision"),
+    ("threads", "detector", "threads"),
+    ("conf", "detector", "conf"),
+    ("iou", "detector", "iou"),
+    ("classes", "detector", "classes"),
+    ("camera", "camera", "file"),
+    ("hfov_deg", "camera", "hfov_deg"),
+    ("estimator", "distance", "estimator"),
+];
+
+fn check(ok: bool, key: &str, reason: &str) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::setting(key, reason))
+    }
+}
+
+fn positive(v: f64) -> bool {
+    v.is_finite() && v > 0.0
+}
+
+impl Settings {
+    /// Reads a settings file and checks every value; errors name the file and the key.
+    pub fn from_file(path: &Path) -> Result<Settings> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Settings::from_toml(&text).map_err(|e| match e {
+            Error::Config { reason, .. } => Error::Config {
+                path: path.to_path_buf(),
+                reason,
+            },
+            Error::Setting { key, reason } => Error::Config {
+                path: path.to_path_buf(),
+                reason: format!("{key}: {reason}"),
+            },
+            other => other,
+        })
+    }
+
+    /// Parses settings TOML and checks every value.
+    pub fn from_toml(text: &str) -> Result<Settings> {
+        let config_err = |reason: String| Error::Config {
+            path: PathBuf::from("<settings>"),
+            reason,
+        };
+        let mut table: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| config_err(toml_reason(text, &e)))?;
+        // Files from before the sections: lift their keys (line numbers then refer to
+        // the rewritten text, which keeps every key's name).
+        let lifted;
+        let text = if lift_flat_keys(&mut table).map_err(config_err)? {
+            lifted = toml::to_string(&table).unwrap_or_default();
+            lifted.as_str()
+        } else {
+            text
+        };
+        let mut settings: Settings = toml::from_str(text).map_err(|e| config_err(toml_reason(text, &e)))?;
+        // A file's size rows replace the built-in rows of their classes, not the table.
+        for (class, row) in DistanceSettings::default().sizes {
+            settings.distance.sizes.entry(class).or_insert(row);
+        }
+        settings.validate()?;
+        Ok(settings)
+    }
+
+    /// Checks every value; the error names the key, such as `detector.conf`.
+    pub fn validate(&self) -> Result<()> {
+        let d = &self.detector;
+        check((0.0..=1.0).contains(&d.conf), "detector.conf", "must be within 0..1")?;
+        check((0.0..=1.0).contains(&d.iou), "detector.iou", "must be within 0..1")?;
+        check(
+            !d.classes.is_empty(),
+            "detector.classes",
+            "name at least one class, or \"all\"",
+        )?;
+        check(d.max_detections > 0, "detector.max_detections", "must be at least 1")?;
+        let c = &self.camera;
+        check(
+            c.hfov_deg.is_finite() && c.hfov_deg > 0.0 && c.hfov_deg < 180.0,
+            "camera.hfov_deg",
+            "must be between 0 and 180 degrees",
+        )?;
+        for (class, s) in &self.distance.sizes {
+            check(
+                positive(s.height_m) && positive(s.width_m),
+                &format!("distance.sizes.{class}"),
+                "height_m and width_m must be positive metres",
+            )?;
+        }
+        let t = &self.tracking;
+        for (key, v) in [
+            ("tracking.max_age_s", t.max_age_s),
+            ("tracking.lane_width_m", t.lane_width_m),
+            ("tracking.fcw_ttc_s", t.fcw_ttc_s),
+            ("tracking.min_headway_s", t.min_headway_s),
+        ] {
+            check(positive(v), key, "must be a positive number")?;
+        }
+        if let Some(kmh) = t.ego_speed_kmh {
+            check(
+                kmh.is_finite() && kmh >= 0.0,
+                "tracking.ego_speed_kmh",
+                "must be zero or more",
+            )?;
+            check(
+                t.ego_speed_csv.is_none(),
+                "tracking.ego_speed_kmh",
+                "give a constant speed or a speed CSV, not both",
+            )?;
+        }
+        let s = &self.describe;
+        if let Some(every) = s.every_s {
+            check(
+                every.is_finite() && every >= 0.0,
+                "describe.every_s",
+                "must be zero or more seconds",
+            )?;
+        }
+        check(positive(s.vlm_timeout_s), "describe.vlm_timeout_s", "must be positive")?;
+        if let Some(url) = &s.vlm {
+            check(
+                url.starts_with("http://") || url.starts_with("https://"),
+                "describe.vlm",
+                "give the server's base URL, such as http://localhost:11434",
+            )?;
+        }
+        check(self.run.queue_depth > 0, "run.queue_depth", "must be at least 1")?;
+        Ok(())
+    }
+
+    /// Every setting as TOML: set ones as values, unset ones as comments saying
+    /// what unset means. Reading it back gives the same settings.
+    pub fn to_toml(&self) -> String {
+        let body = toml::to_string(self).unwrap_or_default();
+        let mut out = String::new();
+        for line in body.lines() {
+            out.push_str(line);
+            out.push('\n');
+            let Some(section) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) else {
+                continue;
+            };
+            for (_, key, meaning) in UNSET
+                .iter()
+                .filter(|(s, key, _)| *s == section && !body_has(&body, s, key))
+            {
+                out.push_str(&format!("# {key} = ...   (unset: {meaning})\n"));
+            }
+        }
+        out
+    }
+}
+
+/// Whether the serialized settings hold `key` in `[section]`.
+fn body_has(body: &str, section: &str, key: &str) -> bool {
+    let mut current = "";
+    for line in body.lines() {
+        if let Some(s) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+            current = s;
+        } else if current == section && line.split('=').next().is_some_and(|k| k.trim() == key) {
+            return true;
+        }
+    }
+    false
+}
+
+/// Moves the keys of the first, flat settings files into their sections.
+fn lift_flat_keys(table: &mut toml::Table) -> std::result::Result<bool, String> {
+    let mut lifted = false;
+    for (flat, section, key) in FLAT_KEYS {
+        // `camera` is a section now; a string there is the old camera file key.
+        let is_flat = table.get(*flat).is_some_and(|v| !v.is_table());
+        if !is_flat {
+            continue;
+        }
+        let Some(value) = table.remove(*flat) else { continue };
+        lifted = true;
+        let entry = table
+            .entry(section.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        let Some(section_table) = entry.as_table_mut() else {
+            return Err(format!("{section} must be a section"));
+        };
+        section_table.insert(key.to_string(), value);
+    }
+    if let Some(sizes) = table.get("sizes").filter(|v| v.is_array()).cloned() {
+        table.remove("sizes");
+        lifted = true;
+        let mut rows = toml::Table::new();
+        for spec in sizes.as_array().into_iter().flatten() {
+            let spec = spec.as_str().ok_or("sizes: each entry is CLASS=HEIGHTxWIDTH")?;
+            let o = crate::distance::parse_size_override(spec)?;
+            let width = o
+                .width_m
+                .or_else(|| ClassSizes::default().get(&o.class).map(|s| s.width_m));
+            let mut row = toml::Table::new();
+            row.insert("height_m".into(), toml::Value::Float(o.height_m));
+            row.insert("width_m".into(), toml::Value::Float(width.unwrap_or(o.height_m)));
+            rows.insert(o.class, toml::Value::Table(row));
+        }
+        let distance = table
+            .entry("distance".to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        if let Some(d) = distance.as_table_mut() {
+            d.insert("sizes".into(), toml::Value::Table(rows));
+        }
+    }
+    Ok(lifted)
+}
+
+/// A TOML error as "line N: what", with the offending line, which names the key.
+fn toml_reason(text: &str, e: &toml::de::Error) -> String {
+    match e.span() {
+        Some(span) => {
+            let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
+            let shown = text.lines().nth(line - 1).unwrap_or_default().trim();
+            format!("line {line} ({shown}): {}", e.message())
+        }
+        None => e.message().to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn printed_defaults_read_back_as_the_defaults_and_show_every_unset_key() {
+        let text = Settings::default().to_toml();
+        assert_eq!(Settings::from_toml(&text).unwrap(), Settings::default());
+        for (section, key, _) in UNSET {
+            assert!(!body_has(&text, section, key), "{section}.{key} is unset by default");
+            assert!(text.contains(&format!("# {key} = ")), "{key} is shown:\n{text}");
+        }
+        for section in [
+            "detector", "camera", "distance", "tracking", "describe", "run", "output",
+        ] {
+            assert!(text.contains(&format!("[{section}]")), "{text}");
+        }
+    }
+
+    /// A file that sets every key, to a value other than its default.
+    const EVERY_KEY: &str = r#"
+[detector]
+model = "m.onnx"
+backend = "onnxruntime"
+precision = "f32"
+threads = 2
+conf = 0.3
+iou = 0.5
+classes = ["car"]
+max_detections = 50
+[camera]
+file = "cam.toml"
+hfov_deg = 90.0
+[distance]
+estimator = "pinhole"
+[distance.sizes.car]
+height_m = 1.5
+width_m = 1.8
+[tracking]
+enabled = true
+max_age_s = 2.0
+lane_width_m = 3.0
+fcw_ttc_s = 3.0
+min_headway_s = 1.5
+ego_speed_csv = "speed.csv"
+[describe]
+every_s = 2.0
+vlm = "http://localhost:11434"
+vlm_api = "openai"
+vlm_model = "llava:13b"
+vlm_timeout_s = 30.0
+vlm_retries = 1
+prompt = "prompt.txt"
+[run]
+realtime = true
+schedule = "sequential"
+queue_depth = 3
+max_frames = 10
+[output]
+out = "out"
+json = "-"
+"#;
+
+    #[test]
+    fn a_file_can_set_every_key_and_it_round_trips() {
+        let s = Settings::from_toml(EVERY_KEY).unwrap();
+        let d = Settings::default();
+        assert_ne!(s.detector, d.detector);
+        assert_ne!(s.camera, d.camera);
+        assert_ne!(s.distance, d.distance);
+        assert_ne!(s.tracking, d.tracking);
+        assert_ne!(s.describe, d.describe);
+        assert_ne!(s.run, d.run);
+        assert_ne!(s.output, d.output);
+        assert_eq!(s.distance.sizes["car"].width_m, 1.8);
+        assert_eq!(s.distance.sizes["truck"], d.distance.sizes["truck"], "other rows stay");
+        let printed = s.to_toml();
+        assert_eq!(
+            Settings::from_toml(&printed).unwrap_or_else(|e| panic!("{e}\n{printed}")),
+            s
+        );
+        // Every key of the defaults, set or unset, is in the file above.
+        let every: toml::Table = EVERY_KEY.parse().unwrap();
+        let keys = |t: &toml::Table| -> Vec<String> {
+            t.iter()
+                .flat_map(|(section, v)| {
+                    v.as_table()
+                        .into_iter()
+                        .flat_map(|t| t.keys())
+                        .map(move |k| format!("{section}.{k}"))
+                })
+                .collect()
+        };
+        let mut expected = keys(&toml::to_string(&d).unwrap().parse().unwrap());
+        expected.extend(UNSET.iter().map(|(s, k, _)| format!("{s}.{k}")));
+        expected.sort();
+        let mut got = keys(&every);
+        got.push("tracking.ego_speed_kmh".into()); // exclusive with ego_speed_csv
+        got.sort();
+        assert_eq!(got, expected);
+    }
+
+    #[test]
+    fn errors_name_the_key_and_the_first_flat_files_still_read() {
+        let e = Settings::from_toml("[detector]\nconfidence = 0.5\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("confidence"), "{e}");
+        let e = Settings::from_toml("[detector]\nconf = 1.5\n").unwrap_err().to_string();
+        assert!(e.contains("detector.conf"), "{e}");
+        let e = Settings::from_toml("[tracking]\nfcw_ttc_s = \"soon\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("fcw_ttc_s") && e.contains("line 2"), "{e}");
+        let e = Settings::from_toml("[detector]\nbackend = \"tpu\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("tpu") && e.contains("openvino"), "{e}");
+        let s = Settings::from_toml("conf = 0.5\ncamera = \"c.toml\"\nsizes = [\"car=1.4x1.7\"]\n").unwrap();
+        assert_eq!(s.detector.conf, 0.5);
+        assert_eq!(s.camera.file, Some(PathBuf::from("c.toml")));
+        assert_eq!(s.distance.sizes["car"].height_m, 1.4);
+    }
+}
