@@ -6,7 +6,6 @@ use std::fmt::Display;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
-use anyhow::Context;
 use clap::Args;
 use monorange::{Error, Settings};
 
@@ -248,12 +247,4 @@ impl ConfigArgs {
         }
         self.print_config
     }
-}
-
-/// Parses `K/N`: fold K of N.
-pub fn parse_fold(text: &str) -> anyhow::Result<(u32, u32)> {
-    let (k, n) = text.split_once('/').context("--fold takes K/N, such as 0/5")?;
-    let (k, n): (u32, u32) = (k.trim().parse()?, n.trim().parse()?);
-    anyhow::ensure!(n >= 2 && k < n, "--fold {text}: need N >= 2 and 0 <= K < N");
-    Ok((k, n))
 }

@@ -106,6 +106,26 @@ impl BorderContact {
     }
 }
 
+impl std::str::FromStr for BBox {
+    type Err = String;
+    /// `x1,y1,x2,y2` in pixels, with an area.
+    fn from_str(text: &str) -> Result<Self, String> {
+        let v: Vec<f32> = text
+            .split(',')
+            .map(|s| s.trim().parse::<f32>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| format!("'{text}' is not x1,y1,x2,y2"))?;
+        let [x1, y1, x2, y2] = v[..] else {
+            return Err(format!("'{text}' has {} numbers, expected 4 (x1,y1,x2,y2)", v.len()));
+        };
+        let b = BBox::new(x1, y1, x2, y2);
+        if !(b.width_px() > 0.0 && b.height_px() > 0.0) {
+            return Err(format!("'{text}' has no area"));
+        }
+        Ok(b)
+    }
+}
+
 /// One-to-one matching of two sets of boxes (detections to labels, tracks to
 /// detections): pairs `(index in detections, index in labels)`, greedily by descending IoU, each box used
 /// at most once and only pairs with IoU ≥ `min_iou` — the matching detection

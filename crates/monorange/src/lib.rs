@@ -35,6 +35,7 @@ mod macros;
 
 pub mod assets;
 pub mod backend;
+pub mod bench;
 pub mod camera;
 pub mod describe;
 pub mod detect;

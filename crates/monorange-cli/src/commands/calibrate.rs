@@ -6,8 +6,7 @@ use std::process::ExitCode;
 use anyhow::{bail, Context};
 use clap::Args;
 use monorange::fit::calibrate::{
-    camera_from_lens, camera_with_focal, focal_from_known_objects, measure_reference_photos, Extent, LensSpec,
-    ReferencePhoto,
+    calibrate_from_photos, camera_from_lens, Extent, LensSpec, ReferencePhoto, WidthHeight,
 };
 use monorange::pipeline::load_detector;
 use monorange::settings::DetectorSettings;
@@ -65,55 +64,25 @@ pub struct CalibrateArgs {
     pub out: Option<PathBuf>,
 }
 
-fn pair(flag: &str, text: &str) -> anyhow::Result<(f64, f64)> {
-    let (a, b) = text
-        .split_once(['x', 'X'])
-        .with_context(|| format!("{flag} takes WIDTHxHEIGHT, got '{text}'"))?;
-    let parse = |s: &str| {
-        s.trim()
-            .parse::<f64>()
-            .with_context(|| format!("{flag} '{text}': '{s}' is not a number"))
-    };
-    Ok((parse(a)?, parse(b)?))
-}
-
-fn parse_box(text: &str) -> anyhow::Result<BBox> {
-    let v: Vec<f32> = text
-        .split(',')
-        .map(|s| s.trim().parse::<f32>())
-        .collect::<Result<_, _>>()
-        .with_context(|| format!("--box '{text}' is not x1,y1,x2,y2"))?;
-    anyhow::ensure!(
-        v.len() == 4,
-        "--box '{text}' has {} numbers, expected 4 (x1,y1,x2,y2)",
-        v.len()
-    );
-    let b = BBox::new(v[0], v[1], v[2], v[3]);
-    anyhow::ensure!(b.width_px() > 0.0 && b.height_px() > 0.0, "--box '{text}' has no area");
-    Ok(b)
+/// A flag's `WIDTHxHEIGHT` value.
+fn dims(flag: &str, text: Option<&str>) -> anyhow::Result<WidthHeight> {
+    let text = text.with_context(|| format!("{flag} WIDTHxHEIGHT is needed"))?;
+    text.parse().map_err(|e: String| anyhow::anyhow!("{flag} {e}"))
 }
 
 fn resolution(args: &CalibrateArgs) -> anyhow::Result<(u32, u32)> {
-    let text = args
-        .resolution
-        .as_deref()
-        .context("--resolution WIDTHxHEIGHT is needed")?;
-    let (w, h) = pair("--resolution", text)?;
-    anyhow::ensure!(
-        w >= 1.0 && h >= 1.0 && w.fract() == 0.0 && h.fract() == 0.0,
-        "--resolution '{text}' is not whole pixels"
-    );
-    Ok((w as u32, h as u32))
+    let r = dims("--resolution", args.resolution.as_deref())?;
+    r.pixels().map_err(|e| anyhow::anyhow!("--resolution {e}"))
 }
 
 pub fn calibrate(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
     let mut camera = if let Some(focal_mm) = args.focal_mm {
-        let (sw, sh) = pair("--sensor-mm", args.sensor_mm.as_deref().unwrap_or_default())?;
+        let sensor = dims("--sensor-mm", args.sensor_mm.as_deref())?;
         let (w, h) = resolution(&args)?;
         let spec = LensSpec::Sensor {
             focal_mm,
-            sensor_width_mm: sw,
-            sensor_height_mm: sh,
+            sensor_width_mm: sensor.width,
+            sensor_height_mm: sensor.height,
         };
         camera_from_lens(spec, w, h)?
     } else if let Some(focal_mm) = args.focal_35mm {
@@ -167,7 +136,11 @@ fn from_photos(args: &CalibrateArgs) -> anyhow::Result<Camera> {
         args.photos.len(),
         args.boxes.len()
     );
-    let boxes: Vec<BBox> = args.boxes.iter().map(|b| parse_box(b)).collect::<anyhow::Result<_>>()?;
+    let boxes: Vec<BBox> = args
+        .boxes
+        .iter()
+        .map(|b| b.parse().map_err(|e: String| anyhow::anyhow!("--box {e}")))
+        .collect::<anyhow::Result<_>>()?;
     let photos: Vec<ReferencePhoto> = args
         .photos
         .iter()
@@ -192,9 +165,8 @@ fn from_photos(args: &CalibrateArgs) -> anyhow::Result<Camera> {
         "class",
         &Some(args.class.clone()),
     );
-    let (measured, (w, h)) =
-        measure_reference_photos(&photos, size_m, extent, &args.class, &mut load).map_err(|e| flags.explain(e))?;
-    for m in &measured {
+    let c = calibrate_from_photos(&photos, size_m, extent, &args.class, &mut load).map_err(|e| flags.explain(e))?;
+    for m in &c.photos {
         let b = m.bbox;
         eprintln!(
             "monorange: {}: box [{:.0}, {:.0}, {:.0}, {:.0}], {:.1} px at {} m -> focal {:.1} px",
@@ -208,13 +180,11 @@ fn from_photos(args: &CalibrateArgs) -> anyhow::Result<Camera> {
             m.object.focal_px()
         );
     }
-    let objects: Vec<_> = measured.iter().map(|m| m.object).collect();
-    let estimate = focal_from_known_objects(&objects)?;
-    if estimate.max_deviation > 0.1 {
+    if c.estimate.max_deviation > 0.1 {
         eprintln!(
             "monorange: warning: the photos disagree by up to {:.0}% from the median; check the distances and boxes",
-            100.0 * estimate.max_deviation
+            100.0 * c.estimate.max_deviation
         );
     }
-    Ok(camera_with_focal(w, h, estimate.focal_px)?)
+    Ok(c.camera)
 }

@@ -9,7 +9,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::Args;
 use monorange::describe::prompt::{render, PLAIN_TEMPLATE};
-use monorange::describe::{check_distances, jpeg, narrate, Scene, StatedDistance, VlmClient};
+use monorange::describe::{ask, jpeg, narrate, Answer};
 use monorange::pipeline::{prompt_template, vlm_client};
 use monorange::source::ImageFiles;
 use monorange::{FrameSource, Pipeline, Settings};
@@ -56,39 +56,11 @@ impl DescribeArgs {
     }
 }
 
-struct Asked {
-    prompt: String,
-    reply: String,
-    stated: Vec<StatedDistance>,
-}
-
-fn ask(client: &VlmClient, prompt: String, jpeg: &[u8], scene: &Scene, stream: bool) -> anyhow::Result<Asked> {
-    let reply = if stream {
-        let mut out = std::io::stdout();
-        let text = client.describe_streaming(&prompt, jpeg, &mut |piece| {
-            let _ = out.write_all(piece.as_bytes());
-            let _ = out.flush();
-        })?;
-        println!();
-        text
-    } else {
-        client.describe(&prompt, jpeg)?
-    };
-    let stated = check_distances(&reply, scene);
-    Ok(Asked { prompt, reply, stated })
-}
-
-fn report_unverified(asked: &Asked) {
-    let invented: Vec<&str> = asked
-        .stated
-        .iter()
-        .filter(|d| !d.matches_measurement)
-        .map(|d| d.text.as_str())
-        .collect();
-    if !invented.is_empty() {
+fn print_unverified(a: &Answer) {
+    if !a.unverified_distances.is_empty() {
         println!(
             "(not measured: {} — the model stated distances no detected object has)",
-            invented.join(", ")
+            a.unverified_distances.join(", ")
         );
     }
 }
@@ -109,10 +81,7 @@ pub fn describe(args: DescribeArgs) -> anyhow::Result<ExitCode> {
     let mut measuring = settings.clone();
     measuring.describe = Default::default();
     let mut pipeline = Pipeline::from_settings(&measuring).map_err(|e| flags.explain(e))?;
-    let result = pipeline.process(&frame)?;
-    let camera = pipeline.camera_for(frame.width(), frame.height())?;
-    let ego = settings.tracking.ego_speed_kmh.map(|k| k / 3.6);
-    let scene = Scene::from_result(&result, &camera, ego, settings.tracking.lane_width_m);
+    let (_, scene) = pipeline.scene(&frame)?;
     let narration = narrate(&scene);
 
     let Some(client) = client else {
@@ -128,42 +97,52 @@ pub fn describe(args: DescribeArgs) -> anyhow::Result<ExitCode> {
     };
     let image = jpeg(&frame.image, 85)?;
     let stream = !args.json && (args.stream || std::io::stdout().is_terminal());
+    let ask = |prompt: String| -> anyhow::Result<Answer> {
+        let mut out = std::io::stdout();
+        let mut print = |piece: &str| {
+            let _ = out.write_all(piece.as_bytes());
+            let _ = out.flush();
+        };
+        let a = ask(
+            &client,
+            prompt,
+            &image,
+            &scene,
+            stream.then_some(&mut print as &mut dyn FnMut(&str)),
+        )?;
+        if stream {
+            println!();
+        }
+        Ok(a)
+    };
     let plain = if args.compare {
         if !args.json {
             println!("Without the distances:");
         }
-        let a = ask(&client, PLAIN_TEMPLATE.to_string(), &image, &scene, stream)?;
+        let a = ask(PLAIN_TEMPLATE.to_string())?;
         if !args.json {
             if !stream {
                 println!("{}", a.reply);
             }
-            report_unverified(&a);
+            print_unverified(&a);
             println!("\nWith the measured distances:");
         }
         Some(a)
     } else {
         None
     };
-    let with = ask(&client, render(&template, &scene), &image, &scene, stream)?;
+    let with = ask(render(&template, &scene))?;
     if args.json {
-        let asked = |a: &Asked| {
-            json!({
-                "prompt": a.prompt,
-                "reply": a.reply,
-                "stated_distances": a.stated,
-                "unverified_distances": a.stated.iter().filter(|d| !d.matches_measurement).map(|d| &d.text).collect::<Vec<_>>(),
-            })
-        };
-        let mut out = json!({"scene": scene, "template_description": narration, "vlm": asked(&with)});
+        let mut out = json!({"scene": scene, "template_description": narration, "vlm": with});
         if let Some(p) = &plain {
-            out["vlm_without_distances"] = asked(p);
+            out["vlm_without_distances"] = serde_json::to_value(p)?;
         }
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
         if !stream {
             println!("{}", with.reply);
         }
-        report_unverified(&with);
+        print_unverified(&with);
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -7,15 +7,16 @@ use std::path::PathBuf;
 
 use clap::Args;
 use monorange::distance::{DistanceEstimator, EstimatorSpec};
-use monorange::eval::dataset::fold_of;
+use monorange::eval::folds::{assign, select};
 use monorange::eval::labelled_images::read_dir;
-use monorange::eval::metrics::{Metrics, Report, RANGE_BANDS};
-use monorange::eval::photos::{evaluate_photos, Recall};
+use monorange::eval::metrics::Report;
+use monorange::eval::photos::evaluate_photos;
+use monorange::eval::report::{estimator_tables, recall_table};
 use monorange::eval::score::score;
 use monorange::pipeline::load_detector;
 
-use super::{load_dataset, select_fold};
-use crate::args::{parse_fold, settings, DetectorArgs};
+use super::{load_dataset, FoldArgs};
+use crate::args::{settings, DetectorArgs};
 
 #[derive(Args, Debug)]
 pub struct EvalArgs {
@@ -29,10 +30,9 @@ pub struct EvalArgs {
     /// Camera for CSVs without intrinsics columns.
     #[arg(long)]
     pub camera: Option<PathBuf>,
-    /// Score only fold K of N (frames grouped in blocks of 100 ids), e.g. 0/5: the rows
-    /// that `monorange fit --fold 0/5` left out.
-    #[arg(long, value_name = "K/N")]
-    pub fold: Option<String>,
+    /// Score only the rows of one fold: those `monorange fit` with the same flags left out.
+    #[command(flatten)]
+    pub folds: FoldArgs,
     /// The detector, for photo folders.
     #[command(flatten)]
     pub detector: DetectorArgs,
@@ -47,21 +47,8 @@ pub struct EvalArgs {
     pub json: bool,
 }
 
-fn row(name: &str, m: Option<&Metrics>, coverage: &str) -> String {
-    match m {
-        Some(m) => format!(
-            "{name:<26} {:>6} {coverage:>7} {:>6.3} {:>6.3} {:>6.3} {:>7.3} {:>7.3} {:>7.2} {:>7.3} {:>6.2}",
-            m.n, m.delta1, m.delta2, m.delta3, m.abs_rel, m.sq_rel, m.rmse, m.rmse_log, m.mae
-        ),
-        None => format!("{name:<26} {:>6} {coverage:>7}", 0),
-    }
-}
-
-const HEADER: &str =
-    "estimator                       n   cover  d<1.25 d<1.56 d<1.95  AbsRel   SqRel    RMSE RMSElog    MAE";
-
 pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
-    let fold = args.fold.as_deref().map(parse_fold).transpose()?;
+    let fold = args.folds.fold()?;
     let names = if args.estimators.is_empty() {
         vec![EstimatorSpec::default().to_string()]
     } else {
@@ -80,22 +67,35 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
     }
 
     let (reports, recall, rows) = if args.dataset.is_dir() {
-        let photos: Vec<_> = read_dir(&args.dataset)?
-            .into_iter()
-            .filter(|p| fold.is_none_or(|(k, n)| fold_of(&p.frame, n) == k))
-            .collect();
+        let photos: Vec<_> = read_dir(&args.dataset)?.into_iter().collect();
+        let photos: Vec<_> = match fold {
+            None => photos,
+            Some(f) => {
+                let folds = assign(
+                    photos.iter().map(|p| (Some(p.frame.as_str()), 0, &p.camera)),
+                    f.group,
+                    f.n,
+                );
+                photos
+                    .into_iter()
+                    .zip(folds)
+                    .filter(|(_, k)| *k == f.k)
+                    .map(|(p, _)| p)
+                    .collect()
+            }
+        };
         anyhow::ensure!(
             !photos.is_empty(),
             "{}: no photos in fold {:?}",
             args.dataset.display(),
-            args.fold
+            args.folds.fold
         );
         let mut detector = load_detector(&settings.detector)?;
         let e = evaluate_photos(&mut detector, &photos, &estimators, args.min_iou)?;
         (e.reports, Some(e.recall), e.photos)
     } else {
         let dataset = load_dataset(&args.dataset, args.camera.as_deref())?;
-        let samples = select_fold(&dataset.samples, fold, true);
+        let samples = select(&dataset.samples, fold, true);
         anyhow::ensure!(!samples.is_empty(), "{}: no rows to score", args.dataset.display());
         let reports: Vec<Report> = estimators.iter().map(|e| score(e.as_ref(), &samples)).collect();
         (reports, None, samples.len())
@@ -105,7 +105,8 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
         let by_name: BTreeMap<&String, &Report> = names.iter().zip(&reports).collect();
         let mut json = serde_json::json!({
             "dataset": args.dataset.display().to_string(),
-            "fold": args.fold,
+            "fold": args.folds.fold,
+            "group_by": fold.map(|f| f.group),
             "estimators": by_name,
         });
         if let Some(recall) = &recall {
@@ -115,7 +116,9 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
         println!("{}", serde_json::to_string_pretty(&json)?);
         return Ok(std::process::ExitCode::SUCCESS);
     }
-    let fold_note = args.fold.as_ref().map(|f| format!(" (fold {f})")).unwrap_or_default();
+    let fold_note = fold
+        .map(|f| format!(" (fold {}/{} by {})", f.k, f.n, f.group))
+        .unwrap_or_default();
     match &recall {
         None => println!("{}: {rows} rows scored{fold_note}", args.dataset.display()),
         Some(recall) => {
@@ -124,57 +127,9 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
                 args.dataset.display(),
                 args.min_iou
             );
-            println!("\nDetected (matched / labelled; clear = not truncated, not occluded, >= 25 px tall)");
-            for (class, r) in recall {
-                let r: &Recall = r;
-                println!(
-                    "  {class:<15} all {:>3}/{:<3}  clear {:>3}/{:<3}",
-                    r.matched, r.labelled, r.clear_matched, r.clear_labelled
-                );
-            }
+            print!("\n{}", recall_table(recall));
         }
     }
-    print_tables(&names, &reports);
+    print!("{}", estimator_tables(&names, &reports));
     Ok(std::process::ExitCode::SUCCESS)
-}
-
-fn print_tables(names: &[String], reports: &[Report]) {
-    let coverage = |r: &Report| format!("{:.0}%", 100.0 * r.estimated as f64 / r.scored.max(1) as f64);
-    println!("\nAll objects\n{HEADER}");
-    for (name, r) in names.iter().zip(reports) {
-        println!("{}", row(name, r.overall.as_ref(), &coverage(r)));
-    }
-    println!("\nNon-truncated, fully visible objects\n{HEADER}");
-    for (name, r) in names.iter().zip(reports) {
-        println!("{}", row(name, r.clean.overall.as_ref(), ""));
-    }
-    let classes: std::collections::BTreeSet<&String> = reports.iter().flat_map(|r| r.by_class.keys()).collect();
-    let class_keys: Vec<String> = classes.iter().map(|s| s.to_string()).collect();
-    let band_keys: Vec<String> = RANGE_BANDS.iter().map(|b| b.0.to_string()).collect();
-    for (title, keys, by_class) in [
-        ("AbsRel / d<1.25 (n) by class, all objects", class_keys, true),
-        (
-            "AbsRel / d<1.25 (n) by true distance in metres, all objects",
-            band_keys,
-            false,
-        ),
-    ] {
-        println!("\n{title}");
-        print!("{:<26}", "estimator");
-        for k in &keys {
-            print!(" {k:>19}");
-        }
-        println!();
-        for (name, r) in names.iter().zip(reports) {
-            let table = if by_class { &r.by_class } else { &r.by_range };
-            print!("{name:<26}");
-            for k in &keys {
-                match table.get(k) {
-                    Some(m) => print!(" {:>19}", format!("{:.3}/{:.2} ({})", m.abs_rel, m.delta1, m.n)),
-                    None => print!(" {:>19}", "-"),
-                }
-            }
-            println!();
-        }
-    }
 }

@@ -8,7 +8,8 @@ pub mod run;
 use std::path::Path;
 
 use anyhow::Context;
-use monorange::eval::dataset::{fold_of, Dataset, Sample};
+use monorange::eval::dataset::Dataset;
+use monorange::eval::folds::{Fold, FoldGroup};
 use monorange::Camera;
 
 /// Reads a labelled CSV, printing what was skipped.
@@ -26,14 +27,28 @@ pub fn load_dataset(path: &Path, camera: Option<&Path>) -> anyhow::Result<Datase
     Ok(dataset)
 }
 
-/// The samples in (`inside = true`) or outside fold K of N; all of them without a fold.
-pub fn select_fold(samples: &[Sample], fold: Option<(u32, u32)>, inside: bool) -> Vec<&Sample> {
-    samples
-        .iter()
-        .filter(|s| match (fold, &s.frame) {
-            (None, _) => true,
-            (Some((k, n)), Some(frame)) => (fold_of(frame, n) == k) == inside,
-            (Some((k, n)), None) => (fold_of(&s.line.to_string(), n) == k) == inside,
-        })
-        .collect()
+/// `--fold K/N` and `--group-by`, shared by `fit` and `eval`.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct FoldArgs {
+    /// Fold K of N, e.g. 0/5: `fit` leaves it out, `eval` scores only it.
+    #[arg(long, value_name = "K/N")]
+    pub fold: Option<String>,
+    /// What a fold keeps together: frame-block (blocks of 100 frame ids; leaky on
+    /// KITTI, whose ids are shuffled drive frames) or calibration (whole recording
+    /// days: leave-one-day-out, the honest figure for an unseen camera).
+    #[arg(long, value_name = "GROUP")]
+    pub group_by: Option<String>,
+}
+
+impl FoldArgs {
+    pub fn fold(&self) -> anyhow::Result<Option<Fold>> {
+        let group: FoldGroup = match &self.group_by {
+            Some(g) => g.parse().map_err(|e: String| anyhow::anyhow!("--group-by {e}"))?,
+            None => FoldGroup::default(),
+        };
+        self.fold
+            .as_deref()
+            .map(|f| Fold::parse(f, group).map_err(|e| anyhow::anyhow!("--fold {e}")))
+            .transpose()
+    }
 }

@@ -157,22 +157,6 @@ impl RunArgs {
     }
 }
 
-/// The nearest object of the whole run, for the summary.
-#[derive(Default)]
-struct Nearest(Option<(f64, String, String)>);
-
-impl Nearest {
-    fn see(&mut self, frame: &monorange::Frame, result: &monorange::FrameResult) {
-        for o in &result.objects {
-            if let Some(d) = &o.distance {
-                if self.0.as_ref().is_none_or(|(m, _, _)| d.meters < *m) {
-                    self.0 = Some((d.meters, o.detection.class_name.to_string(), frame.source.clone()));
-                }
-            }
-        }
-    }
-}
-
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let (settings, flags) = settings(args.config.config.as_deref(), |s, f| args.apply(s, f))?;
     if args.config.printed(&settings) {
@@ -196,7 +180,6 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     VlmArgs::warn_missing_key(&settings);
     let mut pipeline = Pipeline::from_settings(&settings).map_err(|e| flags.explain(e))?;
 
-    let mut nearest = Nearest::default();
     let mut bar = indicatif::ProgressBar::hidden();
     let stats = pipeline.run(&inputs, &mut |event| match event {
         Event::SourceStarted { len_hint } => {
@@ -204,10 +187,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
                 bar = frame_bar(len_hint);
             }
         }
-        Event::Frame { frame, result } => {
-            bar.inc(1);
-            nearest.see(frame, result);
-        }
+        Event::Frame { .. } => bar.inc(1),
         Event::SourceError(e) => bar.suspend(|| eprintln!("monorange: error: {e}")),
         Event::SourceFinished { dropped_frames } => {
             bar.finish_and_clear();
@@ -228,8 +208,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
             secs,
             stats.frames as f64 / secs.max(1e-9)
         );
-        if let Some((m, class, source)) = &nearest.0 {
-            eprintln!("monorange: nearest: {class} at {m:.1} m in {source}");
+        if let Some(n) = &stats.nearest {
+            eprintln!(
+                "monorange: nearest: {} at {:.1} m in {}",
+                n.class, n.distance_m, n.source
+            );
         }
         let outputs: Vec<String> = [&settings.output.out, &settings.output.json]
             .into_iter()

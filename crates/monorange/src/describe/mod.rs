@@ -3,6 +3,7 @@
 //! LLaVA, through Ollama or an OpenAI-compatible server), with a check that the
 //! model's distances are ones that were measured.
 
+pub mod ask;
 pub mod check;
 pub mod narrator;
 pub mod prompt;
@@ -10,6 +11,7 @@ pub mod scene;
 pub mod vlm;
 pub mod worker;
 
+pub use ask::{ask, Answer};
 pub use check::{check_distances, StatedDistance};
 pub use narrator::narrate;
 pub use scene::{RangeBand, Scene, SceneObject, Side};

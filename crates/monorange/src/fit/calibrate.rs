@@ -153,6 +153,73 @@ pub fn camera_from_lens(spec: LensSpec, width: u32, height: u32) -> Result<Camer
     }
 }
 
+/// Two sizes written `WIDTHxHEIGHT`, such as a sensor's `5.6x4.2` millimetres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WidthHeight {
+    pub width: f64,
+    pub height: f64,
+}
+
+impl std::str::FromStr for WidthHeight {
+    type Err = String;
+    fn from_str(text: &str) -> std::result::Result<Self, String> {
+        let (a, b) = text
+            .split_once(['x', 'X'])
+            .ok_or_else(|| format!("takes WIDTHxHEIGHT, got '{text}'"))?;
+        let parse = |s: &str| {
+            s.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite() && *v > 0.0)
+                .ok_or_else(|| format!("'{text}': '{s}' is not a positive number"))
+        };
+        Ok(WidthHeight {
+            width: parse(a)?,
+            height: parse(b)?,
+        })
+    }
+}
+
+impl WidthHeight {
+    /// As whole pixels.
+    pub fn pixels(self) -> std::result::Result<(u32, u32), String> {
+        let whole = |v: f64| v >= 1.0 && v.fract() == 0.0 && v <= f64::from(u32::MAX);
+        if whole(self.width) && whole(self.height) {
+            Ok((self.width as u32, self.height as u32))
+        } else {
+            Err(format!("{}x{} is not whole pixels", self.width, self.height))
+        }
+    }
+}
+
+/// A camera from photos of a known object: what each photo measured, the focal
+/// length they agree on, and the camera with it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PhotoCalibration {
+    pub photos: Vec<MeasuredPhoto>,
+    pub estimate: FocalEstimate,
+    pub camera: Camera,
+}
+
+/// Calibrates from photos of an object of `size_m` (its width or height).
+pub fn calibrate_from_photos(
+    photos: &[ReferencePhoto],
+    size_m: f64,
+    extent: Extent,
+    class: &str,
+    load_detector: &mut dyn FnMut() -> Result<Box<dyn Detector>>,
+) -> Result<PhotoCalibration> {
+    let (measured, (w, h)) = measure_reference_photos(photos, size_m, extent, class, load_detector)?;
+    let objects: Vec<KnownObject> = measured.iter().map(|m| m.object).collect();
+    let estimate = focal_from_known_objects(&objects)?;
+    let camera = camera_with_focal(w, h, estimate.focal_px)?;
+    Ok(PhotoCalibration {
+        photos: measured,
+        estimate,
+        camera,
+    })
+}
+
 /// A photo of the reference object: where it is, how far the object was, and its
 /// box when known (else it is detected).
 #[derive(Debug, Clone, PartialEq)]

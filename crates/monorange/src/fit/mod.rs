@@ -5,3 +5,4 @@ pub mod calibrate;
 pub mod learn;
 pub mod ols;
 pub mod regress;
+pub mod report;

@@ -36,6 +36,7 @@ pub use build::{load_detector, prompt_template, vlm_client, PipelineBuilder};
 
 use crate::camera::{Camera, CameraModel};
 use crate::describe::worker::DescribeStage;
+use crate::describe::Scene;
 use crate::detect::{Detector, LetterboxTransform, Letterboxer};
 use crate::distance::DistanceEstimator;
 use crate::error::{Error, Result};
@@ -103,13 +104,33 @@ pub struct RunStats {
     pub dropped_frames: u64,
     pub stages: StageLatencies,
     pub wall: Duration,
+    /// The nearest object of the whole run.
+    pub nearest: Option<Nearest>,
+}
+
+/// An object at the smallest distance seen, and where.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Nearest {
+    pub distance_m: f64,
+    pub class: String,
+    pub source: String,
 }
 
 impl RunStats {
-    fn count(&mut self, result: &FrameResult) {
+    fn count(&mut self, frame: &Frame, result: &FrameResult) {
         self.frames += 1;
         self.objects += result.objects.len() as u64;
-        self.objects_with_distance += result.objects.iter().filter(|o| o.distance.is_some()).count() as u64;
+        for o in &result.objects {
+            let Some(d) = &o.distance else { continue };
+            self.objects_with_distance += 1;
+            if self.nearest.as_ref().is_none_or(|n| d.meters < n.distance_m) {
+                self.nearest = Some(Nearest {
+                    distance_m: d.meters,
+                    class: o.detection.class_name.to_string(),
+                    source: frame.source.clone(),
+                });
+            }
+        }
     }
 }
 
@@ -226,6 +247,16 @@ impl Pipeline {
         let mut latencies = StageLatencies::default();
         self.measure
             .measure(frame, &self.letterboxer.tensor, &transform, &mut latencies)
+    }
+
+    /// One frame's result and its scene, in the words a description needs (our
+    /// speed and lane from the tracking settings).
+    pub fn scene(&mut self, frame: &Frame) -> Result<(FrameResult, Scene)> {
+        let result = self.process(frame)?;
+        let camera = self.camera_for(frame.width(), frame.height())?;
+        let t = &self.settings.tracking;
+        let scene = Scene::from_result(&result, &camera, t.ego_speed_kmh.map(|k| k / 3.6), t.lane_width_m);
+        Ok((result, scene))
     }
 
     /// Starts tracks and description intervals afresh, as a new source does.

@@ -91,7 +91,7 @@ pub(super) fn sequential(
         };
         stats.stages.preprocess.record(t0.elapsed());
         let result = measure.measure(&frame, &letterboxer.tensor, &transform, &mut stats.stages)?;
-        stats.count(&result);
+        stats.count(&frame, &result);
         on_event(Event::Frame {
             frame: &frame,
             result: &result,
@@ -171,7 +171,7 @@ fn measure_stage(
         let result = measure.measure(&p.frame, &p.input, &p.transform, &mut stats.stages)?;
         // The pool is sized for every buffer in flight; a full pool just frees it.
         let _ = free_inputs.try_send(p.input);
-        stats.count(&result);
+        stats.count(&p.frame, &result);
         on_event(Event::Frame {
             frame: &p.frame,
             result: &result,

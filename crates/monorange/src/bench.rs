@@ -1,0 +1,332 @@
+//! Benchmarks measured in one run, so that figures compare as ratios: each
+//! detector step per runtime and precision, and the whole pipeline of `run VIDEO
+//! --out VIDEO --json FILE` under each schedule.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::backend::{BackendChoice, Precision};
+use crate::detect::timing::{time_detector, DetectorTiming};
+use crate::detect::Detector;
+use crate::error::{Error, Result};
+use crate::eval::precision::{compare_detections, PrecisionReport};
+use crate::frame::Detection;
+use crate::latency::LatencySummary;
+use crate::pipeline::{load_detector, Event, Pipeline, StageSummary};
+use crate::settings::{DetectorSettings, Schedule, Settings};
+use crate::source::{FrameSource, Input, VideoSource};
+
+/// What to measure.
+#[derive(Debug, Clone)]
+pub struct BenchPlan {
+    pub video: PathBuf,
+    /// The installed model when unset.
+    pub model: Option<PathBuf>,
+    /// Runtimes and precisions, in order.
+    pub combos: Vec<(BackendChoice, Precision)>,
+    pub warmup: usize,
+    pub iterations: usize,
+    /// Pipeline: at most this many frames of the video (0: all).
+    pub frames: u64,
+    pub threads: usize,
+    pub detector_only: bool,
+    /// Also the sequential schedule, the baseline of the threaded one.
+    pub sequential: bool,
+}
+
+#[derive(Debug, Serialize)]
+pub struct DetectorResult {
+    pub backend: String,
+    pub precision: String,
+    #[serde(flatten)]
+    pub timing: DetectorTiming,
+}
+
+#[derive(Debug, Serialize)]
+pub struct PipelineResult {
+    pub backend: String,
+    pub precision: String,
+    /// `pipelined` (the threaded schedule) or `sequential`.
+    pub mode: &'static str,
+    pub frames: u64,
+    pub wall_s: f64,
+    pub frames_per_s: f64,
+    pub stages: Option<StageSummary>,
+    pub rss_mb_after_300_frames: Option<f64>,
+    pub peak_rss_mb: Option<f64>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct BenchReport {
+    pub video: String,
+    pub width: u32,
+    pub height: u32,
+    pub video_fps: f64,
+    pub cpu_threads: usize,
+    pub detector: Vec<DetectorResult>,
+    pub pipeline: Vec<PipelineResult>,
+}
+
+/// Resident memory of this process (`VmRSS`) or its peak (`VmHWM`), MiB.
+pub fn memory_mb(field: &str) -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with(field))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+/// The runtimes and precisions that `backend` and `precision` name: `all`, or one.
+/// ONNX Runtime runs this model in f32 only.
+pub fn combos(backend: &str, precision: &str) -> Result<Vec<(BackendChoice, Precision)>> {
+    let backends: Vec<BackendChoice> = match backend {
+        "all" if BackendChoice::Auto.resolve() == BackendChoice::OpenVino => {
+            vec![BackendChoice::OpenVino, BackendChoice::OnnxRuntime]
+        }
+        "all" => vec![BackendChoice::OnnxRuntime],
+        other => match other.parse::<BackendChoice>() {
+            Ok(b @ (BackendChoice::OpenVino | BackendChoice::OnnxRuntime)) => vec![b],
+            _ => {
+                return Err(Error::setting(
+                    "backend",
+                    format!("{other}: bench measures all, openvino or onnxruntime"),
+                ))
+            }
+        },
+    };
+    let precisions: Vec<Precision> = match precision {
+        "all" => vec![Precision::F32, Precision::Bf16],
+        p => vec![p.parse().map_err(|e: String| Error::setting("precision", e))?],
+    };
+    let mut out = Vec::new();
+    for b in backends {
+        for &p in &precisions {
+            let p = if b == BackendChoice::OpenVino {
+                p
+            } else {
+                Precision::F32
+            };
+            if !out.contains(&(b, p)) {
+                out.push((b, p));
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Runs the plan; `progress` hears a line per measurement.
+pub fn run_bench(plan: &BenchPlan, progress: &mut dyn FnMut(String)) -> Result<BenchReport> {
+    if plan.iterations == 0 {
+        return Err(Error::setting("iterations", "time at least one iteration"));
+    }
+    let mut first = VideoSource::open(&plan.video)?;
+    let info = first.info().clone();
+    let frame = first.next_frame()?.ok_or_else(|| Error::Video {
+        path: plan.video.clone(),
+        reason: "no frames".into(),
+    })?;
+    drop(first);
+    let mut report = BenchReport {
+        video: plan.video.display().to_string(),
+        width: info.width,
+        height: info.height,
+        video_fps: info.fps,
+        cpu_threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        detector: Vec::new(),
+        pipeline: Vec::new(),
+    };
+    for &(backend, precision) in &plan.combos {
+        let detector = DetectorSettings {
+            model: plan.model.clone(),
+            backend,
+            precision,
+            threads: plan.threads,
+            ..DetectorSettings::default()
+        };
+        let timing = time_detector(&mut load_detector(&detector)?, &frame, plan.warmup, plan.iterations)?;
+        progress(format!(
+            "detector {backend}/{precision}: {:.1} ms median",
+            timing.total.median_ms
+        ));
+        report.detector.push(DetectorResult {
+            backend: backend.to_string(),
+            precision: precision.to_string(),
+            timing,
+        });
+        if plan.detector_only {
+            continue;
+        }
+        let mut schedules = vec![Schedule::Threaded];
+        if plan.sequential {
+            schedules.push(Schedule::Sequential);
+        }
+        for schedule in schedules {
+            let p = run_pipeline(plan, &detector, schedule)?;
+            progress(format!(
+                "pipeline {backend}/{precision} {schedule}: {} frames in {:.1} s",
+                p.frames, p.wall_s
+            ));
+            report.pipeline.push(p);
+        }
+    }
+    Ok(report)
+}
+
+/// The whole pipeline, as `run VIDEO --out VIDEO --json FILE` does it: decode, detect,
+/// measure, draw, encode and write JSON.
+fn run_pipeline(plan: &BenchPlan, detector: &DetectorSettings, schedule: Schedule) -> Result<PipelineResult> {
+    let out = ScratchDir::new()?;
+    let mut settings = Settings {
+        detector: detector.clone(),
+        ..Settings::default()
+    };
+    settings.run.schedule = schedule;
+    settings.run.max_frames = plan.frames;
+    settings.output.out = Some(out.0.join("bench.mp4"));
+    settings.output.json = Some(out.0.join("bench.jsonl"));
+    let mut pipeline = Pipeline::from_settings(&settings)?;
+    let (mut frames, mut rss_300) = (0u64, None);
+    let stats = pipeline.run(&[Input::Video(plan.video.clone())], &mut |e| {
+        if let Event::Frame { .. } = e {
+            frames += 1;
+            if frames == 300 {
+                rss_300 = memory_mb("VmRSS:");
+            }
+        }
+    })?;
+    let wall_s = stats.wall.as_secs_f64();
+    let threaded = schedule == Schedule::Threaded;
+    Ok(PipelineResult {
+        backend: detector.backend.to_string(),
+        precision: detector.precision.to_string(),
+        mode: if threaded { "pipelined" } else { "sequential" },
+        frames: stats.frames,
+        wall_s,
+        frames_per_s: stats.frames as f64 / wall_s.max(1e-9),
+        stages: threaded.then(|| stats.stages.summary()),
+        rss_mb_after_300_frames: rss_300.filter(|_| threaded),
+        peak_rss_mb: memory_mb("VmHWM:").filter(|_| threaded),
+    })
+}
+
+/// A folder for the benchmark's outputs, removed afterwards.
+struct ScratchDir(PathBuf);
+
+impl ScratchDir {
+    fn new() -> Result<Self> {
+        let dir = std::env::temp_dir().join(format!("monorange-bench-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        Ok(ScratchDir(dir))
+    }
+}
+
+impl Drop for ScratchDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Runs the photos (files or folders) through OpenVINO in f32 and in bf16 and
+/// reports how much the detections differ.
+pub fn compare_precision(photos: &[PathBuf], model: Option<&Path>) -> Result<PrecisionReport> {
+    let detect_all = |precision: Precision| -> Result<Vec<Vec<Detection>>> {
+        let mut detector = load_detector(&DetectorSettings {
+            model: model.map(Path::to_path_buf),
+            backend: BackendChoice::OpenVino,
+            precision,
+            ..DetectorSettings::default()
+        })?;
+        let mut out = Vec::new();
+        for p in photos {
+            let mut source = Input::from_path(p)?.open()?;
+            while let Some(frame) = source.next_frame()? {
+                out.push(detector.detect(&frame)?);
+            }
+        }
+        Ok(out)
+    };
+    Ok(compare_detections(
+        &detect_all(Precision::F32)?,
+        &detect_all(Precision::Bf16)?,
+    ))
+}
+
+impl fmt::Display for BenchReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let r = self;
+        writeln!(
+            f,
+            "{}: {}x{} at {:.2} FPS; {} CPU threads",
+            r.video, r.width, r.height, r.video_fps, r.cpu_threads
+        )?;
+        writeln!(
+            f,
+            "\nDetector at {}x{} input, one frame at a time (ms: median / p90 / p99)",
+            640, 640
+        )?;
+        writeln!(
+            f,
+            "{:<22} {:>20} {:>20} {:>20} {:>20} {:>8}",
+            "backend", "pre-process", "inference", "post-process", "total", "FPS"
+        )?;
+        let cell = |s: &LatencySummary| format!("{:.2} / {:.2} / {:.2}", s.median_ms, s.p90_ms, s.p99_ms);
+        for d in &r.detector {
+            let t = &d.timing;
+            writeln!(
+                f,
+                "{:<22} {:>20} {:>20} {:>20} {:>20} {:>8.1}",
+                format!("{}/{}", d.backend, d.precision),
+                cell(&t.preprocess),
+                cell(&t.inference),
+                cell(&t.postprocess),
+                cell(&t.total),
+                t.frames_per_s
+            )?;
+        }
+        if r.pipeline.is_empty() {
+            return Ok(());
+        }
+        writeln!(
+            f,
+            "\nWhole pipeline: decode -> detect -> distance -> annotate -> encode (+ JSON)"
+        )?;
+        writeln!(
+            f,
+            "{:<22} {:<11} {:>7} {:>8} {:>8}   per-stage median ms (decode, pre, infer, post, sinks)   RSS MiB",
+            "backend", "mode", "frames", "wall s", "FPS"
+        )?;
+        for p in &r.pipeline {
+            let stages = p
+                .stages
+                .as_ref()
+                .map(|s| {
+                    format!(
+                        "{:.1}, {:.1}, {:.1}, {:.2}, {:.1}",
+                        s.decode.median_ms,
+                        s.preprocess.median_ms,
+                        s.inference.median_ms,
+                        s.postprocess.median_ms,
+                        s.sinks.median_ms
+                    )
+                })
+                .unwrap_or_default();
+            let rss = match (p.rss_mb_after_300_frames, p.peak_rss_mb) {
+                (Some(a), Some(b)) => format!("{a:.0} at 300 frames, peak {b:.0}"),
+                (None, Some(b)) => format!("peak {b:.0}"),
+                _ => String::new(),
+            };
+            writeln!(
+                f,
+                "{:<22} {:<11} {:>7} {:>8.2} {:>8.1}   {:<52} {rss}",
+                format!("{}/{}", p.backend, p.precision),
+                p.mode,
+                p.frames,
+                p.wall_s,
+                p.frames_per_s,
+                stages
+            )?;
+        }
+        Ok(())
+    }
+}
