@@ -19,8 +19,14 @@ use crate::camera::Camera;
 use crate::frame::{Detection, DistanceMethod};
 use crate::geometry::{BBox, BorderContact};
 
+/// How many features a box has.
+pub const N_FEATURES: usize = 14;
+
+/// One box's features, in the column order of [`FEATURE_NAMES`].
+pub type FeatureRow = [f64; N_FEATURES];
+
 /// Feature names, in column order.
-pub const FEATURE_NAMES: [&str; 14] = [
+pub const FEATURE_NAMES: [&str; N_FEATURES] = [
     "ln_pinhole_m",
     "height_over_fy",
     "width_over_fx",
@@ -64,7 +70,7 @@ pub fn anchor_sizes() -> ClassSizes {
 
 /// The features of one box seen by one camera; `None` for an unknown class or an
 /// empty box.
-pub fn features(bbox: &BBox, class_name: &str, camera: &Camera, anchors: &ClassSizes) -> Option<[f64; 14]> {
+pub fn features(bbox: &BBox, class_name: &str, camera: &Camera, anchors: &ClassSizes) -> Option<FeatureRow> {
     let code = class_code(class_name)?;
     let size = anchors.get(class_name)?;
     let (h, w) = (bbox.height_px() as f64, bbox.width_px() as f64);
@@ -116,7 +122,7 @@ impl std::fmt::Debug for LearnedModel {
 
 impl LearnedModel {
     /// Predicted distance for one row of features.
-    pub fn predict(&self, row: &[f64; 14]) -> f64 {
+    pub fn predict(&self, row: &FeatureRow) -> f64 {
         (row[0] + self.trees.predict(row)).exp()
     }
 }

@@ -33,13 +33,16 @@ impl CompactTree {
                 return self.value.get(i).copied().unwrap_or(0.0) as f64;
             }
             let v = row.get(f as usize).copied().unwrap_or(f64::NAN);
-            i = if v.is_nan() {
-                self.missing[i]
-            } else if v < self.threshold[i] {
-                self.left[i]
+            // `get` throughout: a tree that was never validated must not panic.
+            let next = if v.is_nan() {
+                self.missing.get(i)
+            } else if v < self.threshold.get(i).copied().unwrap_or(f64::NAN) {
+                self.left.get(i)
             } else {
-                self.right[i]
-            } as usize;
+                self.right.get(i)
+            };
+            let Some(&next) = next else { return 0.0 };
+            i = next as usize;
         }
         0.0
     }
@@ -127,5 +130,11 @@ mod tests {
         bad.left[0] = 9;
         assert!(bad.validate(1).is_err());
         assert!(stump().validate(0).is_err());
+        // Unvalidated and broken: no panic, no endless walk.
+        let mut short = stump();
+        short.right.clear();
+        short.left[0] = 0;
+        assert_eq!(short.predict(&[2.0]), 0.0);
+        assert_eq!(short.predict(&[1.0]), 0.0);
     }
 }

@@ -6,7 +6,7 @@ use forust_ml::objective::ObjectiveType;
 use forust_ml::{GradientBooster, Matrix};
 
 use super::augment::{Jitter, Rng};
-use crate::distance::learned::{anchor_sizes, features, LearnedModel, FEATURE_NAMES};
+use crate::distance::learned::{anchor_sizes, features, FeatureRow, LearnedModel, FEATURE_NAMES};
 use crate::distance::trees::{CompactTree, TreeEnsemble, LEAF};
 use crate::error::{Error, Result};
 use crate::eval::dataset::{fold_of, Sample};
@@ -38,7 +38,7 @@ impl Default for LearnParams {
 }
 
 struct Table {
-    rows: Vec<[f64; 14]>,
+    rows: Vec<FeatureRow>,
     target: Vec<f64>,
     classes: Vec<&'static str>,
     frames: Vec<String>,
@@ -113,7 +113,7 @@ fn compact(booster: &GradientBooster) -> TreeEnsemble {
     }
 }
 
-fn fit_booster(rows: &[[f64; 14]], target: &[f64], params: &LearnParams) -> Result<TreeEnsemble> {
+fn fit_booster(rows: &[FeatureRow], target: &[f64], params: &LearnParams) -> Result<TreeEnsemble> {
     let n = rows.len();
     let mut data = Vec::with_capacity(n * 14);
     for c in 0..14 {
@@ -145,7 +145,7 @@ pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: 
         )));
     }
     let holdout: Vec<bool> = t.frames.iter().map(|f| fold_of(f, 5) == 0).collect();
-    let pick = |keep: bool| -> (Vec<[f64; 14]>, Vec<f64>) {
+    let pick = |keep: bool| -> (Vec<FeatureRow>, Vec<f64>) {
         t.rows
             .iter()
             .zip(&t.target)
@@ -201,7 +201,7 @@ mod tests {
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         let n = 500;
-        let rows: Vec<[f64; 14]> = (0..n).map(|_| std::array::from_fn(|_| uniform())).collect();
+        let rows: Vec<FeatureRow> = (0..n).map(|_| std::array::from_fn(|_| uniform())).collect();
         let y: Vec<f64> = rows.iter().map(|r| (3.0 * r[1]).sin() + r[2] * r[3]).collect();
         let mut data = Vec::new();
         for c in 0..14 {
