@@ -3,6 +3,7 @@
 mod args;
 mod commands;
 mod progress;
+mod signals;
 
 use clap::{Parser, Subcommand};
 
@@ -46,8 +47,21 @@ fn main() -> std::process::ExitCode {
     match outcome {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("monorange: error: {e:#}");
+            eprintln!("monorange: error: {}", said_once(&e));
             std::process::ExitCode::FAILURE
         }
     }
+}
+
+/// An error and its causes on one line, without a cause its message already says
+/// (an I/O error named by the error that wraps it).
+fn said_once(e: &anyhow::Error) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if !parts.iter().any(|p| p.contains(&text)) {
+            parts.push(text);
+        }
+    }
+    parts.join(": ")
 }

@@ -102,10 +102,15 @@ pub fn combos(backend: &str, precision: &str) -> Result<Vec<(BackendChoice, Prec
     let mut out = Vec::new();
     for b in backends {
         for &p in &precisions {
-            let p = if b == BackendChoice::OpenVino {
-                p
-            } else {
-                Precision::F32
+            let p = match (b, p) {
+                (BackendChoice::OpenVino, p) => p,
+                (_, Precision::Bf16) if precision != "all" => {
+                    return Err(Error::setting(
+                        "precision",
+                        format!("bf16 needs the openvino backend; {b} runs this model in f32"),
+                    ))
+                }
+                _ => Precision::F32,
             };
             if !out.contains(&(b, p)) {
                 out.push((b, p));

@@ -10,6 +10,9 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::geometry::BBox;
 
+/// The steepest camera pitch that still looks at the road ahead, degrees.
+pub const MAX_PITCH_DEG: f64 = 45.0;
+
 /// A typical lane, metres: what "in our path" means when nothing else is said.
 pub const DEFAULT_LANE_WIDTH_M: f64 = 3.5;
 
@@ -81,13 +84,23 @@ impl Camera {
                 Error::io(path, e)
             }
         })?;
-        let camera = if text.lines().any(|l| l.trim_start().starts_with("P2:")) {
-            Self::from_kitti_calib_str(&text).map_err(|reason| Error::Camera {
+        Self::from_text(path, &text)
+    }
+
+    /// Parses the text of a camera file; `path` names it in errors.
+    pub fn from_text(path: &Path, text: &str) -> Result<Camera> {
+        // KITTI calibration files are `NAME: numbers` rows (P0..P3, R0_rect, Tr_...).
+        let kitti_like = text.lines().any(|l| {
+            l.split_once(':')
+                .is_some_and(|(k, _)| k.trim().starts_with('P') || k.trim().starts_with("R0"))
+        });
+        let camera = if kitti_like {
+            Self::from_kitti_calib_str(text).map_err(|reason| Error::Camera {
                 path: path.to_path_buf(),
                 reason,
             })?
         } else {
-            toml::from_str::<Camera>(&text).map_err(|e| Error::Camera {
+            toml::from_str::<Camera>(text).map_err(|e| Error::Camera {
                 path: path.to_path_buf(),
                 reason: format!("not a valid camera TOML: {}", e.message()),
             })?
@@ -106,7 +119,7 @@ impl Camera {
         let row = text
             .lines()
             .find_map(|l| l.trim_start().strip_prefix("P2:"))
-            .ok_or("no P2: row")?;
+            .ok_or("a KITTI calibration file needs its P2: row (the left colour camera's projection)")?;
         let p: Vec<f64> = row
             .split_whitespace()
             .map(|v| v.parse::<f64>())
@@ -127,7 +140,8 @@ impl Camera {
         })
     }
 
-    fn validate(&self) -> std::result::Result<(), String> {
+    /// Checks that every value is one a real camera can have.
+    pub fn validate(&self) -> std::result::Result<(), String> {
         let finite_positive = |v: f64| v.is_finite() && v > 0.0;
         if !finite_positive(self.fx) || !finite_positive(self.fy) {
             return Err(format!(
@@ -144,6 +158,15 @@ impl Camera {
         if let Some(h) = self.mount_height_m {
             if !finite_positive(h) {
                 return Err(format!("mount_height_m must be positive, got {h}"));
+            }
+        }
+        if let Some(p) = self.pitch_deg {
+            // Beyond this the camera sees more sky or road than traffic: the ground
+            // geometry would put objects behind the camera.
+            if !(p.is_finite() && p.abs() < MAX_PITCH_DEG) {
+                return Err(format!(
+                    "pitch_deg must be between -{MAX_PITCH_DEG} and {MAX_PITCH_DEG} degrees, got {p}"
+                ));
             }
         }
         Ok(())
@@ -220,6 +243,19 @@ impl Default for CameraModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    proptest::proptest! {
+        #[test]
+        fn fuzz_camera_files_never_panic_and_errors_name_the_file(text in crate::fuzz::text_like(&[
+            "fx = 721.5377\nfy = 721.5377\ncx = 609.5593\ncy = 172.854\nwidth = 1242\nheight = 375\nmount_height_m = 1.65\npitch_deg = 0.5\n",
+            "P0: 7.215377e+02 0.0 6.095593e+02 0.0 0.0 7.215377e+02 1.728540e+02 0.0 0.0 0.0 1.0 0.0\nP2: 7.215377e+02 0.000000e+00 6.095593e+02 4.485728e+01 0.000000e+00 7.215377e+02 1.728540e+02 2.163791e-01 0.000000e+00 0.000000e+00 1.000000e+00 2.745884e-03\nR0_rect: 1 0 0 0 1 0 0 0 1\n",
+        ])) {
+            match Camera::from_text(Path::new("fuzz-cam.toml"), &text) {
+                Ok(c) => proptest::prop_assert!(c.validate().is_ok()),
+                Err(e) => proptest::prop_assert!(e.to_string().contains("fuzz-cam.toml"), "{}", e),
+            }
+        }
+    }
 
     const KITTI_CALIB: &str = "P0: 7.215377e+02 0.000000e+00 6.095593e+02 0.000000e+00 0.000000e+00 7.215377e+02 1.728540e+02 0.000000e+00 0.000000e+00 0.000000e+00 1.000000e+00 0.000000e+00\n\
 P2: 7.215377e+02 0.000000e+00 6.095593e+02 4.485728e+01 0.000000e+00 7.215377e+02 1.728540e+02 2.163791e-01 0.000000e+00 0.000000e+00 1.000000e+00 2.745884e-03\n";

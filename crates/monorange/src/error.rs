@@ -22,7 +22,7 @@ pub enum Error {
     #[error("{path}: {reason}")]
     Video { path: PathBuf, reason: String },
 
-    #[error("{path}: no images found in this directory (looked for .png, .jpg, .jpeg, .bmp)")]
+    #[error("{path}: no images found in this directory (looked for .png, .jpg, .jpeg, .bmp, .webp, .tif, .tiff)")]
     EmptyDirectory { path: PathBuf },
 
     #[error("{path}: no such file or directory")]
@@ -53,6 +53,11 @@ pub enum Error {
 
     #[error("{path}: {reason}")]
     Output { path: PathBuf, reason: String },
+
+    /// An output failed while writing frames of `input`; it is closed for the rest
+    /// of the run, the other outputs go on.
+    #[error("{input}: an output failed and is closed: {reason}")]
+    OutputFailed { input: String, reason: String },
 
     #[error("{path}: line {line}, column {column}: {reason}")]
     Dataset {

@@ -44,6 +44,8 @@ pub mod error;
 pub mod eval;
 pub mod fit;
 pub mod frame;
+#[cfg(test)]
+mod fuzz;
 pub mod geometry;
 pub mod latency;
 pub mod pipeline;

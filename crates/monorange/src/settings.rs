@@ -509,6 +509,18 @@ fn toml_reason(text: &str, e: &toml::de::Error) -> String {
 mod tests {
     use super::*;
 
+    proptest::proptest! {
+        #[test]
+        fn fuzz_settings_files_never_panic_and_what_reads_is_valid(text in crate::fuzz::text_like(&[
+            EVERY_KEY,
+            "conf = 0.5\ncamera = \"c.toml\"\nsizes = [\"car=1.4x1.7\"]\n",
+        ])) {
+            if let Ok(s) = Settings::from_toml(&text) {
+                proptest::prop_assert!(s.validate().is_ok());
+            }
+        }
+    }
+
     #[test]
     fn printed_defaults_read_back_as_the_defaults_and_show_every_unset_key() {
         let text = Settings::default().to_toml();

@@ -76,6 +76,17 @@ fn resolution(args: &CalibrateArgs) -> anyhow::Result<(u32, u32)> {
 }
 
 pub fn calibrate(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
+    if let Some(h) = args.mount_height_m {
+        anyhow::ensure!(
+            h.is_finite() && h > 0.0,
+            "--mount-height-m {h}: the camera's height above the road must be positive metres"
+        );
+    }
+    let lens = args.focal_mm.is_some() || args.focal_35mm.is_some();
+    anyhow::ensure!(
+        !lens || args.photos.is_empty(),
+        "--photo and lens specifications are two ways to calibrate: give one of them"
+    );
     let mut camera = if let Some(focal_mm) = args.focal_mm {
         let sensor = dims("--sensor-mm", args.sensor_mm.as_deref())?;
         let (w, h) = resolution(&args)?;

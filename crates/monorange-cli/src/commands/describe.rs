@@ -115,23 +115,36 @@ pub fn describe(args: DescribeArgs) -> anyhow::Result<ExitCode> {
         }
         Ok(a)
     };
-    let plain = if args.compare {
-        if !args.json {
-            println!("Without the distances:");
-        }
-        let a = ask(PLAIN_TEMPLATE.to_string())?;
-        if !args.json {
-            if !stream {
-                println!("{}", a.reply);
+    let asked = (|| -> anyhow::Result<(Option<Answer>, Answer)> {
+        let plain = if args.compare {
+            if !args.json {
+                println!("Without the distances:");
             }
-            print_unverified(&a);
-            println!("\nWith the measured distances:");
+            let a = ask(PLAIN_TEMPLATE.to_string())?;
+            if !args.json {
+                if !stream {
+                    println!("{}", a.reply);
+                }
+                print_unverified(&a);
+                println!("\nWith the measured distances:");
+            }
+            Some(a)
+        } else {
+            None
+        };
+        Ok((plain, ask(render(&template, &scene))?))
+    })();
+    let (plain, with) = match asked {
+        Ok(answers) => answers,
+        Err(e) => {
+            // The measurements stand without the model: print them, then the error.
+            if args.json {
+                let out = json!({"scene": scene, "template_description": narration, "vlm_error": format!("{e:#}")});
+                println!("{}", serde_json::to_string_pretty(&out)?);
+            }
+            return Err(e);
         }
-        Some(a)
-    } else {
-        None
     };
-    let with = ask(render(&template, &scene))?;
     if args.json {
         let mut out = json!({"scene": scene, "template_description": narration, "vlm": with});
         if let Some(p) = &plain {

@@ -166,8 +166,20 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let mut failures = 0u64;
     let mut inputs = Vec::new();
     for path in &args.inputs {
-        match Input::from_path(path) {
-            Ok(input) => inputs.push(input),
+        match Input::scan(path) {
+            Ok((input, skipped)) => {
+                if !skipped.is_empty() {
+                    let names: Vec<String> = skipped.iter().map(|p| p.display().to_string()).collect();
+                    eprintln!(
+                        "monorange: note: {}: {} entr{} that are not images left out (give videos and folders as inputs of their own): {}",
+                        path.display(),
+                        skipped.len(),
+                        if skipped.len() == 1 { "y" } else { "ies" },
+                        names.join(", ")
+                    );
+                }
+                inputs.push(input);
+            }
             Err(e) => {
                 eprintln!("monorange: error: {e}");
                 failures += 1;
@@ -179,8 +191,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     }
     VlmArgs::warn_missing_key(&settings);
     let mut pipeline = Pipeline::from_settings(&settings).map_err(|e| flags.explain(e))?;
+    let signal = crate::signals::stop_on_signal(pipeline.stop_handle())?;
 
     let mut bar = indicatif::ProgressBar::hidden();
+    let mut model_failures = 0u64;
+    let mut failed_outputs: Vec<String> = Vec::new();
     let stats = pipeline.run(&inputs, &mut |event| match event {
         Event::SourceStarted { len_hint } => {
             if !args.quiet {
@@ -189,6 +204,16 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         }
         Event::Frame { .. } => bar.inc(1),
         Event::SourceError(e) => bar.suspend(|| eprintln!("monorange: error: {e}")),
+        Event::OutputError(e) => {
+            failed_outputs.push(e.to_string());
+            bar.suspend(|| eprintln!("monorange: error: {e}"));
+        }
+        Event::ModelError(e) => {
+            model_failures += 1;
+            if model_failures == 1 {
+                bar.suspend(|| eprintln!("monorange: error: {e} (frames keep the template description)"));
+            }
+        }
         Event::SourceFinished { dropped_frames } => {
             bar.finish_and_clear();
             if dropped_frames > 0 {
@@ -196,7 +221,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
             }
         }
     })?;
-    failures += stats.source_errors;
+    failures += stats.source_errors + stats.output_errors;
+    if model_failures > 0 {
+        eprintln!("monorange: the vision-language model failed {model_failures} time(s)");
+        failures += 1;
+    }
 
     if !args.quiet {
         let secs = stats.wall.as_secs_f64();
@@ -219,13 +248,21 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
             .flatten()
             .filter(|p| p.as_os_str() != "-")
             .map(|p| p.display().to_string())
+            .filter(|p| !failed_outputs.iter().any(|f| f.contains(p.as_str())))
             .collect();
         if !outputs.is_empty() {
             eprintln!("monorange: wrote {}", outputs.join(", "));
         }
     }
+    if let Some(code) = signal.received() {
+        eprintln!(
+            "monorange: stopped by {}: the frames before it were processed and written",
+            signal.name()
+        );
+        return Ok(ExitCode::from(code));
+    }
     if failures > 0 {
-        eprintln!("monorange: {failures} input problem(s) reported above; everything else was processed");
+        eprintln!("monorange: {failures} problem(s) reported above; everything else was processed and written");
         return Ok(ExitCode::FAILURE);
     }
     Ok(ExitCode::SUCCESS)

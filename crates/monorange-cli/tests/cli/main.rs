@@ -3,6 +3,7 @@
 //! video. One test binary, one module per command.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod bad_input;
 mod common;
 mod describe;
 mod distance;

@@ -60,6 +60,7 @@ pub fn load(
     precision: Precision,
     threads: usize,
 ) -> Result<Box<dyn Backend>> {
+    check_onnx(model)?;
     let choice = choice.resolve();
     match choice.ort_provider() {
         None => Ok(Box::new(OvBackend::load(
@@ -166,6 +167,38 @@ impl Backend for Box<dyn Backend> {
 
     fn infer(&mut self, input: &[f32], output: &mut Tensor) -> Result<()> {
         (**self).infer(input, output)
+    }
+}
+
+/// A runtime's message on one line: the first line that says something, without the
+/// C++ frames and source locations some runtimes add.
+pub(crate) fn one_line(text: &str) -> String {
+    let lines: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+    let useful = lines
+        .iter()
+        .rev()
+        .find(|l| !l.contains(".cpp:") && !l.starts_with("Exception from"))
+        .or(lines.first());
+    useful.map_or_else(String::new, |l| l.to_string())
+}
+
+/// An ONNX file is a protobuf `ModelProto` whose first field is `ir_version` (tag
+/// 0x08): anything else is refused before a runtime tries and fails at length.
+fn check_onnx(model: &std::path::Path) -> Result<()> {
+    use std::io::Read;
+    let mut first = [0u8; 1];
+    let read = std::fs::File::open(model).and_then(|mut f| f.read(&mut first));
+    match read {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Err(crate::error::Error::Model {
+            path: model.to_path_buf(),
+            reason: "file not found; run scripts/setup for the default model, or name another".into(),
+        }),
+        Err(e) => Err(crate::error::Error::io(model, e)),
+        Ok(n) if n == 0 || first[0] != 0x08 => Err(crate::error::Error::Model {
+            path: model.to_path_buf(),
+            reason: "not an ONNX model (an ONNX file starts with its IR version)".into(),
+        }),
+        Ok(_) => Ok(()),
     }
 }
 

@@ -69,6 +69,27 @@ pub fn read_metadata(model_bytes: &[u8]) -> HashMap<String, String> {
 mod tests {
     use super::*;
 
+    /// A small ModelProto: an IR version, a producer, and two metadata entries.
+    fn model_bytes() -> Vec<u8> {
+        let entry = |k: &[u8], v: &[u8]| [bytes_field(1, k), bytes_field(2, v)].concat();
+        let mut m = vec![0x08, 0x08];
+        m.extend(bytes_field(2, b"pytorch"));
+        m.extend(bytes_field(
+            14,
+            &entry(b"names", b"{0: 'person', 1: 'bicycle', 2: 'car'}"),
+        ));
+        m.extend(bytes_field(14, &entry(b"imgsz", b"[640, 640]")));
+        m
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn fuzz_onnx_metadata_never_panics(bytes in crate::fuzz::bytes_like(&[&model_bytes()])) {
+            let meta = read_metadata(&bytes);
+            proptest::prop_assert!(meta.len() <= bytes.len());
+        }
+    }
+
     fn bytes_field(field: u64, payload: &[u8]) -> Vec<u8> {
         let mut v = vec![((field << 3) | 2) as u8, payload.len() as u8];
         v.extend_from_slice(payload);

@@ -291,6 +291,32 @@ fn strip_url(text: &str, url: &str) -> String {
 mod tests {
     use super::*;
 
+    fn client(api: WireFormat) -> VlmClient {
+        VlmClient::new(VlmConfig::new("http://127.0.0.1:9", api, "llava")).unwrap()
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn fuzz_model_replies_never_panic(text in crate::fuzz::text_like(&[
+            r#"{"message": {"role": "assistant", "content": "Two cars, 15.1 m and 18.9 m away."}, "done": true}"#,
+            r#"{"choices": [{"message": {"role": "assistant", "content": "A car 12 metres ahead."}}]}"#,
+            "{\"message\": {\"content\": \"Two \"}, \"done\": false}\n{\"message\": {\"content\": \"cars\"}, \"done\": true}\n",
+            "data: {\"choices\": [{\"delta\": {\"content\": \"A car\"}}]}\n\ndata: [DONE]\n\n",
+        ])) {
+            for api in [WireFormat::Ollama, WireFormat::OpenAi] {
+                if let Ok(v) = serde_json::from_str::<Value>(&text) {
+                    let _ = reply_text(api, &v, false);
+                    let _ = reply_text(api, &v, true);
+                }
+                let mut pieces = 0usize;
+                match client(api).read_stream(text.as_bytes(), &mut |_| pieces += 1) {
+                    Ok(reply) => proptest::prop_assert!(pieces <= text.len() + 1 && reply.len() <= text.len()),
+                    Err((e, _)) => proptest::prop_assert!(e.to_string().contains("127.0.0.1:9"), "{}", e),
+                }
+            }
+        }
+    }
+
     #[test]
     fn endpoints_and_bodies_follow_each_wire_format() {
         let o = VlmConfig::new("http://localhost:11434/", WireFormat::Ollama, "llava");

@@ -24,7 +24,7 @@ struct Job {
 
 struct Reply {
     frame: u64,
-    outcome: Result<String, String>,
+    outcome: Result<String, crate::error::Error>,
     scene: Scene,
 }
 
@@ -36,6 +36,8 @@ pub struct DescribeStage {
     replies: Option<Receiver<Reply>>,
     ego_speed_mps: Option<f64>,
     lane_width_m: f64,
+    /// Model failures not yet taken by [`DescribeStage::take_failures`].
+    failures: Vec<crate::error::Error>,
 }
 
 impl DescribeStage {
@@ -48,7 +50,7 @@ impl DescribeStage {
                 let (reply_tx, reply_rx) = mpsc::channel::<Reply>();
                 std::thread::spawn(move || {
                     for job in job_rx {
-                        let outcome = client.describe(&job.prompt, &job.jpeg).map_err(|e| e.to_string());
+                        let outcome = client.describe(&job.prompt, &job.jpeg);
                         if reply_tx
                             .send(Reply {
                                 frame: job.frame,
@@ -73,6 +75,7 @@ impl DescribeStage {
             replies,
             ego_speed_mps: None,
             lane_width_m: crate::camera::DEFAULT_LANE_WIDTH_M,
+            failures: Vec::new(),
         }
     }
 
@@ -85,6 +88,12 @@ impl DescribeStage {
     pub fn with_lane_width(mut self, lane_width_m: f64) -> Self {
         self.lane_width_m = lane_width_m;
         self
+    }
+
+    /// The model's failures since the last call, so that they are said, not only
+    /// noted in the JSON.
+    pub fn take_failures(&mut self) -> Vec<crate::error::Error> {
+        std::mem::take(&mut self.failures)
     }
 
     /// Starts the interval afresh for a new source.
@@ -106,13 +115,17 @@ impl DescribeStage {
                     of_frame: reply.frame,
                     note: None,
                 },
-                Err(reason) => FrameDescription {
-                    text: narrate(&reply.scene),
-                    source: DescriptionSource::Template,
-                    of_frame: reply.frame,
-                    note: Some(format!("the model failed: {reason}")),
-                    unverified_distances: vec![],
-                },
+                Err(e) => {
+                    let note = Some(format!("the model failed: {e}"));
+                    self.failures.push(e);
+                    FrameDescription {
+                        text: narrate(&reply.scene),
+                        source: DescriptionSource::Template,
+                        of_frame: reply.frame,
+                        note,
+                        unverified_distances: vec![],
+                    }
+                }
             });
             return;
         }

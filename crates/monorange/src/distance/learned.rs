@@ -111,6 +111,23 @@ pub struct LearnedModel {
     pub trees: TreeEnsemble,
 }
 
+impl LearnedModel {
+    /// The relative uncertainty of a class. Classes the training data did not have
+    /// take the spread of the class that shares their code (buses trucks',
+    /// motorcycles bicycles'), else the largest spread: never none.
+    pub fn log_sigma(&self, class_name: &str) -> Option<f64> {
+        let by = &self.log_sigma_by_class;
+        by.get(class_name).copied().or_else(|| {
+            let code = class_code(class_name)?;
+            let twin = ["car", "truck", "person", "bicycle"]
+                .into_iter()
+                .find(|c| class_code(c) == Some(code))
+                .and_then(|c| by.get(c).copied());
+            twin.or_else(|| by.values().copied().reduce(f64::max))
+        })
+    }
+}
+
 impl std::fmt::Debug for LearnedModel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("LearnedModel")
@@ -154,7 +171,7 @@ impl DistanceEstimator for LearnedEstimator {
     fn estimate(&self, det: &Detection, camera: &Camera) -> Option<Distance> {
         let row = features(&det.bbox, &det.class_name, camera, &self.anchors)?;
         let meters = self.model.predict(&row);
-        let log_sigma = self.model.log_sigma_by_class.get(&*det.class_name).copied();
+        let log_sigma = self.model.log_sigma(&det.class_name);
         (meters.is_finite() && meters > 0.0).then(|| Distance {
             meters,
             sigma_m: log_sigma.map(|s| meters * s),
@@ -166,6 +183,22 @@ impl DistanceEstimator for LearnedEstimator {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn classes_without_training_rows_still_get_an_uncertainty() {
+        let e = crate::distance::embedded_learned().unwrap();
+        let camera = Camera::from_hfov(1280, 720, 65.5).unwrap();
+        for class in ["bus", "motorcycle", "car", "truck", "person", "bicycle"] {
+            let det = Detection {
+                bbox: BBox::new(500.0, 300.0, 700.0, 500.0),
+                score: 0.9,
+                class_id: 0,
+                class_name: std::sync::Arc::from(class),
+            };
+            let d = e.estimate(&det, &camera).unwrap();
+            assert!(d.sigma_m.is_some_and(|s| s > 0.0), "{class}: {d:?}");
+        }
+    }
 
     #[test]
     fn features_are_normalised_by_the_intrinsics() {

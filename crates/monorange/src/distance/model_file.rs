@@ -94,6 +94,18 @@ pub fn load(path: &Path) -> Result<StoredModel> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    proptest::proptest! {
+        #[test]
+        fn fuzz_model_files_never_panic_and_errors_name_the_file(text in crate::fuzz::text_like(&[
+            include_str!("../../models/learned-kitti.json").get(..4000).unwrap_or_default(),
+            r#"{"format_version": 1, "kind": "regression", "model": {"name": "fit-inverse", "form": "inverse", "coefficients": [0.5, 1300.0], "focal_px": 721.5, "meters_per_unit": 1.0, "classes": ["car"], "residual_se_m": 2.0}}"#,
+        ])) {
+            if let Err(e) = parse(Path::new("fuzz-model.json"), &text) {
+                proptest::prop_assert!(e.to_string().contains("fuzz-model.json"), "{}", e);
+            }
+        }
+    }
     use crate::distance::regression::RegressionModel;
 
     #[test]

@@ -252,6 +252,20 @@ pub fn fold_of(frame: &str, folds: u32) -> u32 {
 mod tests {
     use super::*;
 
+    proptest::proptest! {
+        #[test]
+        fn fuzz_label_csvs_never_panic_and_errors_name_the_file(text in crate::fuzz::text_like(&[
+            "frame,class,truncated,occluded,alpha,x1,y1,x2,y2,height_m,width_m,length_m,x_m,y_m,z_m,rot_y,fx,fy,cx,cy,image_width,image_height\n000010,Car,0.00,0,-1.56,614.24,181.78,727.31,284.77,1.57,1.73,4.15,1.00,1.75,13.22,-1.62,721.5377,721.5377,609.5593,172.854,1242,375\n",
+            "class,x1,y1,x2,y2,distance_m\ncar,10,10,50,40,12.5\nperson,100,50,120,110,20\n",
+        ])) {
+            let camera = Camera::from_hfov(1280, 720, 60.0).ok();
+            match Dataset::from_reader(Path::new("fuzz-labels.csv"), text.as_bytes(), camera.as_ref()) {
+                Ok(d) => proptest::prop_assert!(d.samples.iter().all(|s| s.distance_m.is_finite())),
+                Err(e) => proptest::prop_assert!(e.to_string().contains("fuzz-labels.csv"), "{}", e),
+            }
+        }
+    }
+
     const KITTI_HEAD: &str = "frame,class,truncated,occluded,alpha,x1,y1,x2,y2,height_m,width_m,length_m,x_m,y_m,z_m,rot_y,fx,fy,cx,cy,image_width,image_height\n";
 
     fn read(text: &str, camera: Option<&Camera>) -> Result<Dataset> {

@@ -269,6 +269,18 @@ pub fn measure_reference_photos(
         }
         image_size = Some(size);
         let bbox = match photo.bbox {
+            Some(b) if b.x1 < 0.0 || b.y1 < 0.0 || b.x2 > size.0 as f32 || b.y2 > size.1 as f32 => {
+                return Err(Error::InvalidArgument(format!(
+                    "{}: the box [{}, {}, {}, {}] reaches outside the {}x{} photo",
+                    photo.path.display(),
+                    b.x1,
+                    b.y1,
+                    b.x2,
+                    b.y2,
+                    size.0,
+                    size.1
+                )))
+            }
             Some(b) => b,
             None => {
                 if detector.is_none() {

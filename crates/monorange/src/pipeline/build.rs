@@ -12,9 +12,10 @@ use crate::describe::prompt::DEFAULT_TEMPLATE;
 use crate::describe::worker::DescribeStage;
 use crate::describe::{VlmClient, VlmConfig};
 use crate::detect::{Detector, YoloDetector};
+use crate::distance::{EstimatorName, EstimatorSpec};
 use crate::error::{Error, Result};
 use crate::settings::{CameraSettings, DescribeSettings, DetectorSettings, OutputSettings, Settings, TrackingSettings};
-use crate::sink::{AnnotatedDir, JsonLines, Sink, VideoEncoder};
+use crate::sink::{AnnotatedDir, JsonLines, Outputs, Sink, Unopened, VideoEncoder};
 use crate::track::{ByteTracker, EgoSpeed, TrackerConfig, TrackingStage, WarningConfig};
 
 const VIDEO_EXTENSIONS: &[&str] = &["mp4", "mkv", "mov", "avi", "webm", "m4v"];
@@ -76,6 +77,13 @@ impl PipelineBuilder {
         let s = &self.settings;
         s.validate()?;
         let camera = camera_model(&s.camera)?;
+        let mount_height_known = matches!(&camera, CameraModel::Calibrated(c) if c.mount_height_m.is_some());
+        if s.distance.estimator == EstimatorSpec::Named(EstimatorName::Ground) && !mount_height_known {
+            return Err(Error::setting(
+                "distance.estimator",
+                "ground needs the camera's height above the road: a camera file with mount_height_m",
+            ));
+        }
         let estimator = s.distance.estimator.build(&s.distance.class_sizes())?;
         let tracking = s
             .tracking
@@ -83,8 +91,10 @@ impl PipelineBuilder {
             .then(|| tracking_stage(&s.tracking, s.detector.conf))
             .transpose()?;
         let describing = describe_stage(&s.describe, &s.tracking)?;
-        let mut sinks = output_sinks(&s.output)?;
-        sinks.extend(self.sinks);
+        let mut outputs = output_sinks(&s.output)?;
+        for sink in self.sinks {
+            outputs.push(sink);
+        }
         let detector = match self.detector {
             Some(d) => d,
             None => {
@@ -103,8 +113,9 @@ impl PipelineBuilder {
                 describing,
             },
             letterboxer,
-            sinks,
+            outputs,
             settings: self.settings,
+            stop: Default::default(),
         })
     }
 }
@@ -180,17 +191,39 @@ fn is_video_path(path: &Path) -> bool {
         .is_some_and(|e| VIDEO_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
 }
 
-fn output_sinks(s: &OutputSettings) -> Result<Vec<Box<dyn Sink + Send>>> {
-    let mut sinks: Vec<Box<dyn Sink + Send>> = Vec::new();
+const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "bmp", "gif", "webp", "tif", "tiff"];
+
+/// The outputs the settings name. One that cannot be opened is reported when the
+/// first frame comes, and the others go on; when none of them can be opened, the run
+/// would write nothing, so that is an error now.
+fn output_sinks(s: &OutputSettings) -> Result<Outputs> {
+    let mut opened: Vec<Result<Box<dyn Sink + Send>>> = Vec::new();
     if let Some(out) = &s.out {
-        if is_video_path(out) {
-            sinks.push(Box::new(VideoEncoder::to_file(out)));
-        } else {
-            sinks.push(Box::new(AnnotatedDir::new(out)?));
+        let ext = out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        if ext.as_deref().is_some_and(|e| IMAGE_EXTENSIONS.contains(&e)) {
+            return Err(Error::Output {
+                path: out.clone(),
+                reason: "an annotated output is a folder (one image or video per input) or a video file such as out.mp4, not an image file".into(),
+            });
         }
+        opened.push(if is_video_path(out) {
+            Ok(Box::new(VideoEncoder::to_file(out)))
+        } else {
+            AnnotatedDir::new(out).map(|d| Box::new(d) as Box<dyn Sink + Send>)
+        });
     }
     if let Some(json) = &s.json {
-        sinks.push(Box::new(JsonLines::create(json)?));
+        opened.push(JsonLines::create(json).map(|j| Box::new(j) as Box<dyn Sink + Send>));
     }
-    Ok(sinks)
+    if !opened.is_empty() && opened.iter().all(|o| o.is_err()) {
+        if let Some(Err(e)) = opened.into_iter().next() {
+            return Err(e);
+        }
+        return Ok(Outputs::default());
+    }
+    let mut outputs = Outputs::default();
+    for o in opened {
+        outputs.push(o.unwrap_or_else(|e| Box::new(Unopened::new(e))));
+    }
+    Ok(outputs)
 }

@@ -8,8 +8,9 @@
 //! The loop has one contract whichever [`Schedule`] lays it on threads: frames come
 //! out in order, each input starts its own time line (tracks and description
 //! intervals restart), an unreadable item or input is reported as an event and
-//! skipped, a detector or sink error ends the run, and the sinks are always finished
-//! before `run` returns, so what was written stays readable.
+//! skipped, an output that fails is reported once and closed while the others go
+//! on, a detector error ends the run, and the outputs are always finished before
+//! `run` returns, so what was written stays readable.
 //!
 //! ```no_run
 //! use monorange::{Input, Pipeline, Settings};
@@ -28,6 +29,8 @@
 mod build;
 mod schedule;
 
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
@@ -43,7 +46,7 @@ use crate::error::{Error, Result};
 use crate::frame::{Detection, Frame, FrameResult, MeasuredObject};
 use crate::latency::{LatencyHistogram, LatencySummary};
 use crate::settings::{Schedule, Settings};
-use crate::sink::Sink;
+use crate::sink::Outputs;
 use crate::source::{FrameSource, Input};
 use crate::track::TrackingStage;
 
@@ -56,6 +59,12 @@ pub enum Event<'a> {
     /// An input that could not be opened, or one item of it that could not be read;
     /// the loop went on.
     SourceError(&'a Error),
+    /// An output failed (it names the input and the output); it is closed for the
+    /// rest of the run and the other outputs go on.
+    OutputError(&'a Error),
+    /// The vision-language model failed on a frame (the frame carries the template
+    /// description and a note instead).
+    ModelError(&'a Error),
     /// An input is done.
     SourceFinished { dropped_frames: u64 },
 }
@@ -102,10 +111,16 @@ pub struct RunStats {
     pub source_errors: u64,
     /// Frames of a live source dropped because the pipeline was busy.
     pub dropped_frames: u64,
+    /// Outputs that failed during the run.
+    pub output_errors: u64,
+    /// Requests to the vision-language model that failed.
+    pub model_errors: u64,
     pub stages: StageLatencies,
     pub wall: Duration,
     /// The nearest object of the whole run.
     pub nearest: Option<Nearest>,
+    /// The run was asked to stop (see [`Pipeline::stop_handle`]) before its inputs ended.
+    pub stopped: bool,
 }
 
 /// An object at the smallest distance seen, and where.
@@ -194,6 +209,17 @@ impl Measure {
         }
         Ok(result)
     }
+
+    /// Reports what went wrong beside the frame: the model's failures.
+    fn report(&mut self, on_event: &mut dyn FnMut(Event), stats: &mut RunStats) {
+        let Some(describing) = self.describing.as_mut() else {
+            return;
+        };
+        for e in describing.take_failures() {
+            stats.model_errors += 1;
+            on_event(Event::ModelError(&e));
+        }
+    }
 }
 
 /// A detector, an estimator, a camera model, optional tracking and descriptions,
@@ -202,7 +228,8 @@ pub struct Pipeline {
     settings: Settings,
     measure: Measure,
     letterboxer: Letterboxer,
-    sinks: Vec<Box<dyn Sink + Send>>,
+    outputs: Outputs,
+    stop: Arc<AtomicBool>,
 }
 
 impl Pipeline {
@@ -216,6 +243,12 @@ impl Pipeline {
     /// The same, with parts of your own (a detector, extra sinks).
     pub fn builder(settings: &Settings) -> PipelineBuilder {
         PipelineBuilder::new(settings)
+    }
+
+    /// A flag that, once set (from a signal handler, another thread), ends the run
+    /// after the frames in flight: the outputs are closed as at the end of the inputs.
+    pub fn stop_handle(&self) -> Arc<AtomicBool> {
+        self.stop.clone()
     }
 
     pub fn settings(&self) -> &Settings {
@@ -284,6 +317,9 @@ impl Pipeline {
         let mut stats = RunStats::default();
         let mut outcome = Ok(());
         for source in sources {
+            if self.stop.load(Ordering::SeqCst) {
+                break;
+            }
             let source = match source {
                 Ok(s) => s,
                 Err(e) => {
@@ -299,23 +335,26 @@ impl Pipeline {
             let dropped_before = stats.dropped_frames;
             let preprocessor = self.measure.detector.preprocessor();
             let run = &self.settings.run;
-            let limit = (run.max_frames > 0).then_some(run.max_frames);
+            let reading = schedule::Reading {
+                source,
+                limit: (run.max_frames > 0).then_some(run.max_frames),
+                stop: &self.stop,
+                taken: 0,
+            };
             outcome = match run.schedule {
                 Schedule::Sequential => schedule::sequential(
                     &mut self.measure,
                     &mut self.letterboxer,
-                    &mut self.sinks,
-                    source,
-                    limit,
+                    &mut self.outputs,
+                    reading,
                     on_event,
                     &mut stats,
                 ),
                 Schedule::Threaded => schedule::threaded(
                     &mut self.measure,
                     preprocessor,
-                    &mut self.sinks,
-                    source,
-                    limit,
+                    &mut self.outputs,
+                    reading,
                     run.queue_depth,
                     on_event,
                     &mut stats,
@@ -328,9 +367,13 @@ impl Pipeline {
                 break;
             }
         }
-        let finished = crate::sink::finish_all(&mut self.sinks);
+        stats.stopped = self.stop.load(Ordering::SeqCst);
+        for e in self.outputs.finish() {
+            stats.output_errors += 1;
+            on_event(Event::OutputError(&e));
+        }
         stats.wall = started.elapsed();
-        outcome.and(finished).map(|_| stats)
+        outcome.map(|_| stats)
     }
 }
 

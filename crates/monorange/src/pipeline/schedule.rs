@@ -18,6 +18,7 @@
 //! source (a camera) never waits: when the queue is full its newest frame is
 //! dropped and counted.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, SyncSender, TrySendError};
 use std::time::Instant;
 
@@ -26,7 +27,7 @@ use crate::detect::{LetterboxTransform, Letterboxer};
 use crate::error::{Error, Result};
 use crate::frame::{Frame, FrameResult, RgbImage};
 use crate::latency::LatencyHistogram;
-use crate::sink::Sink;
+use crate::sink::Outputs;
 use crate::source::FrameSource;
 
 /// One item of a source: a frame, or why it could not be read.
@@ -35,40 +36,49 @@ enum Item<T> {
     SourceError(Error),
 }
 
-/// The next item, or `None` at the end of the source or past `limit` items.
-fn next_item(source: &mut dyn FrameSource, taken: &mut u64, limit: Option<u64>) -> Option<Item<Frame>> {
-    if limit.is_some_and(|l| *taken >= l) {
-        return None;
-    }
-    *taken += 1;
-    match source.next_frame() {
-        Ok(Some(frame)) => Some(Item::Ready(frame)),
-        Ok(None) => None,
-        Err(e) => Some(Item::SourceError(e)),
+/// A source as the loop reads it: at most `limit` items, and none once the run has
+/// been asked to stop.
+pub(super) struct Reading<'a> {
+    pub source: Box<dyn FrameSource + Send>,
+    pub limit: Option<u64>,
+    pub stop: &'a AtomicBool,
+    pub taken: u64,
+}
+
+impl Reading<'_> {
+    /// The next item, or `None` at the end.
+    fn next_item(&mut self) -> Option<Item<Frame>> {
+        if self.limit.is_some_and(|l| self.taken >= l) || self.stop.load(Ordering::SeqCst) {
+            return None;
+        }
+        self.taken += 1;
+        match self.source.next_frame() {
+            Ok(Some(frame)) => Some(Item::Ready(frame)),
+            Ok(None) => None,
+            Err(e) => Some(Item::SourceError(e)),
+        }
     }
 }
 
-fn write_all(sinks: &mut [Box<dyn Sink + Send>], frame: &Frame, result: &FrameResult) -> Result<()> {
-    for sink in sinks.iter_mut() {
-        sink.write(frame, result)?;
+fn report_outputs(failed: Vec<Error>, on_event: &mut dyn FnMut(Event), stats: &mut RunStats) {
+    for e in failed {
+        stats.output_errors += 1;
+        on_event(Event::OutputError(&e));
     }
-    Ok(())
 }
 
 /// Every stage in turn on the calling thread.
 pub(super) fn sequential(
     measure: &mut Measure,
     letterboxer: &mut Letterboxer,
-    sinks: &mut [Box<dyn Sink + Send>],
-    mut source: Box<dyn FrameSource + Send>,
-    limit: Option<u64>,
+    outputs: &mut Outputs,
+    mut reading: Reading,
     on_event: &mut dyn FnMut(Event),
     stats: &mut RunStats,
 ) -> Result<()> {
-    let mut taken = 0;
     loop {
         let t0 = Instant::now();
-        let Some(item) = next_item(source.as_mut(), &mut taken, limit) else {
+        let Some(item) = reading.next_item() else {
             return Ok(());
         };
         stats.stages.decode.record(t0.elapsed());
@@ -91,15 +101,17 @@ pub(super) fn sequential(
         };
         stats.stages.preprocess.record(t0.elapsed());
         let result = measure.measure(&frame, &letterboxer.tensor, &transform, &mut stats.stages)?;
+        measure.report(on_event, stats);
         stats.count(&frame, &result);
         on_event(Event::Frame {
             frame: &frame,
             result: &result,
         });
         let t0 = Instant::now();
-        write_all(sinks, &frame, &result)?;
+        let failed = outputs.write(&frame, &result);
         stats.stages.sinks.record(t0.elapsed());
-        source.recycle(frame.image);
+        report_outputs(failed, on_event, stats);
+        reading.source.recycle(frame.image);
     }
 }
 
@@ -110,13 +122,11 @@ struct Prepared {
 }
 
 /// Decode, pre-processing, measuring (on the calling thread) and the sinks overlap.
-#[allow(clippy::too_many_arguments)]
 pub(super) fn threaded(
     measure: &mut Measure,
     preprocessor: Letterboxer,
-    sinks: &mut Vec<Box<dyn Sink + Send>>,
-    source: Box<dyn FrameSource + Send>,
-    limit: Option<u64>,
+    outputs: &mut Outputs,
+    reading: Reading,
     depth: usize,
     on_event: &mut dyn FnMut(Event),
     stats: &mut RunStats,
@@ -128,26 +138,37 @@ pub(super) fn threaded(
     // Buffer pools: enough buffers for every slot in flight, never more.
     let (free_inputs_tx, free_inputs_rx) = mpsc::sync_channel::<Vec<f32>>(2 * depth + 2);
     let (free_images_tx, free_images_rx) = mpsc::sync_channel::<RgbImage>(3 * depth + 3);
-    let mut owned_sinks = std::mem::take(sinks);
+    // Output failures come back to the measuring thread, which reports events.
+    let (failed_tx, failed_rx) = mpsc::channel::<Error>();
+    let mut owned = std::mem::take(outputs);
 
     std::thread::scope(|scope| {
-        let decode = scope.spawn(move || decode_stage(source, limit, decoded_tx, free_images_rx));
+        let decode = scope.spawn(move || decode_stage(reading, decoded_tx, free_images_rx));
         let prepare = scope.spawn(move || prepare_stage(preprocessor, decoded_rx, prepared_tx, free_inputs_rx));
         let sink_stage = scope.spawn(move || {
-            let outcome = sink_stage(&mut owned_sinks, measured_rx, free_images_tx);
-            (owned_sinks, outcome)
+            let times = sink_stage(&mut owned, measured_rx, free_images_tx, failed_tx);
+            (owned, times)
         });
-        let measured = measure_stage(measure, prepared_rx, measured_tx, free_inputs_tx, on_event, stats);
+        let measured = measure_stage(
+            measure,
+            prepared_rx,
+            measured_tx,
+            free_inputs_tx,
+            &failed_rx,
+            on_event,
+            stats,
+        );
         let joined = |name: &str| Error::InvalidArgument(format!("the {name} stage panicked"));
         let (dropped, decode_times) = decode.join().map_err(|_| joined("decode"))?;
         let prepare_times = prepare.join().map_err(|_| joined("pre-process"))?;
-        let (returned_sinks, (sink_times, sink_outcome)) = sink_stage.join().map_err(|_| joined("sink"))?;
-        *sinks = returned_sinks;
+        let (returned, sink_times) = sink_stage.join().map_err(|_| joined("sink"))?;
+        *outputs = returned;
+        report_outputs(failed_rx.try_iter().collect(), on_event, stats);
         stats.dropped_frames += dropped;
         stats.stages.decode.merge(&decode_times);
         stats.stages.preprocess.merge(&prepare_times);
         stats.stages.sinks.merge(&sink_times);
-        measured.and(sink_outcome)
+        measured
     })
 }
 
@@ -156,10 +177,12 @@ fn measure_stage(
     prepared: Receiver<Item<Prepared>>,
     measured: SyncSender<(Frame, FrameResult)>,
     free_inputs: SyncSender<Vec<f32>>,
+    output_failures: &Receiver<Error>,
     on_event: &mut dyn FnMut(Event),
     stats: &mut RunStats,
 ) -> Result<()> {
     for item in prepared {
+        report_outputs(output_failures.try_iter().collect(), on_event, stats);
         let p = match item {
             Item::Ready(p) => p,
             Item::SourceError(e) => {
@@ -169,6 +192,7 @@ fn measure_stage(
             }
         };
         let result = measure.measure(&p.frame, &p.input, &p.transform, &mut stats.stages)?;
+        measure.report(on_event, stats);
         // The pool is sized for every buffer in flight; a full pool just frees it.
         let _ = free_inputs.try_send(p.input);
         stats.count(&p.frame, &result);
@@ -177,7 +201,6 @@ fn measure_stage(
             result: &result,
         });
         if measured.send((p.frame, result)).is_err() {
-            // The sink stage stopped on an error; it reports it.
             break;
         }
     }
@@ -185,21 +208,19 @@ fn measure_stage(
 }
 
 fn decode_stage(
-    mut source: Box<dyn FrameSource + Send>,
-    limit: Option<u64>,
+    mut reading: Reading,
     out: SyncSender<Item<Frame>>,
     free_images: Receiver<RgbImage>,
 ) -> (u64, LatencyHistogram) {
     let mut times = LatencyHistogram::default();
     let mut dropped = 0;
-    let mut taken = 0;
-    let live = source.is_live();
+    let live = reading.source.is_live();
     loop {
         while let Ok(image) = free_images.try_recv() {
-            source.recycle(image);
+            reading.source.recycle(image);
         }
         let t0 = Instant::now();
-        let Some(item) = next_item(source.as_mut(), &mut taken, limit) else {
+        let Some(item) = reading.next_item() else {
             break;
         };
         times.record(t0.elapsed());
@@ -253,18 +274,19 @@ fn prepare_stage(
 }
 
 fn sink_stage(
-    sinks: &mut [Box<dyn Sink + Send>],
+    outputs: &mut Outputs,
     measured: Receiver<(Frame, FrameResult)>,
     free_images: SyncSender<RgbImage>,
-) -> (LatencyHistogram, Result<()>) {
+    failures: mpsc::Sender<Error>,
+) -> LatencyHistogram {
     let mut times = LatencyHistogram::default();
     for (frame, result) in measured {
         let t0 = Instant::now();
-        if let Err(e) = write_all(sinks, &frame, &result) {
-            return (times, Err(e));
+        for e in outputs.write(&frame, &result) {
+            let _ = failures.send(e);
         }
         times.record(t0.elapsed());
         let _ = free_images.try_send(frame.image);
     }
-    (times, Ok(()))
+    times
 }

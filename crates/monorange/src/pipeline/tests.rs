@@ -5,6 +5,7 @@ use std::sync::{Arc, Condvar, Mutex};
 use super::*;
 use crate::frame::{RgbImage, SourceKind};
 use crate::geometry::BBox;
+use crate::sink::Sink;
 
 /// Frames whose first pixel's red value is the frame index (mod 256); item 3 of a
 /// recorded source is damaged. A live source also counts the frames it produced.
@@ -176,6 +177,7 @@ fn every_frame_comes_out_once_in_order_and_damaged_items_are_reported() {
                 Event::SourceError(_) => events.push(-1),
                 Event::SourceStarted { .. } => events.push(-2),
                 Event::SourceFinished { .. } => events.push(-3),
+                Event::OutputError(_) | Event::ModelError(_) => events.push(-4),
             })
             .unwrap();
         let mut expected: Vec<u64> = (0..300).filter(|&i| i != 3).collect();
@@ -212,12 +214,25 @@ fn a_live_source_drops_frames_instead_of_falling_behind() {
 }
 
 #[test]
-fn a_sink_error_stops_the_run_is_returned_and_the_sinks_are_still_finished() {
+fn a_failing_output_is_reported_once_closed_and_the_run_goes_on() {
     for schedule in BOTH {
         let mut h = harness(schedule, None, Some(50));
-        let (source, _) = numbered(10_000, false);
-        let err = h.pipeline.run_sources([Ok(source)], &mut |_| {}).unwrap_err();
-        assert!(err.to_string().contains("disk full"), "{err}");
+        let (source, _) = numbered(200, false);
+        let mut reported = Vec::new();
+        let stats = h
+            .pipeline
+            .run_sources([Ok(source)], &mut |e| {
+                if let Event::OutputError(e) = e {
+                    reported.push(e.to_string());
+                }
+            })
+            .unwrap();
+        assert_eq!(reported.len(), 1, "{schedule}: {reported:?}");
+        assert!(
+            reported[0].contains("numbered") && reported[0].contains("disk full"),
+            "{reported:?}"
+        );
+        assert_eq!((stats.frames, stats.output_errors), (199, 1), "{schedule}");
         assert_eq!(h.seen.lock().unwrap().last(), Some(&49));
         assert_eq!(*h.finished.lock().unwrap(), 1);
     }

@@ -9,6 +9,14 @@ use super::{draw_frame, FrameResult, Sink};
 use crate::error::{Error, Result};
 use crate::source::{Frame, RgbImage, SourceKind};
 
+/// ffmpeg in a process group of its own, so that a Ctrl-C at the terminal reaches
+/// only monorange, which then finishes the frame, closes the outputs and ends ffmpeg.
+fn own_group(mut cmd: Command) -> Command {
+    use std::os::unix::process::CommandExt;
+    cmd.process_group(0);
+    cmd
+}
+
 /// Frame rate of a video made from still images.
 pub const IMAGE_SEQUENCE_FPS: f64 = 10.0;
 
@@ -84,7 +92,7 @@ impl VideoEncoder {
             std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
         }
         let (w, h) = (frame.width(), frame.height());
-        let mut cmd = Command::new("ffmpeg");
+        let mut cmd = own_group(Command::new("ffmpeg"));
         cmd.args(["-nostdin", "-hide_banner", "-v", "error", "-y"])
             .args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-s", &format!("{w}x{h}")])
             .args(["-r", &format!("{fps}"), "-i", "-"]);
@@ -126,14 +134,38 @@ impl VideoEncoder {
         }
         let status = enc.child.wait().map_err(|e| Error::io(&enc.path, e))?;
         if !status.success() {
+            // ffmpeg names the file too; once is enough.
+            let path_text = enc.path.to_string_lossy().to_string();
+            let said = stderr
+                .lines()
+                .map(|l| l.trim().trim_start_matches(&*path_text).trim_start_matches(':').trim())
+                .collect::<Vec<_>>()
+                .join("\n")
+                .replace(&*path_text, "the file");
             return Err(Error::Output {
                 path: enc.path,
-                reason: format!("ffmpeg could not encode the video: {}", stderr.trim()),
+                reason: format!(
+                    "ffmpeg could not encode the video: {}",
+                    super::super::backend::one_line(&said)
+                ),
             });
         }
         self.written.push(enc.path);
         Ok(())
     }
+}
+
+/// Scales `src` to fit inside `dst`, keeping its aspect ratio, centred on black.
+fn letterbox_into(src: &RgbImage, dst: &mut RgbImage) {
+    let scale = (dst.width() as f64 / src.width() as f64).min(dst.height() as f64 / src.height() as f64);
+    let w = ((src.width() as f64 * scale).round() as u32).clamp(1, dst.width());
+    let h = ((src.height() as f64 * scale).round() as u32).clamp(1, dst.height());
+    let scaled = image::imageops::resize(src, w, h, image::imageops::FilterType::Triangle);
+    for p in dst.pixels_mut() {
+        *p = image::Rgb([0, 0, 0]);
+    }
+    let (x0, y0) = ((dst.width() - w) / 2, (dst.height() - h) / 2);
+    image::imageops::replace(dst, &scaled, i64::from(x0), i64::from(y0));
 }
 
 impl Sink for VideoEncoder {
@@ -153,21 +185,16 @@ impl Sink for VideoEncoder {
         let Some(enc) = self.current.as_mut() else {
             return Ok(());
         };
-        if (frame.width(), frame.height()) != (enc.width, enc.height) {
-            return Err(Error::Output {
-                path: enc.path.clone(),
-                reason: format!(
-                    "frame {} is {}x{} but the video is {}x{}",
-                    frame.index,
-                    frame.width(),
-                    frame.height(),
-                    enc.width,
-                    enc.height
-                ),
-            });
+        if (frame.width(), frame.height()) == (enc.width, enc.height) {
+            enc.scratch.copy_from_slice(frame.image.as_raw());
+            draw_frame(&mut enc.scratch, result);
+        } else {
+            // A frame of another size (another input into the same file): drawn at
+            // its own size, then letterboxed into the video's.
+            let mut drawn = frame.image.clone();
+            draw_frame(&mut drawn, result);
+            letterbox_into(&drawn, &mut enc.scratch);
         }
-        enc.scratch.copy_from_slice(frame.image.as_raw());
-        draw_frame(&mut enc.scratch, result);
         let path = enc.path.clone();
         let write = enc
             .stdin
@@ -176,11 +203,11 @@ impl Sink for VideoEncoder {
             .unwrap_or(Ok(()));
         if let Err(e) = write {
             // ffmpeg died; its own message says why.
-            let reason = match self.close_current() {
-                Err(inner) => inner.to_string(),
-                Ok(()) => e.to_string(),
-            };
-            return Err(Error::Output { path, reason });
+            self.close_current()?;
+            return Err(Error::Output {
+                path,
+                reason: e.to_string(),
+            });
         }
         Ok(())
     }

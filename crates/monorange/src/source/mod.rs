@@ -40,7 +40,7 @@ pub trait FrameSource {
     }
 }
 
-const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "bmp"];
+const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "bmp", "webp", "tif", "tiff"];
 
 fn is_image_path(path: &Path) -> bool {
     path.extension()
@@ -66,10 +66,16 @@ pub enum Input {
 
 impl Input {
     /// Classifies a path: a directory of images, an image file, a camera device or
-    /// (anything else that exists) a video for ffmpeg.
+    /// (any other regular file) a video for ffmpeg.
     pub fn from_path(path: &Path) -> Result<Input> {
+        Input::scan(path).map(|(input, _)| input)
+    }
+
+    /// Like [`Input::from_path`], with the entries of a directory that are not
+    /// images (videos, subfolders, other files), which are left out.
+    pub fn scan(path: &Path) -> Result<(Input, Vec<PathBuf>)> {
         if is_camera_device(path) {
-            return Ok(Input::Camera(path.to_path_buf()));
+            return Ok((Input::Camera(path.to_path_buf()), Vec::new()));
         }
         let meta = std::fs::metadata(path).map_err(|e| match e.kind() {
             std::io::ErrorKind::NotFound => Error::NotFound {
@@ -78,23 +84,40 @@ impl Input {
             _ => Error::io(path, e),
         })?;
         if meta.is_dir() {
-            let mut files: Vec<PathBuf> = std::fs::read_dir(path)
-                .map_err(|e| Error::io(path, e))?
-                .filter_map(|entry| entry.ok().map(|e| e.path()))
-                .filter(|p| p.is_file() && is_image_path(p))
-                .collect();
+            let mut files = Vec::new();
+            let mut skipped = Vec::new();
+            for entry in std::fs::read_dir(path).map_err(|e| Error::io(path, e))? {
+                let Ok(p) = entry.map(|e| e.path()) else { continue };
+                if p.is_file() && is_image_path(&p) {
+                    files.push(p);
+                } else {
+                    skipped.push(p);
+                }
+            }
             if files.is_empty() {
                 return Err(Error::EmptyDirectory {
                     path: path.to_path_buf(),
                 });
             }
             files.sort();
-            Ok(Input::Images(files))
-        } else if is_image_path(path) {
-            Ok(Input::Images(vec![path.to_path_buf()]))
-        } else {
-            Ok(Input::Video(path.to_path_buf()))
+            skipped.sort();
+            return Ok((Input::Images(files), skipped));
         }
+        if !meta.is_file() {
+            // A named pipe, socket or device would be waited on for ever.
+            return Err(Error::Video {
+                path: path.to_path_buf(),
+                reason:
+                    "not a regular file, a folder or a camera (/dev/videoN); to read a stream, save it to a file first"
+                        .into(),
+            });
+        }
+        let input = if is_image_path(path) {
+            Input::Images(vec![path.to_path_buf()])
+        } else {
+            Input::Video(path.to_path_buf())
+        };
+        Ok((input, Vec::new()))
     }
 
     /// Opens a video as if it were a camera: frames paced at their timestamps, and

@@ -12,6 +12,14 @@ use std::thread::JoinHandle;
 use super::{Frame, FrameSource, RgbImage, SourceKind};
 use crate::error::{Error, Result};
 
+/// ffmpeg in a process group of its own, so that a Ctrl-C at the terminal reaches
+/// only monorange, which then finishes the frame, closes the outputs and ends ffmpeg.
+fn own_group(mut cmd: Command) -> Command {
+    use std::os::unix::process::CommandExt;
+    cmd.process_group(0);
+    cmd
+}
+
 const FFMPEG_HINT: &str = "install ffmpeg (scripts/setup does it with apt-get)";
 
 /// Stream facts from ffprobe.
@@ -26,7 +34,7 @@ pub struct VideoInfo {
 
 /// Reads width, height, frame rate and frame count of the first video stream.
 pub fn probe_video(path: &Path) -> Result<VideoInfo> {
-    let out = Command::new("ffprobe")
+    let out = own_group(Command::new("ffprobe"))
         .args(["-v", "error", "-select_streams", "v:0", "-show_entries"])
         .arg("stream=width,height,avg_frame_rate,r_frame_rate,nb_frames")
         .args(["-of", "default=noprint_wrappers=1"])
@@ -114,7 +122,7 @@ impl VideoSource {
     }
 
     fn spawn(path: &Path, info: VideoInfo, input_args: &[&str]) -> Result<VideoSource> {
-        let mut child = Command::new("ffmpeg")
+        let mut child = own_group(Command::new("ffmpeg"))
             .args(["-nostdin", "-hide_banner", "-v", "error"])
             .args(input_args)
             .arg("-i")
@@ -255,6 +263,39 @@ impl Drop for VideoSource {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Each case runs ffprobe and ffmpeg, so CI takes a few; `scripts/fuzz` sets
+    /// PROPTEST_CASES for the long run.
+    fn video_cases() -> u32 {
+        std::env::var("PROPTEST_CASES")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(24)
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(video_cases()))]
+        #[test]
+        fn fuzz_video_headers_never_panic_or_hang_and_errors_name_the_file(
+            bytes in crate::fuzz::bytes_like(&[include_bytes!("testdata/tiny.mp4")])
+        ) {
+            let dir = tempfile::tempdir().unwrap();
+            let path = dir.path().join("fuzz.mp4");
+            std::fs::write(&path, &bytes).unwrap();
+            match VideoSource::open(&path) {
+                Err(e) => proptest::prop_assert!(e.to_string().contains("fuzz.mp4"), "{}", e),
+                Ok(mut source) => {
+                    for _ in 0..64 {
+                        match source.next_frame() {
+                            Ok(Some(f)) => proptest::prop_assert!(f.width() > 0),
+                            Ok(None) => break,
+                            Err(e) => proptest::prop_assert!(e.to_string().contains("fuzz.mp4"), "{}", e),
+                        }
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn parses_rates() {

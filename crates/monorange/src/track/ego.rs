@@ -31,17 +31,25 @@ impl EgoSpeed {
 
     /// Reads a CSV with a `ts_ms` column and a `speed_mps` or `speed_kmh` column.
     pub fn from_csv(path: &Path) -> Result<EgoSpeed> {
+        let file = std::fs::File::open(path).map_err(|e| match e.kind() {
+            std::io::ErrorKind::NotFound => Error::NotFound {
+                path: path.to_path_buf(),
+            },
+            _ => Error::io(path, e),
+        })?;
+        Self::from_reader(path, file)
+    }
+
+    /// Parses a speed CSV from `file`; `path` names it in errors.
+    pub fn from_reader(path: &Path, file: impl std::io::Read) -> Result<EgoSpeed> {
         let bad = |line: usize, column: &str, reason: String| Error::Dataset {
             path: path.to_path_buf(),
             line,
             column: column.into(),
             reason,
         };
-        let mut reader = csv::ReaderBuilder::new()
-            .trim(csv::Trim::All)
-            .from_path(path)
-            .map_err(|e| bad(1, "", e.to_string()))?;
-        let headers = reader.headers().map_err(|e| bad(1, "", e.to_string()))?.clone();
+        let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(file);
+        let headers = reader.headers().map_err(|e| bad(1, "header", e.to_string()))?.clone();
         let col = |n: &str| headers.iter().position(|h| h == n);
         let ts = col("ts_ms").ok_or_else(|| bad(1, "ts_ms", "missing column 'ts_ms'".into()))?;
         let (speed, unit, name) = match (col("speed_mps"), col("speed_kmh")) {
@@ -58,7 +66,7 @@ impl EgoSpeed {
         let mut series = Vec::new();
         for (i, record) in reader.records().enumerate() {
             let line = i + 2;
-            let record = record.map_err(|e| bad(line, "", e.to_string()))?;
+            let record = record.map_err(|e| bad(line, "any", e.to_string()))?;
             let num = |c: usize, n: &str| -> Result<f64> {
                 let cell = record.get(c).unwrap_or("");
                 cell.parse::<f64>()
@@ -79,6 +87,18 @@ impl EgoSpeed {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    proptest::proptest! {
+        #[test]
+        fn fuzz_speed_csvs_never_panic_and_errors_name_the_file(text in crate::fuzz::text_like(&[
+            "ts_ms,speed_mps\n0,10\n40,10.5\n80,11\n",
+            "ts_ms,speed_kmh\n0,50\n1000,52\n",
+        ])) {
+            if let Err(e) = EgoSpeed::from_reader(Path::new("fuzz-speed.csv"), text.as_bytes()) {
+                proptest::prop_assert!(e.to_string().contains("fuzz-speed.csv"), "{}", e);
+            }
+        }
+    }
 
     #[test]
     fn series_takes_the_latest_sample_and_csv_errors_name_the_cell() {
