@@ -32,6 +32,8 @@ enum Command {
     Calibrate(commands::calibrate::CalibrateArgs),
     /// Fit a distance model (regression forms with full statistics, or the learned form).
     Fit(commands::fit::FitArgs),
+    /// Serve the HTTP API and the live dashboard.
+    Serve(Box<commands::serve::ServeArgs>),
 }
 
 fn main() -> std::process::ExitCode {
@@ -43,6 +45,7 @@ fn main() -> std::process::ExitCode {
         Command::Fit(args) => commands::fit::fit(args),
         Command::Calibrate(args) => commands::calibrate::calibrate(args),
         Command::Bench(args) => commands::bench::bench(args),
+        Command::Serve(args) => commands::serve::serve_command(*args),
     };
     match outcome {
         Ok(code) => code,

@@ -4,6 +4,7 @@ pub mod describe;
 pub mod eval;
 pub mod fit;
 pub mod run;
+pub mod serve;
 
 use std::path::Path;
 

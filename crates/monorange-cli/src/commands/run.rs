@@ -24,6 +24,23 @@ pub struct RunArgs {
     #[arg(long)]
     pub json: Option<PathBuf>,
     #[command(flatten)]
+    pub pipeline: PipelineArgs,
+    /// Play video files in real time, like a camera: frames the pipeline cannot keep up
+    /// with are dropped and counted (how the live path is tested without a camera).
+    #[arg(long)]
+    pub realtime: bool,
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// No progress bar and no summary.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// What every command that runs the pipeline takes: the detector, the distances,
+/// tracking and descriptions.
+#[derive(Args, Debug, Clone, Default)]
+pub struct PipelineArgs {
+    #[command(flatten)]
     pub detector: DetectorArgs,
     #[command(flatten)]
     pub measure: MeasureArgs,
@@ -45,15 +62,6 @@ pub struct RunArgs {
     pub describe_every: Option<f64>,
     #[command(flatten)]
     pub vlm: VlmArgs,
-    /// Play video files in real time, like a camera: frames the pipeline cannot keep up
-    /// with are dropped and counted (how the live path is tested without a camera).
-    #[arg(long)]
-    pub realtime: bool,
-    #[command(flatten)]
-    pub config: ConfigArgs,
-    /// No progress bar and no summary.
-    #[arg(long, short)]
-    pub quiet: bool,
 }
 
 /// Tracking, time to collision and warnings.
@@ -117,8 +125,8 @@ impl TrackingArgs {
     }
 }
 
-impl RunArgs {
-    fn apply(&self, s: &mut Settings, f: &mut Flags) -> anyhow::Result<()> {
+impl PipelineArgs {
+    pub fn apply(&self, s: &mut Settings, f: &mut Flags) -> anyhow::Result<()> {
         self.detector.apply(s, f)?;
         self.measure.apply(s, f)?;
         f.set(&mut s.detector.iou, "detector.iou", "iou", &self.iou);
@@ -145,7 +153,13 @@ impl RunArgs {
             "describe-every",
             &self.describe_every,
         );
-        self.vlm.apply(s, f)?;
+        self.vlm.apply(s, f)
+    }
+}
+
+impl RunArgs {
+    fn apply(&self, s: &mut Settings, f: &mut Flags) -> anyhow::Result<()> {
+        self.pipeline.apply(s, f)?;
         s.run.realtime |= self.realtime;
         if let Some(out) = &self.out {
             s.output.out = Some(out.clone());

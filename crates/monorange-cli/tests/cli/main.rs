@@ -9,4 +9,5 @@ mod describe;
 mod distance;
 mod perf;
 mod run;
+mod serve;
 mod track;

@@ -120,7 +120,8 @@ impl PipelineBuilder {
     }
 }
 
-fn camera_model(s: &CameraSettings) -> Result<CameraModel> {
+/// The camera the settings name: a file, or a field of view.
+pub fn camera_model(s: &CameraSettings) -> Result<CameraModel> {
     Ok(match &s.file {
         Some(path) => CameraModel::Calibrated(Camera::from_file(path)?),
         None => {

@@ -35,7 +35,7 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-pub use build::{load_detector, prompt_template, vlm_client, PipelineBuilder};
+pub use build::{camera_model, load_detector, prompt_template, vlm_client, PipelineBuilder};
 
 use crate::camera::{Camera, CameraModel};
 use crate::describe::worker::DescribeStage;
@@ -253,6 +253,12 @@ impl Pipeline {
 
     pub fn settings(&self) -> &Settings {
         &self.settings
+    }
+
+    /// Uses another camera from now on (for a request that names its own); the
+    /// camera it replaces comes back.
+    pub fn set_camera(&mut self, camera: CameraModel) -> CameraModel {
+        std::mem::replace(&mut self.measure.camera, camera)
     }
 
     /// The camera for a frame of this size.

@@ -2,7 +2,7 @@
 
 use image::Rgb;
 
-use super::font::{draw_text, text_width, GLYPH_PX};
+use super::font::{draw_text, line_height, text_width};
 use super::{FrameResult, MeasuredObject};
 use crate::frame::RgbImage;
 
@@ -37,6 +37,33 @@ pub fn label_text(object: &MeasuredObject) -> String {
     text
 }
 
+/// Shorter labels for crowded scenes, longest first; the distance stays in all of
+/// them (it is what the label is for).
+fn label_variants(object: &MeasuredObject) -> Vec<String> {
+    let full = label_text(object);
+    let distance = object.distance.as_ref().map(|d| format!("{:.1} m", d.meters));
+    let ttc = object
+        .track
+        .as_ref()
+        .and_then(|t| t.ttc_s)
+        .map(|ttc| format!(" TTC {ttc:.0}s"))
+        .unwrap_or_default();
+    let mut out = vec![full];
+    if let Some(d) = distance {
+        let id = object
+            .track
+            .as_ref()
+            .map(|t| format!("#{} ", t.id.0))
+            .unwrap_or_default();
+        for short in [format!("{id}{d}{ttc}"), d] {
+            if !out.contains(&short) {
+                out.push(short);
+            }
+        }
+    }
+    out
+}
+
 /// Objects in our path are outlined in this colour, and warnings written in it.
 const IN_PATH_COLOR: Rgb<u8> = Rgb([255, 0, 0]);
 
@@ -49,9 +76,9 @@ fn fill_rect(image: &mut RgbImage, x1: i64, y1: i64, x2: i64, y2: i64, color: Rg
     }
 }
 
-/// Text scale for a frame: 16 px glyphs up to 720 rows, 24 px at 1080.
-fn text_scale(height: u32) -> u32 {
-    (height / 360).max(2)
+/// Text height for a frame: 14 px on KITTI's 375 rows, 20 px at 720, 30 px at 1080.
+fn text_px(height: u32) -> f32 {
+    (height as f32 / 36.0).max(14.0)
 }
 
 /// A label's rectangle, for keeping labels apart.
@@ -69,36 +96,73 @@ impl Rect {
     }
 }
 
-/// Where a label goes: above its box, else stacked higher, else just inside the
-/// box's top edge, choosing the first place that hides no earlier label.
-fn place_label(placed: &[Rect], box_x1: i64, box_y1: i64, tw: i64, th: i64, image_w: i64) -> Rect {
-    let x1 = box_x1.min(image_w - tw).max(0);
-    let at = |y: i64| Rect {
-        x1,
-        y1: y,
-        x2: x1 + tw,
-        y2: y + th,
-    };
-    let candidates = (1..=3)
-        .map(|k| box_y1 - k * th)
-        .filter(|y| *y >= 0)
-        .chain([box_y1, box_y1 + th]);
-    let mut first = None;
-    for y in candidates {
-        let r = at(y);
-        if !placed.iter().any(|p| p.overlaps(&r)) {
-            return r;
+/// The places a label may take for a box, best first: just above it, stacked
+/// higher, just inside its top edge, below it, each also slid left or right.
+fn candidate_places(b: (i64, i64, i64, i64), tw: i64, th: i64, image_w: i64, image_h: i64) -> Vec<Rect> {
+    let (x1, y1, x2, y2) = b;
+    let xs = [x1, x2 - tw, x1 - tw / 2, x1 + tw / 2];
+    let ys = [y1 - th, y1 - 2 * th, y1 - 3 * th, y1, y1 + th, y2, y2 - th];
+    let mut out = Vec::new();
+    for y in ys {
+        for x in xs {
+            let x = x.min(image_w - tw).max(0);
+            let y = y.min(image_h - th).max(0);
+            let r = Rect {
+                x1: x,
+                y1: y,
+                x2: x + tw,
+                y2: y + th,
+            };
+            out.push(r);
         }
-        first.get_or_insert(r);
     }
-    first.unwrap_or_else(|| at(box_y1.max(0)))
+    out
+}
+
+/// Where each label goes and what it says, in the order given (the nearest objects
+/// first get the best places): the longest text that fits somewhere free; failing
+/// that, the shortest at its best place (only scenes of dozens of objects get there).
+fn layout_labels(
+    objects: Vec<&MeasuredObject>,
+    width: u32,
+    height: u32,
+    px: f32,
+) -> Vec<(&MeasuredObject, Rect, String)> {
+    let pad = (px / 6.0).round() as i64;
+    let th = line_height(px).ceil() as i64 + 2 * pad;
+    let (w, h) = (width as i64, height as i64);
+    let mut out: Vec<(&MeasuredObject, Rect, String)> = Vec::new();
+    for object in objects {
+        let b = &object.detection.bbox;
+        let bounds = (b.x1 as i64, b.y1 as i64, b.x2 as i64, b.y2 as i64);
+        let sized: Vec<(String, i64)> = label_variants(object)
+            .into_iter()
+            .map(|t| {
+                let tw = text_width(&t, px).ceil() as i64 + 2 * pad;
+                (t, tw)
+            })
+            .collect();
+        let free = sized.iter().find_map(|(text, tw)| {
+            candidate_places(bounds, *tw, th, w, h)
+                .into_iter()
+                .find(|r| !out.iter().any(|(_, p, _)| p.overlaps(r)))
+                .map(|r| (text.clone(), r))
+        });
+        let (text, r) = free.unwrap_or_else(|| {
+            let (text, tw) = sized.last().cloned().unwrap_or_default();
+            (text, candidate_places(bounds, tw, th, w, h)[0])
+        });
+        out.push((object, r, text));
+    }
+    out
 }
 
 /// Draws every object of `result` onto `image`.
 pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
-    let scale = text_scale(image.height());
+    let px = text_px(image.height());
     let thickness = (image.height() as i64 / 250).max(2);
-    let pad = scale as i64;
+    let pad = (px / 6.0).round() as i64;
+    let th = line_height(px).ceil() as i64 + 2 * pad;
     for object in &result.objects {
         let b = &object.detection.bbox;
         let color = class_color(&object.detection.class_name);
@@ -122,20 +186,18 @@ pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
         let d = |o: &MeasuredObject| o.distance.as_ref().map_or(f64::INFINITY, |d| d.meters);
         d(a).total_cmp(&d(b))
     });
-    let mut placed: Vec<Rect> = Vec::new();
-    for object in order {
-        let b = &object.detection.bbox;
-        let color = class_color(&object.detection.class_name);
-        let text = label_text(object);
-        let tw = text_width(&text, scale) as i64 + 2 * pad;
-        let th = (GLYPH_PX * scale) as i64 + 2 * pad;
-        let r = place_label(&placed, b.x1 as i64, b.y1 as i64, tw, th, image.width() as i64);
-        fill_rect(image, r.x1, r.y1, r.x2, r.y2, color);
-        draw_text(image, r.x1 + pad, r.y1 + pad, &text, scale, Rgb([0, 0, 0]));
-        placed.push(r);
+    for (object, r, text) in layout_labels(order, image.width(), image.height(), px) {
+        fill_rect(image, r.x1, r.y1, r.x2, r.y2, class_color(&object.detection.class_name));
+        draw_text(
+            image,
+            (r.x1 + pad) as f32,
+            (r.y1 + pad) as f32,
+            &text,
+            px,
+            Rgb([0, 0, 0]),
+        );
     }
     // Warnings as a banner across the top, over everything else.
-    let th = (GLYPH_PX * scale) as i64 + 2 * pad;
     for (k, w) in result.warnings.iter().enumerate() {
         let text = w.message.to_uppercase();
         let y = k as i64 * th;
@@ -143,11 +205,11 @@ pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
             image,
             0,
             y,
-            text_width(&text, scale) as i64 + 2 * pad,
+            text_width(&text, px).ceil() as i64 + 2 * pad,
             y + th,
             IN_PATH_COLOR,
         );
-        draw_text(image, pad, y + pad, &text, scale, Rgb([255, 255, 255]));
+        draw_text(image, pad as f32, (y + pad) as f32, &text, px, Rgb([255, 255, 255]));
     }
 }
 
@@ -196,12 +258,39 @@ mod tests {
         assert_eq!(img.get_pixel(30, 40).0, [0, 200, 255]);
     }
 
+    fn car(x: f32, y: f32, meters: f64) -> MeasuredObject {
+        MeasuredObject {
+            detection: Detection {
+                bbox: BBox::new(x, y, x + 40.0, y + 30.0),
+                score: 0.8,
+                class_id: 2,
+                class_name: Arc::from("car"),
+            },
+            distance: Some(Distance {
+                meters,
+                sigma_m: None,
+                method: crate::frame::DistanceMethod::Learned,
+            }),
+            track: None,
+        }
+    }
+
     #[test]
-    fn labels_of_neighbouring_boxes_do_not_overlap() {
-        let first = place_label(&[], 100, 100, 200, 20, 1280);
-        let second = place_label(&[first], 150, 100, 200, 20, 1280);
-        assert!(!first.overlaps(&second));
-        assert_eq!(first.y1, 80);
-        assert_eq!(second.y1, 60);
+    fn a_dozen_crowded_cars_get_labels_that_cover_no_other_and_keep_their_distance() {
+        // Twelve small cars shoulder to shoulder in a row, as down a parked street.
+        let cars: Vec<MeasuredObject> = (0..12)
+            .map(|i| car(400.0 + 35.0 * i as f32, 170.0, 10.0 + i as f64))
+            .collect();
+        let labels = layout_labels(cars.iter().collect(), 1242, 375, text_px(375));
+        assert_eq!(labels.len(), 12);
+        for (i, (_, a, text)) in labels.iter().enumerate() {
+            assert!(text.ends_with(" m"), "{text}");
+            assert!(a.x1 >= 0 && a.y1 >= 0 && a.x2 <= 1242 && a.y2 <= 375);
+            for (_, b, other) in &labels[i + 1..] {
+                assert!(!a.overlaps(b), "'{text}' covers '{other}'");
+            }
+        }
+        // The nearest keep their whole label.
+        assert_eq!(labels[0].2, "car 0.80 10.0 m");
     }
 }

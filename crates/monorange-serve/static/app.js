@@ -1,0 +1,138 @@
+// The live dashboard: frame records and stats from /v1/events (Server-Sent Events),
+// the annotated video from /v1/video.mjpg; both reconnect by themselves.
+"use strict";
+
+const WINDOW_S = 30;
+const MAX_TRACKS = 6;
+const COLOURS = ["#4cf", "#fc4", "#f6c", "#6f6", "#f84", "#c8f"];
+const token = new URLSearchParams(location.search).get("token");
+const withToken = (path) => (token ? `${path}?token=${encodeURIComponent(token)}` : path);
+
+// Recent frames: { t: seconds, tracks: { id: { d, ttc } } }.
+let history = [];
+let charts = { distance: null, ttc: null, ids: "" };
+
+function fmt(v, digits, unit) {
+  return v === null || v === undefined ? "–" : `${v.toFixed(digits)} ${unit}`;
+}
+
+function showObjects(record) {
+  const body = document.querySelector("#objects tbody");
+  const rows = record.objects
+    .filter((o) => o.distance_m !== null)
+    .sort((a, b) => a.distance_m - b.distance_m)
+    .map((o) => {
+      const tr = document.createElement("tr");
+      tr.className = "object" + (o.in_path ? " in-path" : "");
+      const cells = [
+        o.track_id === null ? "–" : `#${o.track_id}`,
+        o.class,
+        fmt(o.distance_m, 1, "m"),
+        fmt(o.closing_speed_mps, 1, "m/s"),
+        fmt(o.ttc_s, 1, "s"),
+      ];
+      cells.forEach((text, i) => {
+        const td = document.createElement("td");
+        td.textContent = text;
+        if (i >= 2) td.className = "num";
+        tr.appendChild(td);
+      });
+      return tr;
+    });
+  body.replaceChildren(...rows);
+}
+
+function showWarnings(record) {
+  const box = document.getElementById("warnings");
+  box.hidden = record.warnings.length === 0;
+  box.textContent = record.warnings.map((w) => w.message).join(" · ");
+}
+
+function showDescription(record) {
+  if (record.description) {
+    document.getElementById("description").textContent = record.description;
+  }
+}
+
+function remember(record) {
+  const t = record.ts_ms / 1000;
+  if (history.length && t < history[history.length - 1].t) history = []; // a new source
+  const tracks = {};
+  for (const o of record.objects) {
+    if (o.track_id !== null && o.distance_m !== null) tracks[o.track_id] = { d: o.distance_m, ttc: o.ttc_s };
+  }
+  history.push({ t, tracks });
+  while (history.length && history[0].t < t - WINDOW_S) history.shift();
+}
+
+function chartData(key, ids) {
+  const xs = history.map((h) => h.t);
+  const series = ids.map((id) => history.map((h) => (h.tracks[id] ? h.tracks[id][key] : null)));
+  return [xs, ...series];
+}
+
+function makeChart(el, ids, label) {
+  const width = Math.max(300, el.parentElement.clientWidth - 10);
+  const opts = {
+    width,
+    height: 220,
+    scales: { x: { time: false } },
+    axes: [{ stroke: "#aaa", label: "source time, s" }, { stroke: "#aaa", label }],
+    series: [{}, ...ids.map((id, i) => ({ label: `#${id}`, stroke: COLOURS[i % COLOURS.length], width: 2, spanGaps: false }))],
+  };
+  el.replaceChildren();
+  return new uPlot(opts, chartData(label === "m" ? "d" : "ttc", ids), el);
+}
+
+function drawCharts() {
+  const seen = new Map();
+  for (let i = history.length - 1; i >= 0 && seen.size < MAX_TRACKS; i--) {
+    for (const id of Object.keys(history[i].tracks)) if (!seen.has(id)) seen.set(id, i);
+  }
+  const ids = [...seen.keys()].sort((a, b) => a - b);
+  const key = ids.join(",");
+  if (key !== charts.ids) {
+    charts.distance = makeChart(document.getElementById("distance-chart"), ids, "m");
+    charts.ttc = makeChart(document.getElementById("ttc-chart"), ids, "s");
+    charts.ids = key;
+  } else {
+    charts.distance.setData(chartData("d", ids));
+    charts.ttc.setData(chartData("ttc", ids));
+  }
+  document.getElementById("distance-chart").dataset.points = String(history.length * ids.length);
+}
+
+function connectEvents() {
+  const status = document.getElementById("status");
+  const source = new EventSource(withToken("/v1/events"));
+  source.addEventListener("open", () => {
+    status.textContent = "live";
+    status.className = "status live";
+  });
+  source.addEventListener("error", () => {
+    status.textContent = "reconnecting…";
+    status.className = "status down";
+  });
+  source.addEventListener("frame", (e) => {
+    const record = JSON.parse(e.data);
+    showObjects(record);
+    showWarnings(record);
+    showDescription(record);
+    remember(record);
+    drawCharts();
+  });
+  source.addEventListener("stats", (e) => {
+    const s = JSON.parse(e.data);
+    document.getElementById("fps").textContent = `${s.fps.toFixed(1)} FPS`;
+    document.getElementById("latency").textContent = `${s.latency_ms.toFixed(0)} ms behind`;
+  });
+}
+
+function connectVideo() {
+  const img = document.getElementById("video");
+  img.onerror = () => setTimeout(() => (img.src = withToken("/v1/video.mjpg") + (token ? "&" : "?") + "t=" + Date.now()), 1000);
+  img.src = withToken("/v1/video.mjpg");
+}
+
+connectEvents();
+connectVideo();
