@@ -7,7 +7,6 @@ use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 
 use crate::api_error::ApiError;
-use crate::routes::AppState;
 
 /// Equal without leaking, through the time it takes, how much of a guess was right.
 pub fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
@@ -35,8 +34,9 @@ fn presented(req: &Request) -> Option<String> {
     })
 }
 
-pub async fn require_token(State(state): State<AppState>, req: Request, next: Next) -> Response {
-    let Some(token) = &state.token else {
+/// Lets a request through when no token is set, or when it presents the token.
+pub async fn require_token(State(token): State<Option<String>>, req: Request, next: Next) -> Response {
+    let Some(token) = &token else {
         return next.run(req).await;
     };
     match presented(&req) {

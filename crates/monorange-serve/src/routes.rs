@@ -58,7 +58,7 @@ pub fn router(state: AppState, max_body_bytes: usize) -> Router {
         .route("/v1/video.mjpg", get(video))
         .fallback(not_found)
         .layer(axum::middleware::from_fn_with_state(
-            state.clone(),
+            state.token.clone(),
             crate::auth::require_token,
         ))
         .layer(DefaultBodyLimit::max(max_body_bytes))

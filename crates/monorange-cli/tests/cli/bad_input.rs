@@ -6,7 +6,7 @@ use std::process::Command;
 
 use serde_json::Value;
 
-use super::common::{assert_clear_failure, fixture, json_lines, monorange, stderr};
+use super::common::{assert_clear_failure, count_video_frames, fixture, json_lines, monorange, stderr};
 
 fn dir() -> tempfile::TempDir {
     tempfile::tempdir().unwrap()
@@ -25,16 +25,6 @@ fn errors(o: &std::process::Output) -> Vec<String> {
         .collect()
 }
 
-fn count_frames(video: &Path) -> u64 {
-    let out = Command::new("ffprobe")
-        .args(["-v", "error", "-count_frames", "-select_streams", "v:0"])
-        .args(["-show_entries", "stream=nb_read_frames", "-of", "csv=p=0"])
-        .arg(video)
-        .output()
-        .unwrap();
-    String::from_utf8_lossy(&out.stdout).trim().parse().unwrap_or(0)
-}
-
 #[test]
 fn frames_of_another_size_are_letterboxed_into_one_out_video_and_every_json_line_is_kept() {
     let d = dir();
@@ -50,7 +40,7 @@ fn frames_of_another_size_are_letterboxed_into_one_out_video_and_every_json_line
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(json_lines(&json).len(), 4);
-    assert_eq!(count_frames(&video), 4);
+    assert_eq!(count_video_frames(&video), 4);
 }
 
 #[test]
@@ -369,7 +359,7 @@ fn a_signal_finishes_the_frame_closes_the_outputs_and_ends_every_child() {
         let lines = json_lines(&json);
         assert!(lines.len() < 38, "{signal}: stopped early");
         assert_eq!(
-            count_frames(&video),
+            count_video_frames(&video),
             lines.len() as u64,
             "{signal}: the video is playable and complete"
         );

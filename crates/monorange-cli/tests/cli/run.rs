@@ -1,12 +1,13 @@
 //! `monorange run`: the real binary with the real model and ONNX Runtime (installed
 //! by scripts/setup) on the committed road photos and video.
 
-use std::path::Path;
 use std::process::Command;
 
 use serde_json::Value;
 
-use super::common::{assert_clear_failure, bbox_of, fixture, fixtures, iou, json_lines, monorange, stderr};
+use super::common::{
+    assert_clear_failure, bbox_of, count_video_frames, fixture, fixtures, iou, json_lines, monorange, stderr,
+};
 
 /// A KITTI label row: class, truncation, box, depth.
 struct Label {
@@ -153,16 +154,6 @@ fn a_directory_gives_one_json_line_and_one_image_per_photo() {
         assert!(out.join(name).is_file(), "{name} not written");
     }
     assert!(frames.iter().all(|f| !f["objects"].as_array().unwrap().is_empty()));
-}
-
-fn count_video_frames(path: &Path) -> u64 {
-    let o = Command::new("ffprobe")
-        .args(["-v", "error", "-count_frames", "-select_streams", "v:0"])
-        .args(["-show_entries", "stream=nb_read_frames", "-of", "csv=p=0"])
-        .arg(path)
-        .output()
-        .unwrap();
-    String::from_utf8_lossy(&o.stdout).trim().parse().unwrap()
 }
 
 #[test]

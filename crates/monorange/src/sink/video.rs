@@ -7,7 +7,7 @@ use std::process::{Child, ChildStdin, Command, Stdio};
 
 use super::{draw_frame, FrameResult, Sink};
 use crate::error::{Error, Result};
-use crate::source::{Frame, RgbImage, SourceKind};
+use crate::frame::{Frame, RgbImage, SourceKind};
 
 /// ffmpeg in a process group of its own, so that a Ctrl-C at the terminal reaches
 /// only monorange, which then finishes the frame, closes the outputs and ends ffmpeg.

@@ -58,3 +58,14 @@ pub fn bbox_of(o: &Value) -> [f64; 4] {
     let b = o["box"].as_array().unwrap();
     [0, 1, 2, 3].map(|i| b[i].as_f64().unwrap())
 }
+
+/// Frames of a video, counted by decoding it (ffprobe), so a file cut short shows.
+pub fn count_video_frames(path: &Path) -> u64 {
+    let o = Command::new("ffprobe")
+        .args(["-v", "error", "-count_frames", "-select_streams", "v:0"])
+        .args(["-show_entries", "stream=nb_read_frames", "-of", "csv=p=0"])
+        .arg(path)
+        .output()
+        .expect("ffprobe runs");
+    String::from_utf8_lossy(&o.stdout).trim().parse().unwrap_or(0)
+}

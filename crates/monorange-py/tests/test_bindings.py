@@ -1,0 +1,98 @@
+"""The Python bindings against the command line, on the committed fixtures."""
+
+import threading
+
+import numpy as np
+import pytest
+
+import monorange
+from conftest import FIXTURES, objects_of, run_json
+
+
+@pytest.fixture(scope="module")
+def ranger():
+    return monorange.Ranger()
+
+
+def test_measure_gives_what_run_gives(ranger):
+    photo = FIXTURES / "udacity" / "test1.jpg"
+    image = monorange.read_image(str(photo))
+    assert image.shape == (720, 1280, 3) and image.dtype == np.uint8
+    record = ranger.measure(image)
+    (cli,) = run_json(str(photo))
+    assert objects_of(record) and objects_of(record) == objects_of(cli)
+    assert (record["width"], record["height"]) == (1280, 720)
+
+
+def test_run_yields_the_records_of_run_json(ranger):
+    video = FIXTURES / "udacity" / "test_video.mp4"
+    records = list(ranger.run(str(video)))
+    cli = run_json(str(video))
+    assert len(records) == len(cli) == 38
+    assert [objects_of(r) for r in records] == [objects_of(r) for r in cli]
+
+
+def test_keywords_are_settings_and_reach_the_pipeline():
+    kitti = FIXTURES / "kitti"
+    r = monorange.Ranger(camera=str(kitti / "calib" / "000010.txt"), estimator="pinhole", track=True, conf=0.4)
+    record = r.measure(monorange.read_image(str(kitti / "image_2" / "000010.png")), ts_ms=0.0)
+    (cli,) = run_json(str(kitti / "image_2" / "000010.png"), "--camera", str(kitti / "calib" / "000010.txt"),
+                      "--estimator", "pinhole", "--track", "--conf", "0.4")
+    assert objects_of(record) == objects_of(cli)
+    assert all(o["method"].startswith("pinhole") for o in record["objects"])
+    assert all(o["track_id"] is not None for o in record["objects"])
+    s = monorange.Ranger(tracking={"fcw_ttc_s": 3.0}).settings
+    assert "fcw_ttc_s = 3.0" in s.to_toml()
+
+
+def test_settings_from_toml(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text("[detector]\nconf = 0.5\n[tracking]\nenabled = true\n")
+    s = monorange.Settings.from_toml(str(path))
+    assert "conf = 0.5" in s.to_toml()
+    r = monorange.Ranger(config=str(path))
+    assert '"enabled":true' in r.settings.to_json().replace(" ", "")
+    path.write_text("[detector]\nconfidence = 0.5\n")
+    with pytest.raises(monorange.InputError, match="m.toml"):
+        monorange.Settings.from_toml(str(path))
+
+
+def test_bad_input_raises_the_right_exception_naming_the_file(ranger, tmp_path):
+    with pytest.raises(monorange.InputError, match="nothing-here.mp4"):
+        list(ranger.run(str(tmp_path / "nothing-here.mp4")))
+    broken = tmp_path / "broken.jpg"
+    broken.write_bytes(b"not a jpeg")
+    with pytest.raises(monorange.InputError, match="broken.jpg"):
+        monorange.read_image(str(broken))
+    with pytest.raises(monorange.InputError, match="broken.jpg"):
+        list(ranger.run(str(broken)))
+    with pytest.raises(monorange.InputError, match="HxWx3"):
+        ranger.measure(np.zeros((10, 10), dtype=np.uint8))
+    with pytest.raises(monorange.InputError, match="conf"):
+        monorange.Ranger(conf=2.0)
+    with pytest.raises(monorange.InputError, match="unknown setting"):
+        monorange.Ranger(confidence=0.5)
+    with pytest.raises(monorange.Error):
+        monorange.Ranger(model=str(broken))
+    assert issubclass(monorange.InputError, monorange.Error)
+    assert issubclass(monorange.RuntimeMissingError, monorange.Error)
+
+
+def test_frames_are_processed_with_the_interpreter_released(ranger):
+    # While one thread measures, another one runs Python: it could not if the
+    # interpreter were held for the whole inference.
+    image = monorange.read_image(str(FIXTURES / "udacity" / "test1.jpg"))
+    ticks = []
+    done = threading.Event()
+
+    def count():
+        while not done.is_set():
+            ticks.append(1)
+
+    t = threading.Thread(target=count)
+    t.start()
+    for _ in range(3):
+        ranger.measure(image)
+    done.set()
+    t.join()
+    assert len(ticks) > 1000
