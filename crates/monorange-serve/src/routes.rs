@@ -161,7 +161,6 @@ async fn measure(
     query: Result<Query<MeasureQuery>, QueryRejection>,
     request: axum::extract::Request,
 ) -> Result<Response, ApiError> {
-    let Query(q) = query.map_err(|e| ApiError::bad_request("bad_parameter", e.body_text()))?;
     let max = state.max_body_bytes;
     // A declared length over the limit is refused before a byte is read.
     let declared = request
@@ -175,6 +174,9 @@ async fn measure(
     let body: Bytes = axum::body::to_bytes(request.into_body(), max)
         .await
         .map_err(|_| too_large(max))?;
+    // The parameters are checked after the body is read, so that a client still
+    // sending gets the answer rather than a closed connection.
+    let Query(q) = query.map_err(|e| ApiError::bad_request("bad_parameter", e.body_text()))?;
     if body.is_empty() {
         return Err(ApiError::bad_request(
             "not_an_image",

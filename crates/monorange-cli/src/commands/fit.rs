@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context};
 use clap::Args;
+use monorange::distance::learned::RIG_SPECIFIC_FEATURES;
 use monorange::distance::model_file::{save, StoredModel};
 use monorange::distance::RegressionForm;
 use monorange::fit::learn::{train, LearnParams};
@@ -43,6 +44,11 @@ pub struct FitArgs {
     /// Detector-like jittered copies of each box for the learned form (0: none).
     #[arg(long, default_value_t = LearnParams::default().augment_copies)]
     pub augment: usize,
+    /// Train the learned form without the boxes' vertical positions, which encode
+    /// one rig's pitch and height (see the README: they do not transfer to another
+    /// recording day).
+    #[arg(long)]
+    pub leave_out_rig_position: bool,
     /// Learning rate of the learned form.
     #[arg(long, default_value_t = LearnParams::default().learning_rate)]
     pub learning_rate: f32,
@@ -76,6 +82,11 @@ pub fn fit(args: FitArgs) -> anyhow::Result<std::process::ExitCode> {
             learning_rate: args.learning_rate,
             max_depth: args.max_depth,
             augment_copies: args.augment,
+            leave_out: if args.leave_out_rig_position {
+                RIG_SPECIFIC_FEATURES.iter().map(|s| s.to_string()).collect()
+            } else {
+                Vec::new()
+            },
             ..LearnParams::default()
         };
         let started = std::time::Instant::now();

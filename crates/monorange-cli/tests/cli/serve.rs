@@ -154,12 +154,14 @@ fn a_token_is_required_when_set_and_off_loopback_the_server_refuses_to_start_wit
     let server = start(&[], Some("s3cret"));
     let photo = std::fs::read(fixture("udacity/test1.jpg")).unwrap();
     let url = format!("{}/v1/measure", server.url);
-    let (status, v, _) = post(&url, &photo);
+    // Refused before the body is read: a small body, so that the client has sent
+    // all of it when the answer comes (a large one may meet a closed connection).
+    let (status, v, _) = post(&url, b"x");
     assert_eq!((status, v["error"].as_str()), (401, Some("unauthorized")));
     let mut r = agent()
         .post(&url)
         .header("Authorization", "Bearer wrong")
-        .send(&photo[..])
+        .send(&b"x"[..])
         .unwrap();
     assert_eq!(r.status().as_u16(), 401);
     let _ = r.body_mut().read_to_string();

@@ -43,6 +43,26 @@ pub const FEATURE_NAMES: [&str; N_FEATURES] = [
     "aspect_w_over_h",
 ];
 
+/// Features that encode the rig more than the distance: where a box's edges sit
+/// above or below the principal point depends on the camera's pitch and height, so
+/// trees that learn them learn one recording day's camera. `monorange fit --form
+/// learned --leave-out-rig-position` trains without them. Held out by whole
+/// recording days (`--group-by calibration`), that took the Car AbsRel from 0.152 /
+/// 0.242 / 0.116 to 0.073 / 0.084 / 0.095 on the three days (pinhole: 0.126 / 0.096 /
+/// 0.137). It is not the default yet: without them the trees can also rank a taller
+/// box of one class as farther than a shorter one (seen on the Udacity still), which
+/// a monotonic constraint on the size cue has to rule out first.
+pub const RIG_SPECIFIC_FEATURES: &[&str] = &["bottom_over_fy_per_mount", "top_over_fy"];
+
+/// Sets the named features of a row to missing (the trees' missing branch).
+pub fn leave_out(row: &mut FeatureRow, names: &[String]) {
+    for name in names {
+        if let Some(i) = FEATURE_NAMES.iter().position(|f| f == name) {
+            row[i] = f64::NAN;
+        }
+    }
+}
+
 /// Mount height assumed for cameras that do not state theirs (KITTI's).
 pub const DEFAULT_MOUNT_HEIGHT_M: f64 = 1.65;
 
@@ -108,6 +128,10 @@ pub struct LearnedModel {
     pub log_sigma_by_class: std::collections::BTreeMap<String, f64>,
     /// What the model was trained on, for the record.
     pub trained_on: String,
+    /// Features the model was trained without and predicts without (missing);
+    /// models from before this field use every feature.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub left_out: Vec<String>,
     pub trees: TreeEnsemble,
 }
 
@@ -140,7 +164,12 @@ impl std::fmt::Debug for LearnedModel {
 impl LearnedModel {
     /// Predicted distance for one row of features.
     pub fn predict(&self, row: &FeatureRow) -> f64 {
-        (row[0] + self.trees.predict(row)).exp()
+        if self.left_out.is_empty() {
+            return (row[0] + self.trees.predict(row)).exp();
+        }
+        let mut masked = *row;
+        leave_out(&mut masked, &self.left_out);
+        (row[0] + self.trees.predict(&masked)).exp()
     }
 }
 

@@ -6,14 +6,14 @@ use forust_ml::objective::ObjectiveType;
 use forust_ml::{GradientBooster, Matrix};
 
 use super::augment::{Jitter, Rng};
-use crate::distance::learned::{anchor_sizes, features, FeatureRow, LearnedModel, FEATURE_NAMES};
+use crate::distance::learned::{anchor_sizes, features, leave_out, FeatureRow, LearnedModel, FEATURE_NAMES};
 use crate::distance::trees::{CompactTree, TreeEnsemble, LEAF};
 use crate::error::{Error, Result};
 use crate::eval::dataset::{fold_of, Sample};
 
 /// Booster settings. The defaults were chosen by 5-fold cross-validation by frame
 /// blocks on the KITTI training labels (see the README's table).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct LearnParams {
     pub iterations: usize,
     pub learning_rate: f32,
@@ -22,6 +22,8 @@ pub struct LearnParams {
     /// Detector-like jittered copies added per labelled box (0: label boxes only).
     pub augment_copies: usize,
     pub jitter: Jitter,
+    /// Features to train without (see `RIG_SPECIFIC_FEATURES`).
+    pub leave_out: Vec<String>,
 }
 
 impl Default for LearnParams {
@@ -33,6 +35,7 @@ impl Default for LearnParams {
             seed: 7,
             augment_copies: 3,
             jitter: Jitter::default(),
+            leave_out: Vec::new(),
         }
     }
 }
@@ -137,7 +140,11 @@ fn fit_booster(rows: &[FeatureRow], target: &[f64], params: &LearnParams) -> Res
 /// uncertainty comes from a model trained on four fifths of the frames and scored
 /// on the last fifth; the returned model is then trained on everything.
 pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: &str) -> Result<LearnedModel> {
-    let t = table(samples, params);
+    let mut t = table(samples, params);
+    let left_out = params.leave_out.clone();
+    for row in &mut t.rows {
+        leave_out(row, &left_out);
+    }
     if t.rows.len() < 50 {
         return Err(Error::InvalidArgument(format!(
             "the learned form needs at least 50 usable rows, got {}",
@@ -162,6 +169,7 @@ pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: 
             feature_names: vec![],
             log_sigma_by_class: BTreeMap::new(),
             trained_on: String::new(),
+            left_out: left_out.clone(),
             trees: fit_booster(&train_rows, &train_y, params)?,
         };
         // Scored on the held-out label boxes and their jittered copies alike: the
@@ -185,6 +193,7 @@ pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: 
         feature_names: FEATURE_NAMES.iter().map(|s| s.to_string()).collect(),
         log_sigma_by_class,
         trained_on: trained_on.into(),
+        left_out,
         trees: fit_booster(&t.rows, &t.target, params)?,
     })
 }
