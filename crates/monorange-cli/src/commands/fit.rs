@@ -4,7 +4,6 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use monorange::distance::learned::RIG_SPECIFIC_FEATURES;
 use monorange::distance::model_file::{save, StoredModel};
 use monorange::distance::RegressionForm;
 use monorange::fit::learn::{train, LearnParams};
@@ -44,11 +43,11 @@ pub struct FitArgs {
     /// Detector-like jittered copies of each box for the learned form (0: none).
     #[arg(long, default_value_t = LearnParams::default().augment_copies)]
     pub augment: usize,
-    /// Train the learned form without the boxes' vertical positions, which encode
-    /// one rig's pitch and height (see the README: they do not transfer to another
-    /// recording day).
+    /// Train the learned form as before: with the boxes' vertical positions (which
+    /// encode one rig's pitch and height and do not transfer to another recording
+    /// day; see the README) and without the monotonic size constraint.
     #[arg(long)]
-    pub leave_out_rig_position: bool,
+    pub with_rig_position: bool,
     /// Learning rate of the learned form.
     #[arg(long, default_value_t = LearnParams::default().learning_rate)]
     pub learning_rate: f32,
@@ -77,17 +76,19 @@ pub fn fit(args: FitArgs) -> anyhow::Result<std::process::ExitCode> {
             .out
             .as_ref()
             .context("--form learned needs --out FILE for the trained model")?;
+        let defaults = LearnParams::default();
         let params = LearnParams {
             iterations: args.iterations,
             learning_rate: args.learning_rate,
             max_depth: args.max_depth,
             augment_copies: args.augment,
-            leave_out: if args.leave_out_rig_position {
-                RIG_SPECIFIC_FEATURES.iter().map(|s| s.to_string()).collect()
-            } else {
+            leave_out: if args.with_rig_position {
                 Vec::new()
+            } else {
+                defaults.leave_out.clone()
             },
-            ..LearnParams::default()
+            monotone_size: !args.with_rig_position,
+            ..defaults
         };
         let started = std::time::Instant::now();
         let model = train(&samples, &params, "learned", &trained_on)?;

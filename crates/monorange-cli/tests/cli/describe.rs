@@ -171,7 +171,7 @@ fn fixture_photo() -> String {
 #[test]
 fn the_request_carries_the_image_and_every_distance_and_invented_distances_are_flagged() {
     let server = serve(Reply::OllamaJson(
-        "Two cars ahead on the right, about 15.1 m and 38.7 m away.",
+        "Two cars ahead on the right, about 17.7 m and 38.7 m away.",
     ));
     let (o, j) = describe_json(&["--vlm", &server.url, "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -190,7 +190,13 @@ fn the_request_carries_the_image_and_every_distance_and_invented_distances_are_f
         .collect();
     assert!(distances.len() >= 2);
     for d in &distances {
-        assert!(prompt.contains(&format!("{d:.1} m")), "{d} not in prompt: {prompt}");
+        // The prompt's own rule: one decimal under 20 m, whole metres beyond.
+        let said = if *d < 20.0 {
+            format!("{d:.1} m")
+        } else {
+            format!("{d:.0} m")
+        };
+        assert!(prompt.contains(&said), "{d} not in prompt: {prompt}");
     }
     assert_eq!(
         j["vlm"]["unverified_distances"],

@@ -45,13 +45,12 @@ pub const FEATURE_NAMES: [&str; N_FEATURES] = [
 
 /// Features that encode the rig more than the distance: where a box's edges sit
 /// above or below the principal point depends on the camera's pitch and height, so
-/// trees that learn them learn one recording day's camera. `monorange fit --form
-/// learned --leave-out-rig-position` trains without them. Held out by whole
-/// recording days (`--group-by calibration`), that took the Car AbsRel from 0.152 /
-/// 0.242 / 0.116 to 0.073 / 0.084 / 0.095 on the three days (pinhole: 0.126 / 0.096 /
-/// 0.137). It is not the default yet: without them the trees can also rank a taller
-/// box of one class as farther than a shorter one (seen on the Udacity still), which
-/// a monotonic constraint on the size cue has to rule out first.
+/// trees that learn them learn one recording day's camera. Models are trained
+/// without them (`monorange fit --form learned --with-rig-position` trains the old
+/// way). Held out by whole recording days (`--group-by calibration`), leaving them
+/// out (with the monotonic size constraint of the trainer) took the Car AbsRel from
+/// 0.152 / 0.242 / 0.116 to 0.074 / 0.066 / 0.112 on the three days, below the
+/// pinhole estimate's 0.126 / 0.096 / 0.137 on each.
 pub const RIG_SPECIFIC_FEATURES: &[&str] = &["bottom_over_fy_per_mount", "top_over_fy"];
 
 /// Sets the named features of a row to missing (the trees' missing branch).

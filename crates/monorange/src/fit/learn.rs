@@ -6,7 +6,9 @@ use forust_ml::objective::ObjectiveType;
 use forust_ml::{GradientBooster, Matrix};
 
 use super::augment::{Jitter, Rng};
-use crate::distance::learned::{anchor_sizes, features, leave_out, FeatureRow, LearnedModel, FEATURE_NAMES};
+use crate::distance::learned::{
+    anchor_sizes, features, leave_out, FeatureRow, LearnedModel, FEATURE_NAMES, RIG_SPECIFIC_FEATURES,
+};
 use crate::distance::trees::{CompactTree, TreeEnsemble, LEAF};
 use crate::error::{Error, Result};
 use crate::eval::dataset::{fold_of, Sample};
@@ -22,8 +24,11 @@ pub struct LearnParams {
     /// Detector-like jittered copies added per labelled box (0: label boxes only).
     pub augment_copies: usize,
     pub jitter: Jitter,
-    /// Features to train without (see `RIG_SPECIFIC_FEATURES`).
+    /// Features to train without (default: `RIG_SPECIFIC_FEATURES`).
     pub leave_out: Vec<String>,
+    /// Constrain the trees so that, other things equal, a taller box is never
+    /// farther (see `monotone_size_constraints`).
+    pub monotone_size: bool,
 }
 
 impl Default for LearnParams {
@@ -35,7 +40,8 @@ impl Default for LearnParams {
             seed: 7,
             augment_copies: 3,
             jitter: Jitter::default(),
-            leave_out: Vec::new(),
+            leave_out: RIG_SPECIFIC_FEATURES.iter().map(|s| s.to_string()).collect(),
+            monotone_size: true,
         }
     }
 }
@@ -116,6 +122,22 @@ fn compact(booster: &GradientBooster) -> TreeEnsemble {
     }
 }
 
+/// The prediction is ln(pinhole) + trees, and the pinhole term already falls as the
+/// box grows; the trees may not undo that: they may only rise with the pinhole
+/// estimate (feature 0), fall with the height (1) and rise with width over height
+/// (13), which falls as the height grows. Together: a taller box of a class, other
+/// things equal, is never farther.
+fn monotone_size_constraints() -> forust_ml::constraints::ConstraintMap {
+    use forust_ml::constraints::Constraint;
+    [
+        (0, Constraint::Positive),
+        (1, Constraint::Negative),
+        (13, Constraint::Positive),
+    ]
+    .into_iter()
+    .collect()
+}
+
 fn fit_booster(rows: &[FeatureRow], target: &[f64], params: &LearnParams) -> Result<TreeEnsemble> {
     let n = rows.len();
     let mut data = Vec::with_capacity(n * 14);
@@ -129,7 +151,8 @@ fn fit_booster(rows: &[FeatureRow], target: &[f64], params: &LearnParams) -> Res
         .set_learning_rate(params.learning_rate)
         .set_max_depth(params.max_depth)
         .set_seed(params.seed)
-        .set_parallel(true);
+        .set_parallel(true)
+        .set_monotone_constraints(params.monotone_size.then(monotone_size_constraints));
     booster
         .fit_unweighted(&Matrix::new(&data, n, 14), target, None)
         .map_err(|e| Error::InvalidArgument(format!("training failed: {e}")))?;
