@@ -17,7 +17,7 @@ pub struct Flags {
 
 impl Flags {
     /// Records that `--flag value` set `key`.
-    fn note(&mut self, key: &'static str, flag: &str, value: &dyn Display) {
+    pub fn note(&mut self, key: &'static str, flag: &str, value: &dyn Display) {
         self.given.push((key, format!("--{flag} {value}")));
     }
 

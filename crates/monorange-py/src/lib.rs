@@ -57,14 +57,7 @@ fn default_settings_json() -> PyResult<String> {
 /// Settings from a JSON object of sections (missing keys take their defaults),
 /// checked; the wrapper builds it from keyword arguments.
 fn settings_from_json(text: &str) -> PyResult<Settings> {
-    let mut settings: Settings =
-        serde_json::from_str(text).map_err(|e| InputError::new_err(format!("settings: {e}")))?;
-    // Size rows given replace the built-in rows of their classes, not the table.
-    for (class, row) in monorange::settings::DistanceSettings::default().sizes {
-        settings.distance.sizes.entry(class).or_insert(row);
-    }
-    settings.validate().map_err(to_py)?;
-    Ok(settings)
+    Settings::from_json(text).map_err(to_py)
 }
 
 /// A settings file's contents.

@@ -122,9 +122,6 @@ pub fn combos(backend: &str, precision: &str) -> Result<Vec<(BackendChoice, Prec
 
 /// Runs the plan; `progress` hears a line per measurement.
 pub fn run_bench(plan: &BenchPlan, progress: &mut dyn FnMut(String)) -> Result<BenchReport> {
-    if plan.iterations == 0 {
-        return Err(Error::setting("iterations", "time at least one iteration"));
-    }
     let mut first = VideoSource::open(&plan.video)?;
     let info = first.info().clone();
     let frame = first.next_frame()?.ok_or_else(|| Error::Video {

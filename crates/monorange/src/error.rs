@@ -101,3 +101,16 @@ impl Error {
         }
     }
 }
+
+/// A message from another program (a runtime, ffmpeg) on one line: its last line
+/// that is not a C++ source location or exception frame (those come first), else
+/// its first line.
+pub(crate) fn one_line(text: &str) -> String {
+    let lines: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+    let useful = lines
+        .iter()
+        .rev()
+        .find(|l| !l.contains(".cpp:") && !l.starts_with("Exception from"))
+        .or(lines.first());
+    useful.map_or_else(String::new, |l| l.to_string())
+}

@@ -19,7 +19,7 @@ use crate::backend::{BackendChoice, Precision};
 use crate::camera::DEFAULT_HFOV_DEG;
 use crate::describe::WireFormat;
 use crate::detect::DetectorConfig;
-use crate::distance::{ClassSizes, EstimatorSpec};
+use crate::distance::{ClassSizes, EstimatorSpec, SizeOverride};
 use crate::error::{Error, Result};
 use crate::track::{TrackerConfig, WarningConfig};
 
@@ -144,6 +144,22 @@ impl Default for DistanceSettings {
 }
 
 impl DistanceSettings {
+    /// Sets a class's size from text such as `car=1.50x1.80`; a height alone keeps
+    /// the class's width (a new class takes its height as width).
+    pub fn set_size(&mut self, o: &SizeOverride) {
+        let width_m = o
+            .width_m
+            .or(self.sizes.get(&o.class).map(|r| r.width_m))
+            .unwrap_or(o.height_m);
+        self.sizes.insert(
+            o.class.clone(),
+            SizeSetting {
+                height_m: o.height_m,
+                width_m,
+            },
+        );
+    }
+
     /// The built-in sizes with these settings' rows in place of theirs.
     pub fn class_sizes(&self) -> ClassSizes {
         self.sizes.iter().fold(ClassSizes::default(), |sizes, (class, s)| {
@@ -206,14 +222,14 @@ pub struct DescribeSettings {
 
 impl Default for DescribeSettings {
     fn default() -> Self {
-        let v = crate::describe::VlmConfig::new("", WireFormat::default(), crate::describe::vlm::DEFAULT_MODEL);
+        use crate::describe::vlm::{DEFAULT_MODEL, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S};
         DescribeSettings {
             every_s: None,
             vlm: None,
-            vlm_api: v.api,
-            vlm_model: v.model,
-            vlm_timeout_s: v.timeout.as_secs_f64(),
-            vlm_retries: v.retries,
+            vlm_api: WireFormat::default(),
+            vlm_model: DEFAULT_MODEL.to_string(),
+            vlm_timeout_s: DEFAULT_TIMEOUT_S,
+            vlm_retries: DEFAULT_RETRIES,
             prompt: None,
         }
     }
@@ -333,20 +349,41 @@ impl Settings {
             .map_err(|e: toml::de::Error| config_err(toml_reason(text, &e)))?;
         // Files from before the sections: lift their keys (line numbers then refer to
         // the rewritten text, which keeps every key's name).
-        let lifted;
-        let text = if lift_flat_keys(&mut table).map_err(config_err)? {
-            lifted = toml::to_string(&table).unwrap_or_default();
-            lifted.as_str()
+        let (lifted, flat_sizes) = lift_flat_keys(&mut table).map_err(config_err)?;
+        let rewritten;
+        let text = if lifted {
+            rewritten = toml::to_string(&table).unwrap_or_default();
+            rewritten.as_str()
         } else {
             text
         };
-        let mut settings: Settings = toml::from_str(text).map_err(|e| config_err(toml_reason(text, &e)))?;
-        // A file's size rows replace the built-in rows of their classes, not the table.
-        for (class, row) in DistanceSettings::default().sizes {
-            settings.distance.sizes.entry(class).or_insert(row);
+        let settings: Settings = toml::from_str(text).map_err(|e| config_err(toml_reason(text, &e)))?;
+        let mut settings = settings.with_built_in_sizes();
+        for o in &flat_sizes {
+            settings.distance.set_size(o);
         }
         settings.validate()?;
         Ok(settings)
+    }
+
+    /// Parses settings JSON (the same sections; missing keys take their defaults)
+    /// and checks every value.
+    pub fn from_json(text: &str) -> Result<Settings> {
+        let settings: Settings = serde_json::from_str(text).map_err(|e| Error::Config {
+            path: PathBuf::from("<settings>"),
+            reason: e.to_string(),
+        })?;
+        let settings = settings.with_built_in_sizes();
+        settings.validate()?;
+        Ok(settings)
+    }
+
+    /// Size rows given replace the built-in rows of their classes, not the table.
+    fn with_built_in_sizes(mut self) -> Settings {
+        for (class, row) in DistanceSettings::default().sizes {
+            self.distance.sizes.entry(class).or_insert(row);
+        }
+        self
     }
 
     /// Checks every value; the error names the key, such as `detector.conf`.
@@ -449,8 +486,9 @@ fn body_has(body: &str, section: &str, key: &str) -> bool {
     false
 }
 
-/// Moves the keys of the first, flat settings files into their sections.
-fn lift_flat_keys(table: &mut toml::Table) -> std::result::Result<bool, String> {
+/// Moves the keys of the first, flat settings files into their sections; says
+/// whether there were any, and hands back their `sizes` entries (`CLASS=HxW`).
+fn lift_flat_keys(table: &mut toml::Table) -> std::result::Result<(bool, Vec<SizeOverride>), String> {
     let mut lifted = false;
     for (flat, section, key) in FLAT_KEYS {
         // `camera` is a section now; a string there is the old camera file key.
@@ -468,29 +506,16 @@ fn lift_flat_keys(table: &mut toml::Table) -> std::result::Result<bool, String> 
         };
         section_table.insert(key.to_string(), value);
     }
-    if let Some(sizes) = table.get("sizes").filter(|v| v.is_array()).cloned() {
+    let mut sizes = Vec::new();
+    if let Some(list) = table.get("sizes").filter(|v| v.is_array()).cloned() {
         table.remove("sizes");
         lifted = true;
-        let mut rows = toml::Table::new();
-        for spec in sizes.as_array().into_iter().flatten() {
+        for spec in list.as_array().into_iter().flatten() {
             let spec = spec.as_str().ok_or("sizes: each entry is CLASS=HEIGHTxWIDTH")?;
-            let o = crate::distance::parse_size_override(spec)?;
-            let width = o
-                .width_m
-                .or_else(|| ClassSizes::default().get(&o.class).map(|s| s.width_m));
-            let mut row = toml::Table::new();
-            row.insert("height_m".into(), toml::Value::Float(o.height_m));
-            row.insert("width_m".into(), toml::Value::Float(width.unwrap_or(o.height_m)));
-            rows.insert(o.class, toml::Value::Table(row));
-        }
-        let distance = table
-            .entry("distance".to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        if let Some(d) = distance.as_table_mut() {
-            d.insert("sizes".into(), toml::Value::Table(rows));
+            sizes.push(crate::distance::parse_size_override(spec)?);
         }
     }
-    Ok(lifted)
+    Ok((lifted, sizes))
 }
 
 /// A TOML error as "line N: what", with the offending line, which names the key.

@@ -170,12 +170,7 @@ fn from_photos(args: &CalibrateArgs) -> anyhow::Result<Camera> {
     };
     let mut load = || load_detector(&detector_settings).map(|d| Box::new(d) as Box<dyn Detector>);
     let mut flags = Flags::default();
-    flags.set(
-        &mut String::new(),
-        "detector.classes",
-        "class",
-        &Some(args.class.clone()),
-    );
+    flags.note("detector.classes", "class", &args.class);
     let c = calibrate_from_photos(&photos, size_m, extent, &args.class, &mut load).map_err(|e| flags.explain(e))?;
     for m in &c.photos {
         let b = m.bbox;

@@ -133,18 +133,7 @@ impl PipelineArgs {
         f.set(&mut s.detector.threads, "detector.threads", "threads", &self.threads);
         for spec in &self.sizes {
             let o = monorange::distance::parse_size_override(spec).map_err(|e| anyhow::anyhow!("--size {e}"))?;
-            let sizes = &mut s.distance.sizes;
-            let width_m = o
-                .width_m
-                .or(sizes.get(&o.class).map(|r| r.width_m))
-                .unwrap_or(o.height_m);
-            sizes.insert(
-                o.class,
-                monorange::settings::SizeSetting {
-                    height_m: o.height_m,
-                    width_m,
-                },
-            );
+            s.distance.set_size(&o);
         }
         self.tracking.apply(s, f);
         f.set_some(

@@ -170,18 +170,6 @@ impl Backend for Box<dyn Backend> {
     }
 }
 
-/// A runtime's message on one line: the first line that says something, without the
-/// C++ frames and source locations some runtimes add.
-pub(crate) fn one_line(text: &str) -> String {
-    let lines: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
-    let useful = lines
-        .iter()
-        .rev()
-        .find(|l| !l.contains(".cpp:") && !l.starts_with("Exception from"))
-        .or(lines.first());
-    useful.map_or_else(String::new, |l| l.to_string())
-}
-
 /// An ONNX file is a protobuf `ModelProto` whose first field is `ir_version` (tag
 /// 0x08): anything else is refused before a runtime tries and fails at length.
 fn check_onnx(model: &std::path::Path) -> Result<()> {

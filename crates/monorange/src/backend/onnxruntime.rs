@@ -66,7 +66,7 @@ impl OrtBackend {
         let env = environment(library)?;
         let model_err = |reason: String| Error::Model {
             path: model.to_path_buf(),
-            reason: super::one_line(&reason),
+            reason: crate::error::one_line(&reason),
         };
         if !model.exists() {
             return Err(model_err(

@@ -44,7 +44,7 @@ pub struct OvBackend {
 fn ov_err(path: &Path) -> impl Fn(String) -> Error + '_ {
     move |reason| Error::Model {
         path: path.to_path_buf(),
-        reason: super::one_line(&reason),
+        reason: crate::error::one_line(&reason),
     }
 }
 

@@ -23,6 +23,12 @@ use crate::error::{Error, Result};
 /// The environment variable holding the API key, sent as `Authorization: Bearer`.
 pub const API_KEY_ENV: &str = "MONORANGE_VLM_API_KEY";
 
+/// How long one request may take, seconds.
+pub const DEFAULT_TIMEOUT_S: f64 = 60.0;
+
+/// Extra attempts after a connection failure, timeout or 5xx answer.
+pub const DEFAULT_RETRIES: u32 = 2;
+
 /// The model asked for when none is named: LLaVA, the second seed paper's.
 pub const DEFAULT_MODEL: &str = "llava";
 
@@ -57,8 +63,8 @@ impl VlmConfig {
             base_url: base_url.trim_end_matches('/').to_string(),
             api,
             model: model.to_string(),
-            timeout: Duration::from_secs(60),
-            retries: 2,
+            timeout: Duration::from_secs_f64(DEFAULT_TIMEOUT_S),
+            retries: DEFAULT_RETRIES,
             api_key: std::env::var(API_KEY_ENV).ok().filter(|k| !k.is_empty()),
         }
     }

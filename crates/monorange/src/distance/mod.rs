@@ -155,10 +155,3 @@ pub fn estimator_by_name(name: EstimatorName, sizes: &ClassSizes) -> Result<Box<
         EstimatorName::PaperT1M6 => paper(6)?,
     })
 }
-
-/// An estimator from a name or, when the text is no known name, a model file.
-pub fn estimator_from_spec(spec: &str, sizes: &ClassSizes) -> Result<Box<dyn DistanceEstimator>> {
-    spec.parse::<EstimatorSpec>()
-        .map_err(Error::InvalidArgument)?
-        .build(sizes)
-}

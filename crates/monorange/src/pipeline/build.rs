@@ -116,6 +116,7 @@ impl PipelineBuilder {
             outputs,
             settings: self.settings,
             stop: Default::default(),
+            process_latencies: Default::default(),
         })
     }
 }
@@ -192,16 +193,15 @@ fn is_video_path(path: &Path) -> bool {
         .is_some_and(|e| VIDEO_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
 }
 
-const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "bmp", "gif", "webp", "tif", "tiff"];
-
 /// The outputs the settings name. One that cannot be opened is reported when the
 /// first frame comes, and the others go on; when none of them can be opened, the run
 /// would write nothing, so that is an error now.
 fn output_sinks(s: &OutputSettings) -> Result<Outputs> {
     let mut opened: Vec<Result<Box<dyn Sink + Send>>> = Vec::new();
     if let Some(out) = &s.out {
-        let ext = out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-        if ext.as_deref().is_some_and(|e| IMAGE_EXTENSIONS.contains(&e)) {
+        // Any image file name, and a GIF, which sources do not read but people name.
+        let gif = out.extension().is_some_and(|e| e.eq_ignore_ascii_case("gif"));
+        if crate::source::is_image_path(out) || gif {
             return Err(Error::Output {
                 path: out.clone(),
                 reason: "an annotated output is a folder (one image or video per input) or a video file such as out.mp4, not an image file".into(),

@@ -230,6 +230,9 @@ pub struct Pipeline {
     letterboxer: Letterboxer,
     outputs: Outputs,
     stop: Arc<AtomicBool>,
+    /// Latencies of the frames given to `process`, kept so that a frame does not
+    /// allocate its histograms anew.
+    process_latencies: StageLatencies,
 }
 
 impl Pipeline {
@@ -283,9 +286,8 @@ impl Pipeline {
     /// the frames of one source do.
     pub fn process(&mut self, frame: &Frame) -> Result<FrameResult> {
         let transform = self.letterboxer.apply(&frame.image)?;
-        let mut latencies = StageLatencies::default();
         self.measure
-            .measure(frame, &self.letterboxer.tensor, &transform, &mut latencies)
+            .measure(frame, &self.letterboxer.tensor, &transform, &mut self.process_latencies)
     }
 
     /// One frame's result and its scene, in the words a description needs (our

@@ -144,10 +144,7 @@ impl VideoEncoder {
                 .replace(&*path_text, "the file");
             return Err(Error::Output {
                 path: enc.path,
-                reason: format!(
-                    "ffmpeg could not encode the video: {}",
-                    super::super::backend::one_line(&said)
-                ),
+                reason: format!("ffmpeg could not encode the video: {}", crate::error::one_line(&said)),
             });
         }
         self.written.push(enc.path);

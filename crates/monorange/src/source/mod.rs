@@ -42,7 +42,8 @@ pub trait FrameSource {
 
 const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "bmp", "webp", "tif", "tiff"];
 
-fn is_image_path(path: &Path) -> bool {
+/// Whether a path names an image file that sources read (by its extension).
+pub fn is_image_path(path: &Path) -> bool {
     path.extension()
         .and_then(|e| e.to_str())
         .map(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
