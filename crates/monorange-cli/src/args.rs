@@ -98,6 +98,14 @@ pub struct DetectorArgs {
     /// Inference precision on OpenVINO: auto (bf16 where the CPU has it), f32, bf16.
     #[arg(long)]
     pub precision: Option<String>,
+    /// Network input size: the long side (the short side fitted to the frame, e.g.
+    /// 384x640 for 16:9) or HEIGHTxWIDTH [default: 640].
+    #[arg(long, value_name = "N|HxW")]
+    pub imgsz: Option<String>,
+    /// Inferences in flight at once on OpenVINO [default: 2 for recorded inputs on the
+    /// threaded schedule, 1 for cameras and --realtime].
+    #[arg(long, value_name = "N")]
+    pub requests: Option<usize>,
 }
 
 impl DetectorArgs {
@@ -108,6 +116,8 @@ impl DetectorArgs {
             d.model = Some(m.clone());
         }
         f.parse(&mut d.backend, "detector.backend", "backend", &self.backend)?;
+        f.parse(&mut d.imgsz, "detector.imgsz", "imgsz", &self.imgsz)?;
+        f.set(&mut d.requests, "detector.requests", "requests", &self.requests);
         f.parse(&mut d.precision, "detector.precision", "precision", &self.precision)
     }
 }

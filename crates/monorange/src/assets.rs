@@ -71,6 +71,15 @@ pub fn fixtures_dir() -> Option<PathBuf> {
         .find(|d| d.join("README.md").is_file())
 }
 
+/// Where compiled and rewritten models are kept between runs: `$MONORANGE_CACHE`,
+/// else `cache/` in the installation folder; `None` without either.
+pub fn cache_dir() -> Option<PathBuf> {
+    if let Some(dir) = std::env::var_os("MONORANGE_CACHE") {
+        return Some(PathBuf::from(dir));
+    }
+    home_candidates().into_iter().next().map(|home| home.join("cache"))
+}
+
 /// Path of the OpenVINO C library, when it is installed.
 pub fn openvino_library() -> Result<PathBuf> {
     if let Some(p) = std::env::var_os("MONORANGE_OPENVINO_LIB") {

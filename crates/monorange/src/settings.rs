@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use crate::backend::{BackendChoice, Precision};
 use crate::camera::DEFAULT_HFOV_DEG;
 use crate::describe::WireFormat;
-use crate::detect::DetectorConfig;
+use crate::detect::{DetectorConfig, InputSize};
 use crate::distance::{ClassSizes, EstimatorSpec, SizeOverride};
 use crate::error::{Error, Result};
 use crate::track::{TrackerConfig, WarningConfig};
@@ -53,6 +53,12 @@ pub struct DetectorSettings {
     /// Class names to keep; `["all"]` keeps every class the model knows.
     pub classes: Vec<String>,
     pub max_detections: usize,
+    /// Network input size: the long side (the short one fitted to each frame,
+    /// Ultralytics' `rect`), or HEIGHTxWIDTH.
+    pub imgsz: InputSize,
+    /// Inferences in flight at once (OpenVINO); 0: two for recorded inputs on the
+    /// threaded schedule, one for live cameras and real-time runs.
+    pub requests: usize,
 }
 
 impl Default for DetectorSettings {
@@ -67,6 +73,8 @@ impl Default for DetectorSettings {
             iou: d.iou,
             classes: d.classes.unwrap_or_else(|| vec![ALL_CLASSES.to_string()]),
             max_detections: d.max_detections,
+            imgsz: d.input_size,
+            requests: 0,
         }
     }
 }
@@ -82,6 +90,7 @@ impl DetectorSettings {
             iou: self.iou,
             classes: (!self.classes.iter().any(|c| c == ALL_CLASSES)).then(|| self.classes.clone()),
             max_detections: self.max_detections,
+            input_size: self.imgsz,
         }
     }
 }
@@ -572,6 +581,8 @@ conf = 0.3
 iou = 0.5
 classes = ["car"]
 max_detections = 50
+imgsz = "384x640"
+requests = 2
 [camera]
 file = "cam.toml"
 hfov_deg = 90.0

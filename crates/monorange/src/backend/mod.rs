@@ -4,11 +4,15 @@
 mod onnx_meta;
 mod onnxruntime;
 mod openvino;
+mod proto;
+pub mod resize;
+mod sized;
 
 use std::collections::HashMap;
 
 pub use onnxruntime::{OrtBackend, OrtOptions, OrtProvider};
 pub use openvino::{OvBackend, OvOptions, Precision};
+pub use sized::SizedBackend;
 
 use crate::error::Result;
 
@@ -52,38 +56,58 @@ impl BackendChoice {
     }
 }
 
-/// Loads a model on the chosen runtime (`auto` resolved first). ONNX Runtime runs
-/// this family of models in f32 only, so bf16 is refused there rather than ignored.
-pub fn load(
-    model: &std::path::Path,
-    choice: BackendChoice,
-    precision: Precision,
-    threads: usize,
-) -> Result<Box<dyn Backend>> {
+/// How to load a model.
+#[derive(Debug, Clone, Default)]
+pub struct LoadOptions {
+    pub choice: BackendChoice,
+    pub precision: Precision,
+    /// Inference threads; 0 lets the runtime choose.
+    pub threads: usize,
+    /// Inferences in flight at once (OpenVINO); 0 or 1 for one at a time.
+    pub requests: usize,
+    /// Where compiled models and rewritten copies are kept between runs.
+    pub cache_dir: Option<std::path::PathBuf>,
+}
+
+/// Loads a model on the chosen runtime (`auto` resolved first) at every input size
+/// it can run at. ONNX Runtime runs this family of models in f32 only, so bf16 is
+/// refused there rather than ignored.
+pub fn load(model: &std::path::Path, options: &LoadOptions) -> Result<SizedBackend> {
     check_onnx(model)?;
-    let choice = choice.resolve();
+    let choice = options.choice.resolve();
+    if choice.ort_provider().is_some() && options.precision == Precision::Bf16 {
+        return Err(crate::error::Error::setting(
+            "detector.precision",
+            format!("bf16 needs the openvino backend; {choice} runs this model in f32"),
+        ));
+    }
+    let o = options.clone();
+    let loader: sized::Loader = Box::new(move |file| load_one(file, choice, &o));
+    let rewrites = options.cache_dir.as_ref().map(|d| d.join("models"));
+    SizedBackend::load(model, loader, rewrites)
+}
+
+/// One model file, at its own size, on a resolved runtime.
+fn load_one(model: &std::path::Path, choice: BackendChoice, o: &LoadOptions) -> Result<Box<dyn Backend>> {
     match choice.ort_provider() {
         None => Ok(Box::new(OvBackend::load(
             model,
             &crate::assets::openvino_library()?,
-            &OvOptions { precision, threads },
+            &OvOptions {
+                precision: o.precision,
+                threads: o.threads,
+                requests: o.requests,
+                cache_dir: o.cache_dir.as_ref().map(|d| d.join("openvino")),
+            },
         )?)),
-        Some(provider) => {
-            if precision == Precision::Bf16 {
-                return Err(crate::error::Error::setting(
-                    "detector.precision",
-                    format!("bf16 needs the openvino backend; {choice} runs this model in f32"),
-                ));
-            }
-            Ok(Box::new(OrtBackend::load(
-                model,
-                &crate::assets::onnxruntime_library()?,
-                &OrtOptions {
-                    intra_threads: threads,
-                    provider,
-                },
-            )?))
-        }
+        Some(provider) => Ok(Box::new(OrtBackend::load(
+            model,
+            &crate::assets::onnxruntime_library()?,
+            &OrtOptions {
+                intra_threads: o.threads,
+                provider,
+            },
+        )?)),
     }
 }
 
@@ -153,6 +177,49 @@ pub trait Backend: Send {
     /// Runs the model on `input` (NCHW, the shape of `model_info().input_shape`)
     /// and writes the first output into `output`, reusing its allocation.
     fn infer(&mut self, input: &[f32], output: &mut Tensor) -> Result<()>;
+
+    /// Whether the model runs at input sizes other than its declared one.
+    fn resizable(&self) -> bool {
+        false
+    }
+
+    /// Why the model runs at its declared size only, when it could not be made to
+    /// run at others.
+    fn note(&self) -> Option<&str> {
+        None
+    }
+
+    /// Runs the model on an input of `input_hw` (height, width) pixels.
+    fn infer_at(&mut self, input: &[f32], input_hw: (usize, usize), output: &mut Tensor) -> Result<()> {
+        let own = self.model_info().input_hw();
+        if input_hw != own {
+            return Err(crate::error::Error::Inference(format!(
+                "the model takes {}x{} inputs, not {}x{}",
+                own.0, own.1, input_hw.0, input_hw.1
+            )));
+        }
+        self.infer(input, output)
+    }
+
+    /// How many inferences [`Backend::start`] may have running at once; with 1,
+    /// callers use [`Backend::infer_at`].
+    fn max_in_flight(&self) -> usize {
+        1
+    }
+
+    /// Starts an inference and returns while it runs; [`Backend::finish`] collects
+    /// the results in the order they were started. `input` may be reused at once.
+    fn start(&mut self, _input: &[f32], _input_hw: (usize, usize)) -> Result<()> {
+        Err(crate::error::Error::Inference(format!(
+            "{} runs one inference at a time",
+            self.name()
+        )))
+    }
+
+    /// Waits for the oldest inference started and writes its first output.
+    fn finish(&mut self, _output: &mut Tensor) -> Result<()> {
+        Err(crate::error::Error::Inference("no inference is running".into()))
+    }
 }
 
 /// A backend chosen at run time.
@@ -167,6 +234,30 @@ impl Backend for Box<dyn Backend> {
 
     fn infer(&mut self, input: &[f32], output: &mut Tensor) -> Result<()> {
         (**self).infer(input, output)
+    }
+
+    fn resizable(&self) -> bool {
+        (**self).resizable()
+    }
+
+    fn note(&self) -> Option<&str> {
+        (**self).note()
+    }
+
+    fn infer_at(&mut self, input: &[f32], input_hw: (usize, usize), output: &mut Tensor) -> Result<()> {
+        (**self).infer_at(input, input_hw, output)
+    }
+
+    fn max_in_flight(&self) -> usize {
+        (**self).max_in_flight()
+    }
+
+    fn start(&mut self, input: &[f32], input_hw: (usize, usize)) -> Result<()> {
+        (**self).start(input, input_hw)
+    }
+
+    fn finish(&mut self, output: &mut Tensor) -> Result<()> {
+        (**self).finish(output)
     }
 }
 

@@ -1,67 +1,25 @@
 //! Reads an ONNX file's custom metadata (`metadata_props`) straight from the protobuf,
-//! for runtimes whose API does not expose it (OpenVINO's C API). Only the few wire
-//! types that ModelProto uses are walked; everything else is skipped by length.
+//! for runtimes whose API does not expose it (OpenVINO's C API).
 
 use std::collections::HashMap;
+
+use super::proto;
 
 /// `ModelProto.metadata_props` is field 14; each entry has key = 1 and value = 2.
 const METADATA_PROPS_FIELD: u64 = 14;
 
-fn varint(buf: &[u8], pos: &mut usize) -> Option<u64> {
-    let mut value = 0u64;
-    for shift in (0..64).step_by(7) {
-        let byte = *buf.get(*pos)?;
-        *pos += 1;
-        value |= u64::from(byte & 0x7f) << shift;
-        if byte & 0x80 == 0 {
-            return Some(value);
-        }
-    }
-    None
-}
-
-/// Walks one message's fields, calling `on_bytes(field, payload)` for each
-/// length-delimited field. `None` on a malformed message.
-fn for_each_bytes_field<'a>(buf: &'a [u8], mut on_bytes: impl FnMut(u64, &'a [u8])) -> Option<()> {
-    let mut pos = 0;
-    while pos < buf.len() {
-        let key = varint(buf, &mut pos)?;
-        let (field, wire) = (key >> 3, key & 7);
-        match wire {
-            0 => {
-                varint(buf, &mut pos)?;
-            }
-            1 => pos += 8,
-            2 => {
-                let len = usize::try_from(varint(buf, &mut pos)?).ok()?;
-                let end = pos.checked_add(len)?;
-                on_bytes(field, buf.get(pos..end)?);
-                pos = end;
-            }
-            5 => pos += 4,
-            _ => return None,
-        }
-    }
-    (pos == buf.len()).then_some(())
-}
-
 /// The model's custom metadata, such as Ultralytics' `names` and `imgsz`.
 pub fn read_metadata(model_bytes: &[u8]) -> HashMap<String, String> {
     let mut out = HashMap::new();
-    let _ = for_each_bytes_field(model_bytes, |field, entry| {
-        if field != METADATA_PROPS_FIELD {
-            return;
+    let fields = proto::parse(model_bytes).unwrap_or_default();
+    for entry in fields.iter().filter(|f| f.number == METADATA_PROPS_FIELD) {
+        let Some(entry) = entry.payload().and_then(proto::parse) else {
+            continue;
+        };
+        if let (Some(k), Some(v)) = (proto::string(&entry, 1), proto::string(&entry, 2)) {
+            out.insert(k, v);
         }
-        let (mut key, mut value) = (None, None);
-        let _ = for_each_bytes_field(entry, |f, bytes| match f {
-            1 => key = std::str::from_utf8(bytes).ok(),
-            2 => value = std::str::from_utf8(bytes).ok(),
-            _ => {}
-        });
-        if let (Some(k), Some(v)) = (key, value) {
-            out.insert(k.to_string(), v.to_string());
-        }
-    });
+    }
     out
 }
 

@@ -58,6 +58,7 @@ pub struct OrtBackend {
     session: Session,
     input_name: String,
     info: ModelInfo,
+    dynamic_size: bool,
 }
 
 impl OrtBackend {
@@ -103,11 +104,12 @@ impl OrtBackend {
         let session = builder
             .commit_from_file(model)
             .map_err(|e| model_err(format!("not a valid ONNX model ({e})")))?;
-        let (input_name, info) = read_model_info(&session).map_err(model_err)?;
+        let (input_name, info, dynamic_size) = read_model_info(&session).map_err(model_err)?;
         Ok(OrtBackend {
             session,
             input_name,
             info,
+            dynamic_size,
         })
     }
 
@@ -118,7 +120,9 @@ impl OrtBackend {
     }
 }
 
-fn read_model_info(session: &Session) -> std::result::Result<(String, ModelInfo), String> {
+/// The input's name, what the model declares, and whether its height and width are
+/// dynamic.
+fn read_model_info(session: &Session) -> std::result::Result<(String, ModelInfo, bool), String> {
     let input = session.inputs().first().ok_or("the model has no inputs")?;
     let output = session.outputs().first().ok_or("the model has no outputs")?;
     let mut metadata = HashMap::new();
@@ -139,9 +143,11 @@ fn read_model_info(session: &Session) -> std::result::Result<(String, ModelInfo)
         .tensor_shape()
         .map(|s| s.to_vec())
         .ok_or("the model's output is not a tensor")?;
+    let dynamic_size = in_shape.len() == 4 && (in_shape[2] <= 0 || in_shape[3] <= 0);
     Ok((
         input.name().to_string(),
         ModelInfo::from_declared(&in_shape, &out_shape, metadata)?,
+        dynamic_size,
     ))
 }
 
@@ -155,8 +161,15 @@ impl Backend for OrtBackend {
     }
 
     fn infer(&mut self, input: &[f32], output: &mut Tensor) -> Result<()> {
-        let tensor =
-            TensorRef::from_array_view((self.info.input_shape, input)).map_err(|e| Error::Inference(e.to_string()))?;
+        self.infer_at(input, self.info.input_hw(), output)
+    }
+
+    fn resizable(&self) -> bool {
+        self.dynamic_size
+    }
+
+    fn infer_at(&mut self, input: &[f32], (h, w): (usize, usize), output: &mut Tensor) -> Result<()> {
+        let tensor = TensorRef::from_array_view(([1, 3, h, w], input)).map_err(|e| Error::Inference(e.to_string()))?;
         let outputs = self
             .session
             .run(ort::inputs![self.input_name.as_str() => tensor])

@@ -26,17 +26,25 @@ named_enum! {
 #[derive(Debug, Clone, Default)]
 pub struct OvOptions {
     pub precision: Precision,
-    /// Threads for one inference; 0 lets OpenVINO choose.
+    /// Threads for all inferences together; 0 lets OpenVINO choose.
     pub threads: usize,
+    /// Inferences in flight at once: 0 or 1 for the LATENCY hint (one request, every
+    /// thread on it), more for the THROUGHPUT hint with one stream per request.
+    pub requests: usize,
+    /// Where OpenVINO keeps compiled models, so that a second start does not
+    /// compile again.
+    pub cache_dir: Option<std::path::PathBuf>,
 }
 
 pub struct OvBackend {
-    // Field order is drop order: the request before the model before the core.
-    request: InferRequest,
+    // Field order is drop order: the requests before the model before the core.
+    requests: Vec<InferRequest>,
+    /// Requests started and not yet finished, oldest first.
+    running: std::collections::VecDeque<usize>,
     _compiled: openvino::CompiledModel,
     _core: Core,
     info: ModelInfo,
-    input_dims: Vec<i64>,
+    dynamic_size: bool,
     /// The precision the compiled model reports.
     precision: String,
 }
@@ -82,8 +90,21 @@ impl OvBackend {
             core.set_property(&cpu, &RwPropertyKey::HintInferencePrecision, options.precision.as_str())
                 .map_err(|e| model_err(text(e)))?;
         }
-        core.set_property(&cpu, &RwPropertyKey::HintPerformanceMode, "LATENCY")
+        let requests = options.requests.max(1);
+        let mode = if requests > 1 { "THROUGHPUT" } else { "LATENCY" };
+        core.set_property(&cpu, &RwPropertyKey::HintPerformanceMode, mode)
             .map_err(|e| model_err(text(e)))?;
+        if requests > 1 {
+            core.set_property(&cpu, &RwPropertyKey::NumStreams, &requests.to_string())
+                .map_err(|e| model_err(text(e)))?;
+        }
+        if let Some(dir) = options.cache_dir.as_ref().and_then(|d| d.to_str()) {
+            // A cache that cannot be written only costs start-up time.
+            if std::fs::create_dir_all(dir).is_ok() {
+                core.set_property(&cpu, &RwPropertyKey::CacheDir, dir)
+                    .map_err(|e| model_err(text(e)))?;
+            }
+        }
         if options.threads > 0 {
             core.set_property(&cpu, &RwPropertyKey::InferenceNumThreads, &options.threads.to_string())
                 .map_err(|e| model_err(text(e)))?;
@@ -94,20 +115,22 @@ impl OvBackend {
         let ov_model = core
             .read_model_from_file(path_text, "")
             .map_err(|e| model_err(format!("not a model OpenVINO can read ({e})")))?;
-        let info = model_info(&ov_model, metadata).map_err(&model_err)?;
+        let (info, dynamic_size) = model_info(&ov_model, metadata).map_err(&model_err)?;
         let mut compiled = core.compile_model(&ov_model, cpu).map_err(|e| model_err(text(e)))?;
         let precision = compiled
             .get_property(&openvino::PropertyKey::Rw(RwPropertyKey::HintInferencePrecision))
             .map(|p| p.to_string())
             .unwrap_or_else(|_| "unknown".into());
-        let request = compiled.create_infer_request().map_err(|e| model_err(text(e)))?;
-        let input_dims: Vec<i64> = info.input_shape.iter().map(|&d| d as i64).collect();
+        let requests = (0..requests)
+            .map(|_| compiled.create_infer_request().map_err(|e| model_err(text(e))))
+            .collect::<Result<Vec<_>>>()?;
         Ok(OvBackend {
-            request,
+            requests,
+            running: Default::default(),
             _compiled: compiled,
             _core: core,
             info,
-            input_dims,
+            dynamic_size,
             precision,
         })
     }
@@ -118,10 +141,11 @@ impl OvBackend {
     }
 }
 
+/// What the model declares, and whether its input height and width are dynamic.
 fn model_info(
     model: &openvino::Model,
     metadata: std::collections::HashMap<String, String>,
-) -> std::result::Result<ModelInfo, String> {
+) -> std::result::Result<(ModelInfo, bool), String> {
     let shape_of = |node: openvino::Node| -> std::result::Result<Vec<i64>, String> {
         let ps = node.get_partial_shape().map_err(|e| e.to_string())?;
         Ok(ps
@@ -140,7 +164,47 @@ fn model_info(
             .get_output_by_index(0)
             .map_err(|e| format!("the model has no outputs ({e})"))?,
     )?;
-    ModelInfo::from_declared(&input, &output, metadata)
+    let dynamic_size = input.len() == 4 && (input[2] <= 0 || input[3] <= 0);
+    Ok((ModelInfo::from_declared(&input, &output, metadata)?, dynamic_size))
+}
+
+fn inference_err(e: openvino::InferenceError) -> Error {
+    Error::Inference(e.to_string())
+}
+
+/// Copies `input` into the request's input tensor, of shape [1, 3, h, w].
+fn fill_input(request: &mut InferRequest, input: &[f32], (h, w): (usize, usize)) -> Result<()> {
+    let dims = [1, 3, h as i64, w as i64];
+    let mut tensor = request.get_input_tensor().map_err(inference_err)?;
+    if tensor.get_shape().map_err(inference_err)?.get_dimensions() != dims.as_slice() {
+        let shape = Shape::new(&dims).map_err(inference_err)?;
+        tensor = openvino::Tensor::new(ElementType::F32, &shape).map_err(inference_err)?;
+        request.set_input_tensor(&tensor).map_err(inference_err)?;
+    }
+    let dst = tensor.get_data_mut::<f32>().map_err(inference_err)?;
+    if dst.len() != input.len() {
+        return Err(Error::Inference(format!(
+            "input has {} values, a {h}x{w} input takes {}",
+            input.len(),
+            dst.len()
+        )));
+    }
+    dst.copy_from_slice(input);
+    Ok(())
+}
+
+fn read_output(request: &InferRequest, output: &mut Tensor) -> Result<()> {
+    let out = request.get_output_tensor_by_index(0).map_err(inference_err)?;
+    let shape = out.get_shape().map_err(inference_err)?;
+    output.shape.clear();
+    output
+        .shape
+        .extend(shape.get_dimensions().iter().map(|&d| d.max(0) as usize));
+    output.data.clear();
+    output
+        .data
+        .extend_from_slice(out.get_data::<f32>().map_err(inference_err)?);
+    Ok(())
 }
 
 impl Backend for OvBackend {
@@ -153,31 +217,44 @@ impl Backend for OvBackend {
     }
 
     fn infer(&mut self, input: &[f32], output: &mut Tensor) -> Result<()> {
-        let err = |e: openvino::InferenceError| Error::Inference(e.to_string());
-        let mut tensor = self.request.get_input_tensor().map_err(err)?;
-        if tensor.get_shape().map_err(err)?.get_dimensions() != self.input_dims.as_slice() {
-            let shape = Shape::new(&self.input_dims).map_err(err)?;
-            tensor = openvino::Tensor::new(ElementType::F32, &shape).map_err(err)?;
-            self.request.set_input_tensor(&tensor).map_err(err)?;
+        self.infer_at(input, self.info.input_hw(), output)
+    }
+
+    fn resizable(&self) -> bool {
+        self.dynamic_size
+    }
+
+    fn infer_at(&mut self, input: &[f32], input_hw: (usize, usize), output: &mut Tensor) -> Result<()> {
+        self.start(input, input_hw)?;
+        self.finish(output)
+    }
+
+    fn max_in_flight(&self) -> usize {
+        self.requests.len()
+    }
+
+    fn start(&mut self, input: &[f32], input_hw: (usize, usize)) -> Result<()> {
+        let n = self.requests.len();
+        if self.running.len() >= n {
+            return Err(Error::Inference(format!("all {n} inference requests are running")));
         }
-        let dst = tensor.get_data_mut::<f32>().map_err(err)?;
-        if dst.len() != input.len() {
-            return Err(Error::Inference(format!(
-                "input has {} values, the model takes {}",
-                input.len(),
-                dst.len()
-            )));
-        }
-        dst.copy_from_slice(input);
-        self.request.infer().map_err(err)?;
-        let out = self.request.get_output_tensor_by_index(0).map_err(err)?;
-        let shape = out.get_shape().map_err(err)?;
-        output.shape.clear();
-        output
-            .shape
-            .extend(shape.get_dimensions().iter().map(|&d| d.max(0) as usize));
-        output.data.clear();
-        output.data.extend_from_slice(out.get_data::<f32>().map_err(err)?);
+        // Requests are used in turn, so the next free one follows the newest.
+        let index = self.running.back().map_or(0, |&last| (last + 1) % n);
+        let request = &mut self.requests[index];
+        fill_input(request, input, input_hw)?;
+        request.infer_async().map_err(inference_err)?;
+        self.running.push_back(index);
         Ok(())
+    }
+
+    fn finish(&mut self, output: &mut Tensor) -> Result<()> {
+        let index = self
+            .running
+            .pop_front()
+            .ok_or_else(|| Error::Inference("no inference is running".into()))?;
+        let request = &mut self.requests[index];
+        // No inference of this model takes a minute; one that does has hung.
+        request.wait(60_000).map_err(inference_err)?;
+        read_output(request, output)
     }
 }

@@ -5,6 +5,7 @@
 use fast_image_resize::images::{Image, ImageRef};
 use fast_image_resize::{FilterType, PixelType, ResizeAlg, ResizeOptions, Resizer};
 
+use super::input_size::InputSize;
 use crate::error::{Error, Result};
 use crate::frame::RgbImage;
 use crate::geometry::BBox;
@@ -20,6 +21,9 @@ pub struct LetterboxTransform {
     pub pad_y: f32,
     pub src_width: u32,
     pub src_height: u32,
+    /// The network input this transform fills, in pixels.
+    pub dst_width: u32,
+    pub dst_height: u32,
 }
 
 impl LetterboxTransform {
@@ -33,7 +37,14 @@ impl LetterboxTransform {
             pad_y: ((dst_height - new_h) / 2) as f32,
             src_width,
             src_height,
+            dst_width,
+            dst_height,
         }
+    }
+
+    /// The network input's (height, width), as a model's input shape orders them.
+    pub fn input_hw(&self) -> (usize, usize) {
+        (self.dst_height as usize, self.dst_width as usize)
     }
 
     fn scaled_size(w: u32, h: u32, scale: f32) -> (u32, u32) {
@@ -70,8 +81,10 @@ impl LetterboxTransform {
     }
 }
 
-/// Reusable letterbox buffers: one per detector, so the frame loop does not allocate.
+/// Reusable letterbox buffers: one per detector, so the frame loop does not allocate
+/// (until the frame size, and with it a fitted input size, changes).
 pub struct Letterboxer {
+    size: InputSize,
     dst_width: u32,
     dst_height: u32,
     resizer: Resizer,
@@ -81,8 +94,20 @@ pub struct Letterboxer {
 }
 
 impl Letterboxer {
+    /// Into an input of exactly this size.
     pub fn new(dst_width: u32, dst_height: u32) -> Self {
+        Self::sized(InputSize::Exact {
+            height_px: dst_height,
+            width_px: dst_width,
+        })
+    }
+
+    /// Into an input sized by the rule, frame by frame.
+    pub fn sized(size: InputSize) -> Self {
+        // Before the first frame: the size of a 16:9 one.
+        let (dst_width, dst_height) = size.for_frame(1920, 1080);
         Letterboxer {
+            size,
             dst_width,
             dst_height,
             resizer: Resizer::new(),
@@ -91,13 +116,23 @@ impl Letterboxer {
         }
     }
 
-    /// The network input size, width x height.
+    /// The network input size of the last frame, width x height.
     pub fn dst_size(&self) -> (u32, u32) {
         (self.dst_width, self.dst_height)
     }
 
+    /// The rule that sizes the input.
+    pub fn input_size(&self) -> InputSize {
+        self.size
+    }
+
     /// Fills `self.tensor` from `image` and returns the transform.
     pub fn apply(&mut self, image: &RgbImage) -> Result<LetterboxTransform> {
+        let (w, h) = self.size.for_frame(image.width(), image.height());
+        if (w, h) != (self.dst_width, self.dst_height) {
+            (self.dst_width, self.dst_height) = (w, h);
+            self.tensor.resize(3 * w as usize * h as usize, PAD_VALUE);
+        }
         let t = LetterboxTransform::fit(image.width(), image.height(), self.dst_width, self.dst_height);
         let (new_w, new_h) = t.inner_size();
         let src = ImageRef::new(image.width(), image.height(), image.as_raw(), PixelType::U8x3)
@@ -194,6 +229,21 @@ mod tests {
             prop_assert!((back.x1 - b.x1).abs() < tol && (back.y1 - b.y1).abs() < tol);
             prop_assert!((back.x2 - b.x2).abs() < tol && (back.y2 - b.y2).abs() < tol);
         }
+    }
+
+    #[test]
+    fn a_fitted_input_follows_each_frame_and_maps_boxes_back() {
+        let mut lb = Letterboxer::sized(InputSize::Fit { long_side_px: 640 });
+        let t = lb.apply(&RgbImage::new(1242, 375)).unwrap();
+        assert_eq!((t.dst_width, t.dst_height, t.input_hw()), (640, 224, (224, 640)));
+        assert_eq!(lb.tensor.len(), 3 * 224 * 640);
+        assert_eq!((t.pad_x, t.pad_y), (0.0, ((224 - 193) / 2) as f32));
+        let b = BBox::new(100.0, 50.0, 300.0, 200.0);
+        let back = t.to_original(&t.to_network(&b));
+        assert!((back.y2 - 200.0).abs() < 1e-3 && (back.x1 - 100.0).abs() < 1e-3);
+        let t = lb.apply(&RgbImage::new(1280, 720)).unwrap();
+        assert_eq!((t.dst_width, t.dst_height), (640, 384));
+        assert_eq!(lb.tensor.len(), 3 * 384 * 640);
     }
 
     #[test]

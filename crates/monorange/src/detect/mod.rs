@@ -5,6 +5,7 @@
 
 pub mod classes;
 pub mod decode;
+pub mod input_size;
 pub mod layout;
 pub mod letterbox;
 pub mod nms;
@@ -16,6 +17,7 @@ use crate::backend::{Backend, Tensor};
 use crate::error::{Error, Result};
 pub use crate::frame::Detection;
 use crate::frame::Frame;
+pub use input_size::InputSize;
 pub use layout::OutputLayout;
 pub use letterbox::{LetterboxTransform, Letterboxer};
 
@@ -35,6 +37,29 @@ pub trait Detector: Send {
         let transform = letterboxer.apply(&frame.image)?;
         self.detect_prepared(&letterboxer.tensor, &transform)
     }
+
+    /// How many prepared inputs [`Detector::submit`] keeps in flight.
+    fn max_in_flight(&self) -> usize {
+        1
+    }
+
+    /// Starts a prepared input (which may be reused at once). Returns the detections
+    /// of the oldest input in flight once [`Detector::max_in_flight`] are running;
+    /// with one in flight, those of this input.
+    fn submit(&mut self, input: &[f32], transform: &LetterboxTransform) -> Result<Option<Vec<Detection>>> {
+        self.detect_prepared(input, transform).map(Some)
+    }
+
+    /// The detections of the oldest input still in flight, `None` when none is.
+    fn drain_one(&mut self) -> Result<Option<Vec<Detection>>> {
+        Ok(None)
+    }
+
+    /// What the user should know about how this detector runs (a model that runs
+    /// at its own input size only, and why).
+    fn notes(&self) -> Vec<String> {
+        Vec::new()
+    }
 }
 
 /// Thresholds and the class filter.
@@ -48,6 +73,8 @@ pub struct DetectorConfig {
     pub classes: Option<Vec<String>>,
     /// At most this many boxes per frame.
     pub max_detections: usize,
+    /// The network input size, for models that run at more than one.
+    pub input_size: InputSize,
 }
 
 impl Default for DetectorConfig {
@@ -57,6 +84,7 @@ impl Default for DetectorConfig {
             iou: 0.45,
             classes: Some(classes::DEFAULT_ROAD_USERS.iter().map(|s| s.to_string()).collect()),
             max_detections: 300,
+            input_size: InputSize::default(),
         }
     }
 }
@@ -70,6 +98,8 @@ pub struct YoloDetector<B: Backend> {
     config: DetectorConfig,
     letterboxer: Letterboxer,
     output: Tensor,
+    /// Transforms of the inputs in flight, oldest first.
+    in_flight: std::collections::VecDeque<LetterboxTransform>,
 }
 
 impl<B: Backend> YoloDetector<B> {
@@ -114,14 +144,20 @@ impl<B: Backend> YoloDetector<B> {
             .map(|n| config.classes.as_ref().is_none_or(|w| w.iter().any(|c| c == &**n)))
             .collect();
         let (h, w) = info.input_hw();
+        let letterboxer = if backend.resizable() {
+            Letterboxer::sized(config.input_size)
+        } else {
+            Letterboxer::new(w as u32, h as u32)
+        };
         let mut detector = YoloDetector {
             backend,
             layout,
             names,
             keep,
             config,
-            letterboxer: Letterboxer::new(w as u32, h as u32),
+            letterboxer,
             output: Tensor::default(),
+            in_flight: Default::default(),
         };
         if declared.is_none() {
             detector.learn_layout(model_label)?;
@@ -131,7 +167,7 @@ impl<B: Backend> YoloDetector<B> {
 
     /// For models with dynamic output shapes: one inference on a blank input.
     fn learn_layout(&mut self, model_label: &str) -> Result<()> {
-        self.backend.infer(&self.letterboxer.tensor, &mut self.output)?;
+        self.infer()?;
         self.layout =
             OutputLayout::from_shape(&self.output.shape, Some(self.names.len())).map_err(|reason| Error::Model {
                 path: model_label.into(),
@@ -159,7 +195,9 @@ impl<B: Backend> YoloDetector<B> {
 
     /// Runs the model on the prepared input.
     pub fn infer(&mut self) -> Result<()> {
-        self.backend.infer(&self.letterboxer.tensor, &mut self.output)
+        let (w, h) = self.letterboxer.dst_size();
+        self.backend
+            .infer_at(&self.letterboxer.tensor, (h as usize, w as usize), &mut self.output)
     }
 
     /// Decodes the last output, applies NMS, and maps boxes to the original frame.
@@ -199,12 +237,40 @@ impl<B: Backend> YoloDetector<B> {
 
 impl<B: Backend> Detector for YoloDetector<B> {
     fn preprocessor(&self) -> Letterboxer {
-        Letterboxer::new(self.letterboxer.dst_size().0, self.letterboxer.dst_size().1)
+        Letterboxer::sized(self.letterboxer.input_size())
     }
 
     fn detect_prepared(&mut self, input: &[f32], transform: &LetterboxTransform) -> Result<Vec<Detection>> {
-        self.backend.infer(input, &mut self.output)?;
+        self.backend.infer_at(input, transform.input_hw(), &mut self.output)?;
         self.postprocess(transform)
+    }
+
+    fn max_in_flight(&self) -> usize {
+        self.backend.max_in_flight()
+    }
+
+    fn submit(&mut self, input: &[f32], transform: &LetterboxTransform) -> Result<Option<Vec<Detection>>> {
+        if self.backend.max_in_flight() <= 1 {
+            return self.detect_prepared(input, transform).map(Some);
+        }
+        self.backend.start(input, transform.input_hw())?;
+        self.in_flight.push_back(*transform);
+        if self.in_flight.len() < self.backend.max_in_flight() {
+            return Ok(None);
+        }
+        self.drain_one()
+    }
+
+    fn drain_one(&mut self) -> Result<Option<Vec<Detection>>> {
+        let Some(transform) = self.in_flight.pop_front() else {
+            return Ok(None);
+        };
+        self.backend.finish(&mut self.output)?;
+        self.postprocess(&transform).map(Some)
+    }
+
+    fn notes(&self) -> Vec<String> {
+        self.backend.note().map(str::to_string).into_iter().collect()
     }
 
     /// Uses the detector's own input buffer: no allocation per frame.

@@ -6,7 +6,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use super::{Measure, Pipeline};
-use crate::backend::{self, Backend};
+use crate::backend::{self, LoadOptions, SizedBackend};
 use crate::camera::{Camera, CameraModel};
 use crate::describe::prompt::DEFAULT_TEMPLATE;
 use crate::describe::worker::DescribeStage;
@@ -14,20 +14,30 @@ use crate::describe::{VlmClient, VlmConfig};
 use crate::detect::{Detector, YoloDetector};
 use crate::distance::{EstimatorName, EstimatorSpec};
 use crate::error::{Error, Result};
-use crate::settings::{CameraSettings, DescribeSettings, DetectorSettings, OutputSettings, Settings, TrackingSettings};
+use crate::settings::{
+    CameraSettings, DescribeSettings, DetectorSettings, OutputSettings, Schedule, Settings, TrackingSettings,
+};
 use crate::sink::{AnnotatedDir, JsonLines, Outputs, Sink, Unopened, VideoEncoder};
 use crate::track::{ByteTracker, EgoSpeed, TrackerConfig, TrackingStage, WarningConfig};
 
 const VIDEO_EXTENSIONS: &[&str] = &["mp4", "mkv", "mov", "avi", "webm", "m4v"];
 
 /// Loads the detector the settings name: the model (the installed default unless
-/// given) on its runtime, with its thresholds and class filter.
-pub fn load_detector(settings: &DetectorSettings) -> Result<YoloDetector<Box<dyn Backend>>> {
+/// given) on its runtime, with its thresholds, class filter and input size, one
+/// inference in flight unless `requests` says more.
+pub fn load_detector(settings: &DetectorSettings) -> Result<YoloDetector<SizedBackend>> {
     let model = match &settings.model {
         Some(p) => p.clone(),
         None => crate::assets::default_model()?,
     };
-    let backend = backend::load(&model, settings.backend, settings.precision, settings.threads)?;
+    let options = LoadOptions {
+        choice: settings.backend,
+        precision: settings.precision,
+        threads: settings.threads,
+        requests: settings.requests.max(1),
+        cache_dir: crate::assets::cache_dir(),
+    };
+    let backend = backend::load(&model, &options)?;
     YoloDetector::new(backend, settings.config(), &model.display().to_string())
 }
 
@@ -73,6 +83,17 @@ impl PipelineBuilder {
         }
     }
 
+    /// Inferences in flight: two where frames queue up for the detector (recorded
+    /// inputs on the threaded schedule: about 20 % more frames per second), one where
+    /// each frame should be answered soonest (real-time runs, the sequential loop).
+    pub fn detector_requests(settings: &Settings) -> usize {
+        match settings.detector.requests {
+            0 if settings.run.schedule == Schedule::Threaded && !settings.run.realtime => 2,
+            0 => 1,
+            n => n,
+        }
+    }
+
     pub fn build(self) -> Result<Pipeline> {
         let s = &self.settings;
         s.validate()?;
@@ -100,6 +121,7 @@ impl PipelineBuilder {
             None => {
                 let mut detector_settings = s.detector.clone();
                 detector_settings.conf = Self::detector_conf(s);
+                detector_settings.requests = Self::detector_requests(s);
                 Box::new(load_detector(&detector_settings)?)
             }
         };

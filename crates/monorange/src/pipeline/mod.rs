@@ -190,13 +190,23 @@ impl Measure {
         transform: &LetterboxTransform,
         latencies: &mut StageLatencies,
     ) -> Result<FrameResult> {
-        let camera = self.camera.for_frame(frame.width(), frame.height())?;
         let t0 = Instant::now();
         let detections = self.detector.detect_prepared(input, transform)?;
-        let t1 = Instant::now();
+        latencies.inference.record(t0.elapsed());
+        self.measure_detected(frame, detections, latencies)
+    }
+
+    /// Distance, tracking and descriptions for a frame's detections.
+    fn measure_detected(
+        &mut self,
+        frame: &Frame,
+        detections: Vec<Detection>,
+        latencies: &mut StageLatencies,
+    ) -> Result<FrameResult> {
+        let camera = self.camera.for_frame(frame.width(), frame.height())?;
+        let t0 = Instant::now();
         let objects = measure(detections, self.estimator.as_ref(), &camera);
-        latencies.inference.record(t1 - t0);
-        latencies.postprocess.record(t1.elapsed());
+        latencies.postprocess.record(t0.elapsed());
         let mut result = FrameResult {
             objects,
             ..Default::default()
@@ -256,6 +266,12 @@ impl Pipeline {
 
     pub fn settings(&self) -> &Settings {
         &self.settings
+    }
+
+    /// What the user should know about how the stages run (a model that runs at its
+    /// own input size only, and why).
+    pub fn notes(&self) -> Vec<String> {
+        self.measure.detector.notes()
     }
 
     /// Uses another camera from now on (for a request that names its own); the

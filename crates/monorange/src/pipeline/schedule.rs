@@ -18,6 +18,7 @@
 //! source (a camera) never waits: when the queue is full its newest frame is
 //! dropped and counted.
 
+use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, SyncSender, TrySendError};
 use std::time::Instant;
@@ -172,6 +173,9 @@ pub(super) fn threaded(
     })
 }
 
+/// Measures prepared frames in order. A detector with more than one inference in
+/// flight gets the next frame before it is asked for this one's boxes; the frames
+/// wait here meanwhile, so results still leave in frame order.
 fn measure_stage(
     measure: &mut Measure,
     prepared: Receiver<Item<Prepared>>,
@@ -181,6 +185,18 @@ fn measure_stage(
     on_event: &mut dyn FnMut(Event),
     stats: &mut RunStats,
 ) -> Result<()> {
+    let mut waiting: VecDeque<Frame> = VecDeque::new();
+    let finish =
+        |measure: &mut Measure, frame: Frame, detections, on_event: &mut dyn FnMut(Event), stats: &mut RunStats| {
+            let result = measure.measure_detected(&frame, detections, &mut stats.stages)?;
+            measure.report(on_event, stats);
+            stats.count(&frame, &result);
+            on_event(Event::Frame {
+                frame: &frame,
+                result: &result,
+            });
+            Ok::<bool, Error>(measured.send((frame, result)).is_ok())
+        };
     for item in prepared {
         report_outputs(output_failures.try_iter().collect(), on_event, stats);
         let p = match item {
@@ -191,20 +207,30 @@ fn measure_stage(
                 continue;
             }
         };
-        let result = measure.measure(&p.frame, &p.input, &p.transform, &mut stats.stages)?;
-        measure.report(on_event, stats);
+        let t0 = Instant::now();
+        let done = measure.detector.submit(&p.input, &p.transform)?;
+        stats.stages.inference.record(t0.elapsed());
         // The pool is sized for every buffer in flight; a full pool just frees it.
         let _ = free_inputs.try_send(p.input);
-        stats.count(&p.frame, &result);
-        on_event(Event::Frame {
-            frame: &p.frame,
-            result: &result,
-        });
-        if measured.send((p.frame, result)).is_err() {
+        waiting.push_back(p.frame);
+        if let Some(detections) = done {
+            let frame = waiting.pop_front().ok_or_else(lost_frame)?;
+            if !finish(measure, frame, detections, on_event, stats)? {
+                return Ok(());
+            }
+        }
+    }
+    while let Some(detections) = measure.detector.drain_one()? {
+        let frame = waiting.pop_front().ok_or_else(lost_frame)?;
+        if !finish(measure, frame, detections, on_event, stats)? {
             break;
         }
     }
     Ok(())
+}
+
+fn lost_frame() -> Error {
+    Error::Inference("the detector returned more results than it was given frames".into())
 }
 
 fn decode_stage(

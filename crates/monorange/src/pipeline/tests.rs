@@ -81,12 +81,46 @@ impl Detector for FakeDetector {
         if let Some(gate) = self.gate.take() {
             gate.wait();
         }
-        Ok(vec![Detection {
-            bbox: BBox::new(10.0, 10.0, 30.0, 25.0),
-            score: 0.9,
-            class_id: 2,
-            class_name: Arc::from("car"),
-        }])
+        Ok(vec![car(0.9)])
+    }
+}
+
+fn car(score: f32) -> Detection {
+    Detection {
+        bbox: BBox::new(10.0, 10.0, 30.0, 25.0),
+        score,
+        class_id: 2,
+        class_name: Arc::from("car"),
+    }
+}
+
+/// Keeps `depth` inputs in flight, as a runtime with several requests does. Its
+/// input is the frame itself, so each box's score is the first pixel of the frame
+/// it was computed from: the sink can tell a box married to the wrong frame.
+struct InFlightDetector {
+    depth: usize,
+    queue: std::collections::VecDeque<f32>,
+}
+
+impl Detector for InFlightDetector {
+    fn preprocessor(&self) -> Letterboxer {
+        Letterboxer::new(64, 48)
+    }
+    fn detect_prepared(&mut self, input: &[f32], _t: &LetterboxTransform) -> Result<Vec<Detection>> {
+        Ok(vec![car(input[0])])
+    }
+    fn max_in_flight(&self) -> usize {
+        self.depth
+    }
+    fn submit(&mut self, input: &[f32], _t: &LetterboxTransform) -> Result<Option<Vec<Detection>>> {
+        self.queue.push_back(input[0]);
+        if self.queue.len() < self.depth {
+            return Ok(None);
+        }
+        self.drain_one()
+    }
+    fn drain_one(&mut self) -> Result<Option<Vec<Detection>>> {
+        Ok(self.queue.pop_front().map(|score| vec![car(score)]))
     }
 }
 
@@ -101,6 +135,14 @@ impl Sink for Recorder {
     fn write(&mut self, frame: &Frame, result: &FrameResult) -> Result<()> {
         assert_eq!(result.objects.len(), 1);
         assert_eq!(frame.image.get_pixel(0, 0).0[0] as u64, frame.index % 256);
+        let score = result.objects[0].detection.score;
+        if score != 0.9 {
+            assert_eq!(
+                (score * 255.0).round() as u64,
+                frame.index % 256,
+                "a box of another frame"
+            );
+        }
         if Some(frame.index) == self.fail_at {
             return Err(Error::InvalidArgument("disk full".into()));
         }
@@ -126,13 +168,17 @@ struct Harness {
 }
 
 fn harness(schedule: Schedule, gate: Option<Arc<Gate>>, fail_at: Option<u64>) -> Harness {
+    harness_with(schedule, Box::new(FakeDetector { gate }), fail_at)
+}
+
+fn harness_with(schedule: Schedule, detector: Box<dyn Detector>, fail_at: Option<u64>) -> Harness {
     let seen = Arc::new(Mutex::new(Vec::new()));
     let finished = Arc::new(Mutex::new(0));
     let mut settings = Settings::default();
     settings.run.schedule = schedule;
     settings.distance.estimator = "pinhole-height".parse().unwrap();
     let pipeline = Pipeline::builder(&settings)
-        .with_detector(Box::new(FakeDetector { gate }))
+        .with_detector(detector)
         .with_sink(Box::new(Recorder {
             seen: seen.clone(),
             finished: finished.clone(),
@@ -188,6 +234,28 @@ fn every_frame_comes_out_once_in_order_and_damaged_items_are_reported() {
         assert_eq!(events.iter().filter(|&&e| e == -3).count(), 2);
         assert_eq!(stats.stages.inference.summary().count, 303);
         assert_eq!(*h.finished.lock().unwrap(), 1, "the sinks are finished once, by run");
+    }
+}
+
+#[test]
+fn with_several_inferences_in_flight_every_box_stays_with_its_frame() {
+    for (schedule, depth) in [
+        (Schedule::Threaded, 2),
+        (Schedule::Threaded, 3),
+        (Schedule::Sequential, 2),
+    ] {
+        let detector = InFlightDetector {
+            depth,
+            queue: Default::default(),
+        };
+        let mut h = harness_with(schedule, Box::new(detector), None);
+        let (a, _) = numbered(40, false);
+        let (b, _) = numbered(2, false);
+        let stats = h.pipeline.run_sources([Ok(a), Ok(b)], &mut |_| {}).unwrap();
+        let mut expected: Vec<u64> = (0..40).filter(|&i| i != 3).collect();
+        expected.extend([0, 1]);
+        assert_eq!(*h.seen.lock().unwrap(), expected, "{schedule} with {depth} in flight");
+        assert_eq!(stats.frames, 41);
     }
 }
 

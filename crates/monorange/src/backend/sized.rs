@@ -1,0 +1,212 @@
+//! One model at every input size a run asks for. A model with dynamic height and
+//! width runs at any size as it is; a static export is rewritten for each new size
+//! (see [`super::resize`]), the rewrite kept on disk so a second start reuses it; a
+//! model the rewrite does not understand runs at its own size, with a note saying so.
+
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+
+use super::resize;
+use super::{Backend, ModelInfo, Tensor};
+use crate::error::{Error, Result};
+
+/// Loads one file on the chosen runtime.
+pub type Loader = Box<dyn Fn(&Path) -> Result<Box<dyn Backend>> + Send>;
+
+/// Sizes loaded besides the model's own, most recently used last: enough for the
+/// frame shapes of one run, bounded for a folder of photos of every shape.
+const MAX_EXTRA_SIZES: usize = 3;
+
+enum Sizes {
+    /// The runtime takes any size.
+    Dynamic,
+    /// Rewritten per size from these bytes.
+    Rewrite {
+        model_bytes: Vec<u8>,
+        cache_dir: Option<PathBuf>,
+    },
+    /// Its own size only.
+    Own,
+}
+
+pub struct SizedBackend {
+    own: Box<dyn Backend>,
+    model: PathBuf,
+    sizes: Sizes,
+    loader: Loader,
+    extra: Vec<((usize, usize), Box<dyn Backend>)>,
+    /// Sizes of the inferences started and not yet finished, oldest first.
+    running: VecDeque<(usize, usize)>,
+    note: Option<String>,
+}
+
+impl SizedBackend {
+    /// Loads `model` at its own size, and finds out whether it can run at others.
+    /// Rewritten copies go to `cache_dir` when there is one.
+    pub fn load(model: &Path, loader: Loader, cache_dir: Option<PathBuf>) -> Result<SizedBackend> {
+        let own = loader(model)?;
+        let (sizes, note) = if own.resizable() {
+            (Sizes::Dynamic, None)
+        } else {
+            let bytes = std::fs::read(model).map_err(|e| Error::io(model, e))?;
+            let (h, w) = own.model_info().input_hw();
+            // A trial rewrite at the model's own size finds what it does not understand.
+            match resize::declared_input(&bytes).and_then(|_| resize::resize(&bytes, h, w).map(|_| ())) {
+                Ok(()) => (
+                    Sizes::Rewrite {
+                        model_bytes: bytes,
+                        cache_dir,
+                    },
+                    None,
+                ),
+                Err(why) => (
+                    Sizes::Own,
+                    Some(format!(
+                        "{} runs at its own input size {h}x{w} only: {why}; export it with dynamic=True \
+                         for fitted sizes",
+                        model.display()
+                    )),
+                ),
+            }
+        };
+        Ok(SizedBackend {
+            own,
+            model: model.to_path_buf(),
+            sizes,
+            loader,
+            extra: Vec::new(),
+            running: VecDeque::new(),
+            note,
+        })
+    }
+
+    /// The backend for inputs of `hw`, loaded (and the model rewritten) on first use.
+    fn at(&mut self, hw: (usize, usize)) -> Result<&mut Box<dyn Backend>> {
+        let Sizes::Rewrite { model_bytes, cache_dir } = &self.sizes else {
+            return Ok(&mut self.own);
+        };
+        if hw == self.own.model_info().input_hw() {
+            return Ok(&mut self.own);
+        }
+        if let Some(i) = self.extra.iter().position(|(s, _)| *s == hw) {
+            let entry = self.extra.remove(i);
+            self.extra.push(entry);
+        } else {
+            let backend = load_size(&self.model, model_bytes, cache_dir.as_deref(), hw, &self.loader)?;
+            if self.extra.len() >= MAX_EXTRA_SIZES {
+                // Only a size with nothing in flight may go.
+                if let Some(i) = self.extra.iter().position(|(s, _)| !self.running.contains(s)) {
+                    self.extra.remove(i);
+                }
+            }
+            self.extra.push((hw, backend));
+        }
+        let last = self.extra.len() - 1;
+        Ok(&mut self.extra[last].1)
+    }
+}
+
+/// The model rewritten for `hw` (or its cached rewrite), loaded.
+fn load_size(
+    model: &Path,
+    model_bytes: &[u8],
+    cache_dir: Option<&Path>,
+    (h, w): (usize, usize),
+    loader: &Loader,
+) -> Result<Box<dyn Backend>> {
+    let refuse = |reason: String| Error::Model {
+        path: model.to_path_buf(),
+        reason: format!("cannot run it at {h}x{w}: {reason}; choose another size with detector.imgsz"),
+    };
+    let file = resized_file(model, model_bytes, (h, w), cache_dir);
+    if !file.exists() {
+        let bytes = resize::resize(model_bytes, h, w).map_err(refuse)?;
+        write_atomically(&file, &bytes).map_err(|e| refuse(format!("cannot write {} ({e})", file.display())))?;
+    }
+    loader(&file)
+}
+
+/// Where the rewrite of `model` for `hw` lives: named by the model and a hash of its
+/// bytes, so that an edited model never meets a stale copy.
+fn resized_file(model: &Path, bytes: &[u8], (h, w): (usize, usize), cache_dir: Option<&Path>) -> PathBuf {
+    let stem = model.file_stem().and_then(|s| s.to_str()).unwrap_or("model");
+    let dir = cache_dir.map_or_else(std::env::temp_dir, Path::to_path_buf);
+    dir.join(format!("{stem}-{:016x}-{h}x{w}.onnx", fnv1a(bytes)))
+}
+
+/// FNV-1a: stable across builds and platforms, unlike std's hasher.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+/// Another process may be writing the same file: write beside it, then rename.
+fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let tmp = path.with_extension(format!("{}.tmp", std::process::id()));
+    std::fs::write(&tmp, bytes)?;
+    std::fs::rename(&tmp, path)
+}
+
+impl Backend for SizedBackend {
+    fn name(&self) -> &str {
+        self.own.name()
+    }
+
+    fn model_info(&self) -> &ModelInfo {
+        self.own.model_info()
+    }
+
+    fn infer(&mut self, input: &[f32], output: &mut Tensor) -> Result<()> {
+        self.own.infer(input, output)
+    }
+
+    fn resizable(&self) -> bool {
+        !matches!(self.sizes, Sizes::Own)
+    }
+
+    fn note(&self) -> Option<&str> {
+        self.note.as_deref()
+    }
+
+    fn infer_at(&mut self, input: &[f32], hw: (usize, usize), output: &mut Tensor) -> Result<()> {
+        self.at(hw)?.infer_at(input, hw, output)
+    }
+
+    fn max_in_flight(&self) -> usize {
+        self.own.max_in_flight()
+    }
+
+    fn start(&mut self, input: &[f32], hw: (usize, usize)) -> Result<()> {
+        self.at(hw)?.start(input, hw)?;
+        self.running.push_back(hw);
+        Ok(())
+    }
+
+    fn finish(&mut self, output: &mut Tensor) -> Result<()> {
+        let hw = self
+            .running
+            .pop_front()
+            .ok_or_else(|| Error::Inference("no inference is running".into()))?;
+        self.at(hw)?.finish(output)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cache_names_change_with_the_bytes_and_the_size() {
+        let dir = Path::new("/cache");
+        let a = resized_file(Path::new("m/yolo.onnx"), b"one", (384, 640), Some(dir));
+        let b = resized_file(Path::new("m/yolo.onnx"), b"two", (384, 640), Some(dir));
+        let c = resized_file(Path::new("m/yolo.onnx"), b"one", (224, 640), Some(dir));
+        assert!(a.starts_with(dir) && a.to_string_lossy().ends_with("-384x640.onnx"));
+        assert!(a != b && a != c);
+        assert_eq!(fnv1a(b""), 0xcbf2_9ce4_8422_2325);
+    }
+}
