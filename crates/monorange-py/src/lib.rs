@@ -192,7 +192,10 @@ impl PyRanger {
         settings.output = Default::default();
         let (tx, rx) = mpsc::sync_channel::<Result<String, monorange::Error>>(16);
         std::thread::spawn(move || {
-            let mut pipeline = match Pipeline::from_settings(&settings) {
+            let built = Pipeline::builder(&settings)
+                .for_inputs(std::slice::from_ref(&input))
+                .build();
+            let mut pipeline = match built {
                 Ok(p) => p,
                 Err(e) => {
                     let _ = tx.send(Err(e));

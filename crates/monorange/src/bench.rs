@@ -10,11 +10,12 @@ use serde::Serialize;
 use crate::backend::{BackendChoice, Precision};
 use crate::detect::timing::{time_detector, DetectorTiming};
 use crate::detect::Detector;
+use crate::detect::InputSize;
 use crate::error::{Error, Result};
 use crate::eval::precision::{compare_detections, PrecisionReport};
 use crate::frame::Detection;
 use crate::latency::LatencySummary;
-use crate::pipeline::{load_detector, Event, Pipeline, StageSummary};
+use crate::pipeline::{load_detector, load_detector_cached, Event, Pipeline, PipelineBuilder, StageSummary};
 use crate::settings::{DetectorSettings, Schedule, Settings};
 use crate::source::{FrameSource, Input, VideoSource};
 
@@ -34,14 +35,31 @@ pub struct BenchPlan {
     pub detector_only: bool,
     /// Also the sequential schedule, the baseline of the threaded one.
     pub sequential: bool,
+    /// Detector input sizes, in order; the pipeline runs at the first and the last.
+    pub sizes: Vec<InputSize>,
 }
 
 #[derive(Debug, Serialize)]
 pub struct DetectorResult {
     pub backend: String,
     pub precision: String,
+    /// The size asked for (`--imgsz`) and the network input it gave for the frame.
+    pub imgsz: String,
+    pub input: String,
     #[serde(flatten)]
     pub timing: DetectorTiming,
+}
+
+/// From nothing to the first frame's detections.
+#[derive(Debug, Serialize)]
+pub struct StartupResult {
+    pub backend: String,
+    pub precision: String,
+    pub input: String,
+    /// With an empty cache: the model rewritten and compiled.
+    pub cold_ms: f64,
+    /// With the cache the cold start filled.
+    pub cached_ms: f64,
 }
 
 #[derive(Debug, Serialize)]
@@ -50,6 +68,9 @@ pub struct PipelineResult {
     pub precision: String,
     /// `pipelined` (the threaded schedule) or `sequential`.
     pub mode: &'static str,
+    pub imgsz: String,
+    /// Inferences in flight.
+    pub requests: usize,
     pub frames: u64,
     pub wall_s: f64,
     pub frames_per_s: f64,
@@ -65,6 +86,7 @@ pub struct BenchReport {
     pub height: u32,
     pub video_fps: f64,
     pub cpu_threads: usize,
+    pub startup: Vec<StartupResult>,
     pub detector: Vec<DetectorResult>,
     pub pipeline: Vec<PipelineResult>,
 }
@@ -135,38 +157,78 @@ pub fn run_bench(plan: &BenchPlan, progress: &mut dyn FnMut(String)) -> Result<B
         height: info.height,
         video_fps: info.fps,
         cpu_threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        startup: Vec::new(),
         detector: Vec::new(),
         pipeline: Vec::new(),
     };
     for &(backend, precision) in &plan.combos {
-        let detector = DetectorSettings {
+        let base = DetectorSettings {
             model: plan.model.clone(),
             backend,
             precision,
             threads: plan.threads,
             ..DetectorSettings::default()
         };
-        let timing = time_detector(&mut load_detector(&detector)?, &frame, plan.warmup, plan.iterations)?;
+        let fitted = DetectorSettings {
+            imgsz: plan.sizes.last().copied().unwrap_or_default(),
+            ..base.clone()
+        };
+        let startup = time_startup(&fitted, &frame)?;
         progress(format!(
-            "detector {backend}/{precision}: {:.1} ms median",
-            timing.total.median_ms
+            "start-up {backend}/{precision} at {}: {:.0} ms cold, {:.0} ms cached",
+            startup.input, startup.cold_ms, startup.cached_ms
         ));
-        report.detector.push(DetectorResult {
-            backend: backend.to_string(),
-            precision: precision.to_string(),
-            timing,
-        });
+        report.startup.push(startup);
+        for &imgsz in &plan.sizes {
+            let detector = DetectorSettings { imgsz, ..base.clone() };
+            let (w, h) = imgsz.for_frame(frame.width(), frame.height());
+            let timing = time_detector(&mut load_detector(&detector)?, &frame, plan.warmup, plan.iterations)?;
+            progress(format!(
+                "detector {backend}/{precision} at {h}x{w}: {:.1} ms median",
+                timing.total.median_ms
+            ));
+            report.detector.push(DetectorResult {
+                backend: backend.to_string(),
+                precision: precision.to_string(),
+                imgsz: imgsz.to_string(),
+                input: format!("{h}x{w}"),
+                timing,
+            });
+        }
         if plan.detector_only {
             continue;
         }
-        let mut schedules = vec![Schedule::Threaded];
-        if plan.sequential {
-            schedules.push(Schedule::Sequential);
+        let mut runs = Vec::new();
+        let mut sizes: Vec<InputSize> = plan
+            .sizes
+            .first()
+            .into_iter()
+            .chain(plan.sizes.last())
+            .copied()
+            .collect();
+        sizes.dedup();
+        let in_flight: &[usize] = if backend.resolve() == BackendChoice::OpenVino {
+            &[1, 2]
+        } else {
+            &[1]
+        };
+        for &imgsz in &sizes {
+            for &requests in in_flight {
+                runs.push((Schedule::Threaded, imgsz, requests));
+            }
+            if plan.sequential {
+                runs.push((Schedule::Sequential, imgsz, 1));
+            }
         }
-        for schedule in schedules {
+        for (schedule, imgsz, requests) in runs {
+            let detector = DetectorSettings {
+                imgsz,
+                requests,
+                ..base.clone()
+            };
             let p = run_pipeline(plan, &detector, schedule)?;
             progress(format!(
-                "pipeline {backend}/{precision} {schedule}: {} frames in {:.1} s",
+                "pipeline {backend}/{precision} {schedule} --imgsz {imgsz}, {requests} in flight: {} frames in {:.1} s",
                 p.frames, p.wall_s
             ));
             report.pipeline.push(p);
@@ -175,10 +237,32 @@ pub fn run_bench(plan: &BenchPlan, progress: &mut dyn FnMut(String)) -> Result<B
     Ok(report)
 }
 
+/// Start-up to the first frame's detections, with an empty model cache and then
+/// with the cache that start filled.
+fn time_startup(detector: &DetectorSettings, frame: &crate::frame::Frame) -> Result<StartupResult> {
+    let cache = ScratchDir::new("cache")?;
+    let once = || -> Result<f64> {
+        let t0 = std::time::Instant::now();
+        let mut d = load_detector_cached(detector, Some(cache.0.clone()))?;
+        d.detect(frame)?;
+        Ok(t0.elapsed().as_secs_f64() * 1000.0)
+    };
+    let cold_ms = once()?;
+    let cached_ms = once()?;
+    let (w, h) = detector.imgsz.for_frame(frame.width(), frame.height());
+    Ok(StartupResult {
+        backend: detector.backend.to_string(),
+        precision: detector.precision.to_string(),
+        input: format!("{h}x{w}"),
+        cold_ms,
+        cached_ms,
+    })
+}
+
 /// The whole pipeline, as `run VIDEO --out VIDEO --json FILE` does it: decode, detect,
 /// measure, draw, encode and write JSON.
 fn run_pipeline(plan: &BenchPlan, detector: &DetectorSettings, schedule: Schedule) -> Result<PipelineResult> {
-    let out = ScratchDir::new()?;
+    let out = ScratchDir::new("run")?;
     let mut settings = Settings {
         detector: detector.clone(),
         ..Settings::default()
@@ -203,6 +287,8 @@ fn run_pipeline(plan: &BenchPlan, detector: &DetectorSettings, schedule: Schedul
         backend: detector.backend.to_string(),
         precision: detector.precision.to_string(),
         mode: if threaded { "pipelined" } else { "sequential" },
+        imgsz: detector.imgsz.to_string(),
+        requests: PipelineBuilder::detector_requests(&settings),
         frames: stats.frames,
         wall_s,
         frames_per_s: stats.frames as f64 / wall_s.max(1e-9),
@@ -216,8 +302,9 @@ fn run_pipeline(plan: &BenchPlan, detector: &DetectorSettings, schedule: Schedul
 struct ScratchDir(PathBuf);
 
 impl ScratchDir {
-    fn new() -> Result<Self> {
-        let dir = std::env::temp_dir().join(format!("monorange-bench-{}", std::process::id()));
+    fn new(name: &str) -> Result<Self> {
+        let dir = std::env::temp_dir().join(format!("monorange-bench-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
         Ok(ScratchDir(dir))
     }
@@ -262,23 +349,31 @@ impl fmt::Display for BenchReport {
             "{}: {}x{} at {:.2} FPS; {} CPU threads",
             r.video, r.width, r.height, r.video_fps, r.cpu_threads
         )?;
+        writeln!(f, "\nStart-up to the first detections (ms): empty cache / cached")?;
+        for s in &r.startup {
+            writeln!(
+                f,
+                "{:<22} {:>9} {:>8.0} / {:.0}",
+                format!("{}/{}", s.backend, s.precision),
+                s.input,
+                s.cold_ms,
+                s.cached_ms
+            )?;
+        }
+        writeln!(f, "\nDetector, one frame at a time (ms: median / p90 / p99)")?;
         writeln!(
             f,
-            "\nDetector at {}x{} input, one frame at a time (ms: median / p90 / p99)",
-            640, 640
-        )?;
-        writeln!(
-            f,
-            "{:<22} {:>20} {:>20} {:>20} {:>20} {:>8}",
-            "backend", "pre-process", "inference", "post-process", "total", "FPS"
+            "{:<22} {:>9} {:>20} {:>20} {:>20} {:>20} {:>8}",
+            "backend", "input", "pre-process", "inference", "post-process", "total", "FPS"
         )?;
         let cell = |s: &LatencySummary| format!("{:.2} / {:.2} / {:.2}", s.median_ms, s.p90_ms, s.p99_ms);
         for d in &r.detector {
             let t = &d.timing;
             writeln!(
                 f,
-                "{:<22} {:>20} {:>20} {:>20} {:>20} {:>8.1}",
+                "{:<22} {:>9} {:>20} {:>20} {:>20} {:>20} {:>8.1}",
                 format!("{}/{}", d.backend, d.precision),
+                d.input,
                 cell(&t.preprocess),
                 cell(&t.inference),
                 cell(&t.postprocess),
@@ -295,8 +390,8 @@ impl fmt::Display for BenchReport {
         )?;
         writeln!(
             f,
-            "{:<22} {:<11} {:>7} {:>8} {:>8}   per-stage median ms (decode, pre, infer, post, sinks)   RSS MiB",
-            "backend", "mode", "frames", "wall s", "FPS"
+            "{:<22} {:<11} {:>7} {:>9} {:>7} {:>8} {:>8}   per-stage median ms (decode, pre, infer, post, sinks)   RSS MiB",
+            "backend", "mode", "imgsz", "in flight", "frames", "wall s", "FPS"
         )?;
         for p in &r.pipeline {
             let stages = p
@@ -320,9 +415,11 @@ impl fmt::Display for BenchReport {
             };
             writeln!(
                 f,
-                "{:<22} {:<11} {:>7} {:>8.2} {:>8.1}   {:<52} {rss}",
+                "{:<22} {:<11} {:>7} {:>9} {:>7} {:>8.2} {:>8.1}   {:<52} {rss}",
                 format!("{}/{}", p.backend, p.precision),
                 p.mode,
+                p.imgsz,
+                p.requests,
                 p.frames,
                 p.wall_s,
                 p.frames_per_s,

@@ -56,8 +56,9 @@ pub struct DetectorSettings {
     /// Network input size: the long side (the short one fitted to each frame,
     /// Ultralytics' `rect`), or HEIGHTxWIDTH.
     pub imgsz: InputSize,
-    /// Inferences in flight at once (OpenVINO); 0: two for recorded inputs on the
-    /// threaded schedule, one for live cameras and real-time runs.
+    /// Inferences in flight at once (OpenVINO); 0: two for a run over recorded
+    /// inputs on the threaded schedule, else one (cameras, real-time runs, frames
+    /// given one by one).
     pub requests: usize,
 }
 

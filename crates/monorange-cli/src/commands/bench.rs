@@ -39,6 +39,10 @@ pub struct BenchArgs {
     /// Inference threads (0: the runtime's choice, one per core).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// Detector input sizes, comma-separated (see `run --imgsz`); the pipeline runs at
+    /// the first and the last.
+    #[arg(long, value_name = "LIST", default_value = "640x640,640")]
+    pub imgsz: String,
     /// Detector model (ONNX). Default: the installed yolov12n.onnx.
     #[arg(long)]
     pub model: Option<PathBuf>,
@@ -93,6 +97,15 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
         threads: args.threads,
         detector_only: args.detector_only,
         sequential: args.sequential,
+        sizes: args
+            .imgsz
+            .split(',')
+            .map(|s| {
+                s.trim()
+                    .parse()
+                    .map_err(|e: String| anyhow::anyhow!("--imgsz {s}: {e}"))
+            })
+            .collect::<anyhow::Result<_>>()?,
     };
     let quiet = args.json;
     let report = run_bench(&plan, &mut |line| {

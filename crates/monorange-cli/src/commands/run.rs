@@ -193,12 +193,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::FAILURE);
     }
     VlmArgs::warn_missing_key(&settings);
-    let mut settings = settings;
-    if settings.detector.requests == 0 && inputs.iter().any(|i| matches!(i, Input::Camera(_))) {
-        // A camera's frame is answered soonest with one inference at a time.
-        settings.detector.requests = 1;
-    }
-    let mut pipeline = Pipeline::from_settings(&settings).map_err(|e| flags.explain(e))?;
+    let mut pipeline = Pipeline::builder(&settings)
+        .for_inputs(&inputs)
+        .build()
+        .map_err(|e| flags.explain(e))?;
     for note in pipeline.notes() {
         eprintln!("monorange: note: {note}");
     }

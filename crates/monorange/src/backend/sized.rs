@@ -13,9 +13,9 @@ use crate::error::{Error, Result};
 /// Loads one file on the chosen runtime.
 pub type Loader = Box<dyn Fn(&Path) -> Result<Box<dyn Backend>> + Send>;
 
-/// Sizes loaded besides the model's own, most recently used last: enough for the
-/// frame shapes of one run, bounded for a folder of photos of every shape.
-const MAX_EXTRA_SIZES: usize = 3;
+/// Sizes kept loaded, most recently used last: enough for the frame shapes of one
+/// run, bounded for a folder of photos of every shape.
+const MAX_LOADED_SIZES: usize = 3;
 
 enum Sizes {
     /// The runtime takes any size.
@@ -30,29 +30,36 @@ enum Sizes {
 }
 
 pub struct SizedBackend {
-    own: Box<dyn Backend>,
+    info: ModelInfo,
     model: PathBuf,
     sizes: Sizes,
     loader: Loader,
-    extra: Vec<((usize, usize), Box<dyn Backend>)>,
+    /// Loaded sizes, most recently used last. Dynamic models and models of one size
+    /// have exactly one entry.
+    loaded: Vec<((usize, usize), Box<dyn Backend>)>,
+    /// The model's own size was loaded to read the model and has not been used.
+    own_unused: bool,
     /// Sizes of the inferences started and not yet finished, oldest first.
     running: VecDeque<(usize, usize)>,
     note: Option<String>,
 }
 
 impl SizedBackend {
-    /// Loads `model` at its own size, and finds out whether it can run at others.
-    /// Rewritten copies go to `cache_dir` when there is one.
+    /// Loads `model` at its own size (so that a model or runtime that does not load
+    /// fails now), and finds out whether it can run at others. Rewritten copies go
+    /// to `cache_dir` when there is one.
     pub fn load(model: &Path, loader: Loader, cache_dir: Option<PathBuf>) -> Result<SizedBackend> {
         let own = loader(model)?;
+        let info = own.model_info().clone();
+        let own_hw = info.input_hw();
         let (sizes, note) = if own.resizable() {
             (Sizes::Dynamic, None)
         } else {
             let bytes = std::fs::read(model).map_err(|e| Error::io(model, e))?;
-            let (h, w) = own.model_info().input_hw();
+            let (h, w) = own_hw;
             // A trial rewrite at the model's own size finds what it does not understand.
-            match resize::declared_input(&bytes).and_then(|_| resize::resize(&bytes, h, w).map(|_| ())) {
-                Ok(()) => (
+            match resize::resize(&bytes, h, w) {
+                Ok(_) => (
                     Sizes::Rewrite {
                         model_bytes: bytes,
                         cache_dir,
@@ -70,11 +77,12 @@ impl SizedBackend {
             }
         };
         Ok(SizedBackend {
-            own,
+            info,
             model: model.to_path_buf(),
             sizes,
             loader,
-            extra: Vec::new(),
+            loaded: vec![(own_hw, own)],
+            own_unused: true,
             running: VecDeque::new(),
             note,
         })
@@ -82,27 +90,36 @@ impl SizedBackend {
 
     /// The backend for inputs of `hw`, loaded (and the model rewritten) on first use.
     fn at(&mut self, hw: (usize, usize)) -> Result<&mut Box<dyn Backend>> {
+        let own_hw = self.info.input_hw();
         let Sizes::Rewrite { model_bytes, cache_dir } = &self.sizes else {
-            return Ok(&mut self.own);
+            return Ok(&mut self.loaded[0].1);
         };
-        if hw == self.own.model_info().input_hw() {
-            return Ok(&mut self.own);
-        }
-        if let Some(i) = self.extra.iter().position(|(s, _)| *s == hw) {
-            let entry = self.extra.remove(i);
-            self.extra.push(entry);
+        if let Some(i) = self.loaded.iter().position(|(s, _)| *s == hw) {
+            let entry = self.loaded.remove(i);
+            self.loaded.push(entry);
         } else {
-            let backend = load_size(&self.model, model_bytes, cache_dir.as_deref(), hw, &self.loader)?;
-            if self.extra.len() >= MAX_EXTRA_SIZES {
+            let backend = if hw == own_hw {
+                (self.loader)(&self.model)?
+            } else {
+                load_size(&self.model, model_bytes, cache_dir.as_deref(), hw, &self.loader)?
+            };
+            // The own size, loaded only to read the model, goes once another is used.
+            if std::mem::take(&mut self.own_unused) && !self.running.contains(&own_hw) {
+                self.loaded.retain(|(s, _)| *s != own_hw);
+            }
+            if self.loaded.len() >= MAX_LOADED_SIZES {
                 // Only a size with nothing in flight may go.
-                if let Some(i) = self.extra.iter().position(|(s, _)| !self.running.contains(s)) {
-                    self.extra.remove(i);
+                if let Some(i) = self.loaded.iter().position(|(s, _)| !self.running.contains(s)) {
+                    self.loaded.remove(i);
                 }
             }
-            self.extra.push((hw, backend));
+            self.loaded.push((hw, backend));
         }
-        let last = self.extra.len() - 1;
-        Ok(&mut self.extra[last].1)
+        if hw == own_hw {
+            self.own_unused = false;
+        }
+        let last = self.loaded.len() - 1;
+        Ok(&mut self.loaded[last].1)
     }
 }
 
@@ -153,15 +170,16 @@ fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 
 impl Backend for SizedBackend {
     fn name(&self) -> &str {
-        self.own.name()
+        self.loaded.first().map_or("none", |(_, b)| b.name())
     }
 
     fn model_info(&self) -> &ModelInfo {
-        self.own.model_info()
+        &self.info
     }
 
     fn infer(&mut self, input: &[f32], output: &mut Tensor) -> Result<()> {
-        self.own.infer(input, output)
+        let hw = self.info.input_hw();
+        self.infer_at(input, hw, output)
     }
 
     fn resizable(&self) -> bool {
@@ -177,7 +195,7 @@ impl Backend for SizedBackend {
     }
 
     fn max_in_flight(&self) -> usize {
-        self.own.max_in_flight()
+        self.loaded.first().map_or(1, |(_, b)| b.max_in_flight())
     }
 
     fn start(&mut self, input: &[f32], hw: (usize, usize)) -> Result<()> {

@@ -16,6 +16,8 @@ pub struct Metrics {
     pub delta3: f64,
     /// Mean |est − true| / true.
     pub abs_rel: f64,
+    /// Median |est − true| / true: the typical error, which a few wild ones do not move.
+    pub median_rel: f64,
     /// Mean (est − true)² / true.
     pub sq_rel: f64,
     /// Root mean squared error, metres.
@@ -39,6 +41,7 @@ impl Metrics {
             delta2: 0.0,
             delta3: 0.0,
             abs_rel: 0.0,
+            median_rel: 0.0,
             sq_rel: 0.0,
             rmse: 0.0,
             rmse_log: 0.0,
@@ -63,6 +66,14 @@ impl Metrics {
         m.rmse = (m.rmse / n).sqrt();
         m.rmse_log = (m.rmse_log / n).sqrt();
         m.mae /= n;
+        let mut rel: Vec<f64> = pairs.iter().map(|&(t, e)| (e - t).abs() / t).collect();
+        rel.sort_by(f64::total_cmp);
+        let mid = rel.len() / 2;
+        m.median_rel = if rel.len() % 2 == 1 {
+            rel[mid]
+        } else {
+            (rel[mid - 1] + rel[mid]) / 2.0
+        };
         Some(m)
     }
 }
@@ -167,9 +178,13 @@ mod tests {
         // truth 10, estimate 12 and truth 20, estimate 30.
         let m = Metrics::of(&[(10.0, 12.0), (20.0, 30.0)]).unwrap();
         assert!((m.abs_rel - (0.2 + 0.5) / 2.0).abs() < 1e-12);
+        assert!((m.median_rel - (0.2 + 0.5) / 2.0).abs() < 1e-12);
         assert!((m.sq_rel - (4.0 / 10.0 + 100.0 / 20.0) / 2.0).abs() < 1e-12);
         assert!((m.rmse - ((4.0 + 100.0) / 2.0f64).sqrt()).abs() < 1e-12);
         assert!((m.mae - 6.0).abs() < 1e-12);
+        // One wild estimate moves the mean, not the median.
+        let wild = Metrics::of(&[(10.0, 11.0), (10.0, 30.0), (10.0, 15.0)]).unwrap();
+        assert!((wild.median_rel - 0.5).abs() < 1e-12 && wild.abs_rel > 0.8);
         assert_eq!(m.delta1, 0.5); // 1.2 < 1.25, 1.5 is not
         assert_eq!(m.delta2, 1.0); // 1.5 < 1.5625
         let rl = (((1.2f64).ln().powi(2) + (1.5f64).ln().powi(2)) / 2.0).sqrt();

@@ -2,7 +2,7 @@
 //! detector's threshold under tracking, class sizes for the estimator, the lane for
 //! descriptions, which runtime `auto` means).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use super::{Measure, Pipeline};
@@ -18,6 +18,7 @@ use crate::settings::{
     CameraSettings, DescribeSettings, DetectorSettings, OutputSettings, Schedule, Settings, TrackingSettings,
 };
 use crate::sink::{AnnotatedDir, JsonLines, Outputs, Sink, Unopened, VideoEncoder};
+use crate::source::Input;
 use crate::track::{ByteTracker, EgoSpeed, TrackerConfig, TrackingStage, WarningConfig};
 
 const VIDEO_EXTENSIONS: &[&str] = &["mp4", "mkv", "mov", "avi", "webm", "m4v"];
@@ -26,6 +27,14 @@ const VIDEO_EXTENSIONS: &[&str] = &["mp4", "mkv", "mov", "avi", "webm", "m4v"];
 /// given) on its runtime, with its thresholds, class filter and input size, one
 /// inference in flight unless `requests` says more.
 pub fn load_detector(settings: &DetectorSettings) -> Result<YoloDetector<SizedBackend>> {
+    load_detector_cached(settings, crate::assets::cache_dir())
+}
+
+/// The same, with compiled and rewritten models kept in `cache_dir`.
+pub fn load_detector_cached(
+    settings: &DetectorSettings,
+    cache_dir: Option<PathBuf>,
+) -> Result<YoloDetector<SizedBackend>> {
     let model = match &settings.model {
         Some(p) => p.clone(),
         None => crate::assets::default_model()?,
@@ -35,7 +44,7 @@ pub fn load_detector(settings: &DetectorSettings) -> Result<YoloDetector<SizedBa
         precision: settings.precision,
         threads: settings.threads,
         requests: settings.requests.max(1),
-        cache_dir: crate::assets::cache_dir(),
+        cache_dir,
     };
     let backend = backend::load(&model, &options)?;
     YoloDetector::new(backend, settings.config(), &model.display().to_string())
@@ -83,15 +92,26 @@ impl PipelineBuilder {
         }
     }
 
-    /// Inferences in flight: two where frames queue up for the detector (recorded
-    /// inputs on the threaded schedule: about 20 % more frames per second), one where
-    /// each frame should be answered soonest (real-time runs, the sequential loop).
+    /// Inferences in flight: `detector.requests`, one when it is 0 (auto) and
+    /// nothing said the pipeline will run recorded inputs (see
+    /// [`PipelineBuilder::for_inputs`]): a frame given to `process` is answered
+    /// soonest by one inference with every thread on it.
     pub fn detector_requests(settings: &Settings) -> usize {
-        match settings.detector.requests {
-            0 if settings.run.schedule == Schedule::Threaded && !settings.run.realtime => 2,
-            0 => 1,
-            n => n,
+        settings.detector.requests.max(1)
+    }
+
+    /// Tunes `auto` settings for a run over these inputs: two inferences in flight
+    /// where frames queue up for the detector (recorded inputs on the threaded
+    /// schedule: 28 % more frames per second at 384x640 on two cores), one for
+    /// cameras and real-time runs, where a second request would hold each frame's
+    /// result back until the next frame arrives.
+    pub fn for_inputs(mut self, inputs: &[Input]) -> Self {
+        let s = &mut self.settings;
+        let recorded = !inputs.iter().any(|i| matches!(i, Input::Camera(_)));
+        if s.detector.requests == 0 && recorded && s.run.schedule == Schedule::Threaded && !s.run.realtime {
+            s.detector.requests = 2;
         }
+        self
     }
 
     pub fn build(self) -> Result<Pipeline> {

@@ -35,7 +35,7 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-pub use build::{camera_model, load_detector, prompt_template, vlm_client, PipelineBuilder};
+pub use build::{camera_model, load_detector, load_detector_cached, prompt_template, vlm_client, PipelineBuilder};
 
 use crate::camera::{Camera, CameraModel};
 use crate::describe::worker::DescribeStage;
