@@ -20,7 +20,7 @@
 
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{self, Receiver, SyncSender, TrySendError};
+use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError, TrySendError};
 use std::time::Instant;
 
 use super::{Event, Measure, RunStats};
@@ -174,8 +174,9 @@ pub(super) fn threaded(
 }
 
 /// Measures prepared frames in order. A detector with more than one inference in
-/// flight gets the next frame before it is asked for this one's boxes; the frames
-/// wait here meanwhile, so results still leave in frame order.
+/// flight gets the next frame before it is asked for this one's boxes when the next
+/// frame is already queued; the frames wait here meanwhile, so results still leave
+/// in frame order.
 fn measure_stage(
     measure: &mut Measure,
     prepared: Receiver<Item<Prepared>>,
@@ -197,7 +198,29 @@ fn measure_stage(
             });
             Ok::<bool, Error>(measured.send((frame, result)).is_ok())
         };
-    for item in prepared {
+    loop {
+        let item = if waiting.is_empty() {
+            match prepared.recv() {
+                Ok(item) => item,
+                Err(_) => break,
+            }
+        } else {
+            match prepared.try_recv() {
+                Ok(item) => item,
+                Err(TryRecvError::Disconnected) => break,
+                // Nothing queued (a live source between frames): finish the oldest
+                // frame now rather than hold its result until the next one comes.
+                Err(TryRecvError::Empty) => {
+                    if let Some(detections) = measure.detector.drain_one()? {
+                        let frame = waiting.pop_front().ok_or_else(lost_frame)?;
+                        if !finish(measure, frame, detections, on_event, stats)? {
+                            return Ok(());
+                        }
+                    }
+                    continue;
+                }
+            }
+        };
         report_outputs(output_failures.try_iter().collect(), on_event, stats);
         let p = match item {
             Item::Ready(p) => p,
