@@ -5,11 +5,14 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use clap::Args;
+use monorange::camera::DEFAULT_HFOV_DEG;
 use monorange::fit::calibrate::{
     calibrate_from_photos, camera_from_lens, Extent, LensSpec, ReferencePhoto, WidthHeight,
 };
+use monorange::fit::mount::{collect_traffic, estimate_mount, CAR_BOX_HEIGHT_M};
 use monorange::pipeline::load_detector;
 use monorange::settings::DetectorSettings;
+use monorange::Input;
 use monorange::{BBox, Camera, Detector};
 
 use crate::args::Flags;
@@ -59,6 +62,20 @@ pub struct CalibrateArgs {
     /// Height of the camera above the road, metres (used by the ground-plane estimator).
     #[arg(long, value_name = "M")]
     pub mount_height_m: Option<f64>,
+    /// A drive with traffic (a video, or a folder of its frames): estimate the
+    /// camera's height above the road and its pitch from the cars in it.
+    #[arg(long, value_name = "FILE|DIR", conflicts_with_all = ["photos", "focal_mm", "focal_35mm"])]
+    pub video: Option<PathBuf>,
+    /// With --video: the camera's intrinsics (a camera TOML or KITTI calibration file).
+    #[arg(long, value_name = "FILE", requires = "video", conflicts_with = "hfov")]
+    pub camera: Option<PathBuf>,
+    /// With --video and no --camera: the horizontal field of view, degrees [default: 65.5].
+    #[arg(long, value_name = "DEG", requires = "video")]
+    pub hfov: Option<f64>,
+    /// With --video: the height of a typical car's detector box, metres [default: 1.45,
+    /// KITTI's mean car height with yolov12n's boxes 5 % shorter than the cars].
+    #[arg(long, value_name = "M", requires = "video")]
+    pub car_height_m: Option<f64>,
     /// Write the camera TOML here instead of standard output.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -82,6 +99,10 @@ pub fn calibrate(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
             "--mount-height-m {h}: the camera's height above the road must be positive metres"
         );
     }
+    if let Some(video) = &args.video {
+        let camera = from_traffic(&args, video)?;
+        return write_camera(&camera, args.out.as_deref());
+    }
     let lens = args.focal_mm.is_some() || args.focal_35mm.is_some();
     anyhow::ensure!(
         !lens || args.photos.is_empty(),
@@ -102,7 +123,7 @@ pub fn calibrate(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
     } else if !args.photos.is_empty() {
         from_photos(&args)?
     } else {
-        bail!("say how to calibrate: --photo IMAGE --distance-m M --object-width-m M, or --focal-mm with --sensor-mm and --resolution, or --focal-35mm with --resolution");
+        bail!("say how to calibrate: --photo IMAGE --distance-m M --object-width-m M, or --focal-mm with --sensor-mm and --resolution, or --focal-35mm with --resolution, or --video DRIVE for the camera's height and pitch");
     };
     camera.mount_height_m = args.mount_height_m.or(camera.mount_height_m);
     eprintln!(
@@ -115,11 +136,15 @@ pub fn calibrate(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
         camera.height,
         camera.hfov_deg()
     );
+    write_camera(&camera, args.out.as_deref())
+}
+
+fn write_camera(camera: &Camera, out: Option<&std::path::Path>) -> anyhow::Result<ExitCode> {
     let toml = format!(
         "# Written by monorange calibrate; use it with --camera.\n{}",
         camera.to_toml()
     );
-    match &args.out {
+    match out {
         Some(path) => {
             std::fs::write(path, toml).with_context(|| format!("cannot write {}", path.display()))?;
             eprintln!("monorange: wrote {}", path.display());
@@ -128,6 +153,49 @@ pub fn calibrate(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
     }
     Ok(ExitCode::SUCCESS)
 }
+
+/// Height above the road and pitch from the cars of a drive, on the intrinsics of
+/// a camera file or a field of view.
+fn from_traffic(args: &CalibrateArgs, video: &std::path::Path) -> anyhow::Result<Camera> {
+    let input = Input::from_path(video)?;
+    let mut source = input.open()?;
+    let detector_settings = DetectorSettings {
+        model: args.model.clone(),
+        classes: vec!["car".into()],
+        ..DetectorSettings::default()
+    };
+    let mut detector = load_detector(&detector_settings)?;
+    let traffic = collect_traffic(&mut detector, source.as_mut(), MIN_CAR_SCORE)?;
+    anyhow::ensure!(traffic.frames_read > 0, "{}: no frames", video.display());
+    let mut camera = match &args.camera {
+        Some(path) => Camera::from_file(path)?.for_image_size(traffic.width, traffic.height),
+        None => Camera::from_hfov(traffic.width, traffic.height, args.hfov.unwrap_or(DEFAULT_HFOV_DEG))?,
+    };
+    let car_height_m = args.car_height_m.unwrap_or(CAR_BOX_HEIGHT_M);
+    anyhow::ensure!(
+        car_height_m.is_finite() && car_height_m > 0.5 && car_height_m < 3.0,
+        "--car-height-m {car_height_m}: a car's box height in metres, between 0.5 and 3"
+    );
+    let e = estimate_mount(&traffic.boxes, &camera, car_height_m)
+        .with_context(|| format!("{}: cannot calibrate the camera's height and pitch", video.display()))?;
+    eprintln!(
+        "monorange: {} car boxes in {} of {} frames: camera {:.2} m above the road (± {:.2}), pitch {:.2} degrees down (± {:.2}), horizon at row {:.0}",
+        e.boxes_used,
+        e.frames_used,
+        traffic.frames_detected,
+        e.mount_height_m,
+        e.mount_height_sd_m,
+        e.pitch_deg,
+        e.pitch_sd_deg,
+        e.horizon_row_px
+    );
+    camera.mount_height_m = Some((e.mount_height_m * 100.0).round() / 100.0);
+    camera.pitch_deg = Some((e.pitch_deg * 100.0).round() / 100.0);
+    Ok(camera)
+}
+
+/// Car detections below this score are too often parts of cars, or not cars.
+const MIN_CAR_SCORE: f32 = 0.5;
 
 fn from_photos(args: &CalibrateArgs) -> anyhow::Result<Camera> {
     let (size_m, extent) = match (args.object_width_m, args.object_height_m) {

@@ -306,3 +306,55 @@ fn calibration_from_lens_specs_and_detected_objects() {
     );
     assert_clear_failure(&monorange(&["calibrate"]), "--photo");
 }
+
+#[test]
+fn calibrate_from_a_drive_gives_a_plausible_height_and_pitch_and_refuses_a_clip_too_short() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("dashcam.toml");
+    let drive = fixture("udacity/solidWhiteRight.mp4");
+    let out_arg = out.display().to_string();
+    let o = monorange(&["calibrate", "--video", &drive, "--hfov", "60", "--out", &out_arg]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    // One line: how many boxes, the height and the pitch with their uncertainty.
+    let line = err
+        .lines()
+        .find(|l| l.contains("car boxes in"))
+        .unwrap_or_else(|| panic!("{err}"));
+    assert!(
+        line.contains("above the road (±") && line.contains("degrees down (±"),
+        "{line}"
+    );
+    let camera: toml::Value = toml::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let height = camera["mount_height_m"].as_float().unwrap();
+    let pitch = camera["pitch_deg"].as_float().unwrap();
+    assert!((1.0..=2.0).contains(&height), "{height} m");
+    assert!(pitch.abs() < 10.0, "{pitch} degrees");
+    assert_eq!(camera["width"].as_integer(), Some(960));
+    // The camera file works for the ground estimator, which needs the height.
+    let still = dir.path().join("frame.png");
+    let ff = std::process::Command::new("ffmpeg")
+        .args(["-v", "error", "-y", "-i", &drive, "-frames:v", "1"])
+        .arg(&still)
+        .status()
+        .unwrap();
+    assert!(ff.success());
+    let still_arg = still.display().to_string();
+    let o = monorange(&[
+        "run",
+        &still_arg,
+        "--camera",
+        &out_arg,
+        "--estimator",
+        "ground",
+        "--json",
+        "-",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    // 1.5 s of two cars: too few boxes for a line, said plainly.
+    let short = fixture("udacity/test_video.mp4");
+    let o = monorange(&["calibrate", "--video", &short]);
+    assert_clear_failure(&o, "test_video.mp4");
+    assert!(stderr(&o).contains("at least 30"), "{}", stderr(&o));
+}

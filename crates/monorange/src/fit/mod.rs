@@ -3,6 +3,7 @@
 pub mod augment;
 pub mod calibrate;
 pub mod learn;
+pub mod mount;
 pub mod ols;
 pub mod regress;
 pub mod report;
