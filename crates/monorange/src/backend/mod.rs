@@ -123,6 +123,8 @@ pub struct Tensor {
 pub struct ModelInfo {
     /// Input tensor shape `[N, C, H, W]`; dynamic dimensions already resolved.
     pub input_shape: [usize; 4],
+    /// The input's height and width are dynamic: the runtime takes any size.
+    pub dynamic_size: bool,
     /// Declared output shape; `None` marks a dynamic dimension.
     pub output_shape: Vec<Option<usize>>,
     /// Custom metadata (Ultralytics exports carry `names`, `imgsz`, `stride`, ...).
@@ -156,6 +158,7 @@ impl ModelInfo {
         }
         Ok(ModelInfo {
             input_shape,
+            dynamic_size: input[2] <= 0 || input[3] <= 0,
             output_shape: output.iter().map(|&d| (d > 0).then_some(d as usize)).collect(),
             metadata,
         })
@@ -176,29 +179,24 @@ pub trait Backend: Send {
 
     /// Runs the model on `input` (NCHW, the shape of `model_info().input_shape`)
     /// and writes the first output into `output`, reusing its allocation.
-    fn infer(&mut self, input: &[f32], output: &mut Tensor) -> Result<()>;
+    fn infer(&mut self, input: &[f32], output: &mut Tensor) -> Result<()> {
+        let hw = self.model_info().input_hw();
+        self.infer_at(input, hw, output)
+    }
+
+    /// Runs the model on an input of `input_hw` (height, width) pixels: any size
+    /// when [`Backend::resizable`], else the declared one.
+    fn infer_at(&mut self, input: &[f32], input_hw: (usize, usize), output: &mut Tensor) -> Result<()>;
 
     /// Whether the model runs at input sizes other than its declared one.
     fn resizable(&self) -> bool {
-        false
+        self.model_info().dynamic_size
     }
 
     /// Why the model runs at its declared size only, when it could not be made to
     /// run at others.
     fn note(&self) -> Option<&str> {
         None
-    }
-
-    /// Runs the model on an input of `input_hw` (height, width) pixels.
-    fn infer_at(&mut self, input: &[f32], input_hw: (usize, usize), output: &mut Tensor) -> Result<()> {
-        let own = self.model_info().input_hw();
-        if input_hw != own {
-            return Err(crate::error::Error::Inference(format!(
-                "the model takes {}x{} inputs, not {}x{}",
-                own.0, own.1, input_hw.0, input_hw.1
-            )));
-        }
-        self.infer(input, output)
     }
 
     /// How many inferences [`Backend::start`] may have running at once; with 1,
@@ -312,6 +310,7 @@ mod tests {
         let meta: HashMap<String, String> = [("imgsz".to_string(), "[384, 640]".to_string())].into();
         let info = ModelInfo::from_declared(&[-1, 3, -1, -1], &[1, 84, -1], meta).unwrap();
         assert_eq!(info.input_shape, [1, 3, 384, 640]);
+        assert!(info.dynamic_size);
         assert_eq!(info.output_shape, vec![Some(1), Some(84), None]);
         let err = ModelInfo::from_declared(&[1, 3, 640], &[1], HashMap::new()).unwrap_err();
         assert!(err.contains("[1, 3, 640]"), "{err}");

@@ -58,7 +58,6 @@ pub struct OrtBackend {
     session: Session,
     input_name: String,
     info: ModelInfo,
-    dynamic_size: bool,
 }
 
 impl OrtBackend {
@@ -104,12 +103,11 @@ impl OrtBackend {
         let session = builder
             .commit_from_file(model)
             .map_err(|e| model_err(format!("not a valid ONNX model ({e})")))?;
-        let (input_name, info, dynamic_size) = read_model_info(&session).map_err(model_err)?;
+        let (input_name, info) = read_model_info(&session).map_err(model_err)?;
         Ok(OrtBackend {
             session,
             input_name,
             info,
-            dynamic_size,
         })
     }
 
@@ -120,9 +118,8 @@ impl OrtBackend {
     }
 }
 
-/// The input's name, what the model declares, and whether its height and width are
-/// dynamic.
-fn read_model_info(session: &Session) -> std::result::Result<(String, ModelInfo, bool), String> {
+/// The input's name and what the model declares.
+fn read_model_info(session: &Session) -> std::result::Result<(String, ModelInfo), String> {
     let input = session.inputs().first().ok_or("the model has no inputs")?;
     let output = session.outputs().first().ok_or("the model has no outputs")?;
     let mut metadata = HashMap::new();
@@ -143,11 +140,9 @@ fn read_model_info(session: &Session) -> std::result::Result<(String, ModelInfo,
         .tensor_shape()
         .map(|s| s.to_vec())
         .ok_or("the model's output is not a tensor")?;
-    let dynamic_size = in_shape.len() == 4 && (in_shape[2] <= 0 || in_shape[3] <= 0);
     Ok((
         input.name().to_string(),
         ModelInfo::from_declared(&in_shape, &out_shape, metadata)?,
-        dynamic_size,
     ))
 }
 
@@ -158,14 +153,6 @@ impl Backend for OrtBackend {
 
     fn model_info(&self) -> &ModelInfo {
         &self.info
-    }
-
-    fn infer(&mut self, input: &[f32], output: &mut Tensor) -> Result<()> {
-        self.infer_at(input, self.info.input_hw(), output)
-    }
-
-    fn resizable(&self) -> bool {
-        self.dynamic_size
     }
 
     fn infer_at(&mut self, input: &[f32], (h, w): (usize, usize), output: &mut Tensor) -> Result<()> {

@@ -44,7 +44,6 @@ pub struct OvBackend {
     _compiled: openvino::CompiledModel,
     _core: Core,
     info: ModelInfo,
-    dynamic_size: bool,
     /// The precision the compiled model reports.
     precision: String,
 }
@@ -115,7 +114,7 @@ impl OvBackend {
         let ov_model = core
             .read_model_from_file(path_text, "")
             .map_err(|e| model_err(format!("not a model OpenVINO can read ({e})")))?;
-        let (info, dynamic_size) = model_info(&ov_model, metadata).map_err(&model_err)?;
+        let info = model_info(&ov_model, metadata).map_err(&model_err)?;
         let mut compiled = core.compile_model(&ov_model, cpu).map_err(|e| model_err(text(e)))?;
         let precision = compiled
             .get_property(&openvino::PropertyKey::Rw(RwPropertyKey::HintInferencePrecision))
@@ -130,7 +129,6 @@ impl OvBackend {
             _compiled: compiled,
             _core: core,
             info,
-            dynamic_size,
             precision,
         })
     }
@@ -141,11 +139,10 @@ impl OvBackend {
     }
 }
 
-/// What the model declares, and whether its input height and width are dynamic.
 fn model_info(
     model: &openvino::Model,
     metadata: std::collections::HashMap<String, String>,
-) -> std::result::Result<(ModelInfo, bool), String> {
+) -> std::result::Result<ModelInfo, String> {
     let shape_of = |node: openvino::Node| -> std::result::Result<Vec<i64>, String> {
         let ps = node.get_partial_shape().map_err(|e| e.to_string())?;
         Ok(ps
@@ -164,8 +161,7 @@ fn model_info(
             .get_output_by_index(0)
             .map_err(|e| format!("the model has no outputs ({e})"))?,
     )?;
-    let dynamic_size = input.len() == 4 && (input[2] <= 0 || input[3] <= 0);
-    Ok((ModelInfo::from_declared(&input, &output, metadata)?, dynamic_size))
+    ModelInfo::from_declared(&input, &output, metadata)
 }
 
 fn inference_err(e: openvino::InferenceError) -> Error {
@@ -214,14 +210,6 @@ impl Backend for OvBackend {
 
     fn model_info(&self) -> &ModelInfo {
         &self.info
-    }
-
-    fn infer(&mut self, input: &[f32], output: &mut Tensor) -> Result<()> {
-        self.infer_at(input, self.info.input_hw(), output)
-    }
-
-    fn resizable(&self) -> bool {
-        self.dynamic_size
     }
 
     fn infer_at(&mut self, input: &[f32], input_hw: (usize, usize), output: &mut Tensor) -> Result<()> {

@@ -177,11 +177,6 @@ impl Backend for SizedBackend {
         &self.info
     }
 
-    fn infer(&mut self, input: &[f32], output: &mut Tensor) -> Result<()> {
-        let hw = self.info.input_hw();
-        self.infer_at(input, hw, output)
-    }
-
     fn resizable(&self) -> bool {
         !matches!(self.sizes, Sizes::Own)
     }
