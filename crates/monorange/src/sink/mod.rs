@@ -7,6 +7,7 @@ mod json;
 mod outputs;
 mod routed;
 mod video;
+mod yuv;
 
 pub use annotate::{draw_frame, label_text};
 pub use images::AnnotatedImages;

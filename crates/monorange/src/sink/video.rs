@@ -1,10 +1,11 @@
-//! Annotated video written by the ffmpeg command-line tool from raw RGB frames on a
-//! pipe (H.264, yuv420p, so every player opens it).
+//! Annotated video written by the ffmpeg command-line tool from raw YUV 4:2:0 frames
+//! on a pipe (H.264, yuv420p, so every player opens it).
 
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, Stdio};
 
+use super::yuv::rgb_to_yuv420p;
 use super::{draw_frame, FrameResult, Sink};
 use crate::error::{Error, Result};
 use crate::frame::{Frame, RgbImage, SourceKind};
@@ -49,6 +50,7 @@ struct Encoding {
     width: u32,
     height: u32,
     scratch: RgbImage,
+    yuv: Vec<u8>,
 }
 
 impl VideoEncoder {
@@ -92,14 +94,19 @@ impl VideoEncoder {
             std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
         }
         let (w, h) = (frame.width(), frame.height());
+        // yuv420p needs even dimensions: the odd pixel, if any, is cut.
+        let (even_w, even_h) = (w & !1, h & !1);
         let mut cmd = own_group(Command::new("ffmpeg"));
         cmd.args(["-nostdin", "-hide_banner", "-v", "error", "-y"])
-            .args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-s", &format!("{w}x{h}")])
+            .args([
+                "-f",
+                "rawvideo",
+                "-pix_fmt",
+                "yuv420p",
+                "-s",
+                &format!("{even_w}x{even_h}"),
+            ])
             .args(["-r", &format!("{fps}"), "-i", "-"]);
-        // yuv420p needs even dimensions; crop the odd pixel if there is one.
-        if w % 2 == 1 || h % 2 == 1 {
-            cmd.args(["-vf", "crop=trunc(iw/2)*2:trunc(ih/2)*2"]);
-        }
         let mut child = cmd
             .args(["-c:v", "libx264", "-preset", &self.preset, "-pix_fmt", "yuv420p"])
             .arg(&path)
@@ -120,6 +127,7 @@ impl VideoEncoder {
             width: w,
             height: h,
             scratch: RgbImage::new(w, h),
+            yuv: Vec::new(),
         })
     }
 
@@ -193,11 +201,8 @@ impl Sink for VideoEncoder {
             letterbox_into(&drawn, &mut enc.scratch);
         }
         let path = enc.path.clone();
-        let write = enc
-            .stdin
-            .as_mut()
-            .map(|s| s.write_all(enc.scratch.as_raw()))
-            .unwrap_or(Ok(()));
+        rgb_to_yuv420p(enc.scratch.as_raw(), enc.width, enc.height, &mut enc.yuv);
+        let write = enc.stdin.as_mut().map(|s| s.write_all(&enc.yuv)).unwrap_or(Ok(()));
         if let Err(e) = write {
             // ffmpeg died; its own message says why.
             self.close_current()?;
