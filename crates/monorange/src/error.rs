@@ -84,6 +84,10 @@ pub enum Error {
 
     #[error("invalid argument: {0}")]
     InvalidArgument(String),
+
+    /// The data does not fix what was asked of it (too few cars to calibrate from).
+    #[error("{0}")]
+    TooLittleData(String),
 }
 
 impl Error {

@@ -82,15 +82,17 @@ pub fn collect_traffic(detector: &mut dyn Detector, source: &mut dyn FrameSource
         if t.width == 0 {
             (t.width, t.height) = (frame.width(), frame.height());
         } else if (frame.width(), frame.height()) != (t.width, t.height) {
-            return Err(Error::InvalidArgument(format!(
-                "{}: frame {} is {}x{}, the first was {}x{}: calibrate one camera at a time",
-                frame.source,
-                frame.index,
-                frame.width(),
-                frame.height(),
-                t.width,
-                t.height
-            )));
+            return Err(Error::Video {
+                path: frame.source.clone().into(),
+                reason: format!(
+                    "frame {} is {}x{}, the first was {}x{}: calibrate one camera at a time",
+                    frame.index,
+                    frame.width(),
+                    frame.height(),
+                    t.width,
+                    t.height
+                ),
+            });
         }
         if matches!(frame.kind, SourceKind::Video { .. }) {
             if frame.ts_ms < next_sample_ms {
@@ -136,7 +138,7 @@ pub fn estimate_mount(boxes: &[CarBox], camera: &Camera, car_height_m: f64) -> R
         f
     };
     if boxes.len() < MIN_BOXES {
-        return Err(Error::InvalidArgument(format!(
+        return Err(Error::TooLittleData(format!(
             "{} usable car boxes in {} frames; the camera's height and horizon need at least {MIN_BOXES} \
              (cars not cut by the frame's edges, at least {MIN_BOX_HEIGHT_PX} px tall): give a longer drive with traffic",
             boxes.len(),
@@ -155,7 +157,7 @@ pub fn estimate_mount(boxes: &[CarBox], camera: &Camera, car_height_m: f64) -> R
         h[h.len() * 9 / 10] / h[h.len() / 10]
     };
     if spread < MIN_HEIGHT_SPREAD {
-        return Err(Error::InvalidArgument(format!(
+        return Err(Error::TooLittleData(format!(
             "the {} car boxes are all of about one size (heights spread {spread:.2}x, at least \
              {MIN_HEIGHT_SPREAD}x needed): cars near and far are needed to tell height from horizon",
             boxes.len()
@@ -170,7 +172,7 @@ pub fn estimate_mount(boxes: &[CarBox], camera: &Camera, car_height_m: f64) -> R
     let fit = |points: &[(f64, f64)]| to_mount(roof_corrected_line(points, camera.fy, car_height_m));
     let (mount_height_m, pitch_deg, horizon_row_px) = fit(&points);
     if !(0.2..=6.0).contains(&mount_height_m) || pitch_deg.abs() > MAX_PITCH_DEG {
-        return Err(Error::InvalidArgument(format!(
+        return Err(Error::TooLittleData(format!(
             "the car boxes do not fit a camera above a flat road (they give a height of {mount_height_m:.2} m \
              and a pitch of {pitch_deg:.1} degrees)"
         )));
