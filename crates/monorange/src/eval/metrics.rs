@@ -66,15 +66,20 @@ impl Metrics {
         m.rmse = (m.rmse / n).sqrt();
         m.rmse_log = (m.rmse_log / n).sqrt();
         m.mae /= n;
-        let mut rel: Vec<f64> = pairs.iter().map(|&(t, e)| (e - t).abs() / t).collect();
-        rel.sort_by(f64::total_cmp);
-        let mid = rel.len() / 2;
-        m.median_rel = if rel.len() % 2 == 1 {
-            rel[mid]
-        } else {
-            (rel[mid - 1] + rel[mid]) / 2.0
-        };
+        m.median_rel = median(&mut pairs.iter().map(|&(t, e)| (e - t).abs() / t).collect::<Vec<_>>());
         Some(m)
+    }
+}
+
+/// The middle value (the mean of the two middle ones for an even count), sorting
+/// `values` in place; `values` must not be empty.
+pub fn median(values: &mut [f64]) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let mid = values.len() / 2;
+    if values.len() % 2 == 1 {
+        values[mid]
+    } else {
+        (values[mid - 1] + values[mid]) / 2.0
     }
 }
 

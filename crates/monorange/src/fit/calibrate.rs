@@ -70,14 +70,7 @@ pub fn focal_from_known_objects(objects: &[KnownObject]) -> Result<FocalEstimate
         }
     }
     let per_photo_px: Vec<f64> = objects.iter().map(KnownObject::focal_px).collect();
-    let mut sorted = per_photo_px.clone();
-    sorted.sort_by(f64::total_cmp);
-    let mid = sorted.len() / 2;
-    let focal_px = if sorted.len() % 2 == 1 {
-        sorted[mid]
-    } else {
-        (sorted[mid - 1] + sorted[mid]) / 2.0
-    };
+    let focal_px = crate::eval::metrics::median(&mut per_photo_px.clone());
     let max_deviation = per_photo_px
         .iter()
         .map(|f| (f / focal_px - 1.0).abs())

@@ -16,6 +16,7 @@
 use crate::camera::{Camera, MAX_PITCH_DEG};
 use crate::detect::Detector;
 use crate::error::{Error, Result};
+use crate::eval::metrics::median;
 use crate::fit::augment::Rng;
 use crate::frame::SourceKind;
 use crate::geometry::BBox;
@@ -240,16 +241,6 @@ fn sd(values: &[f64]) -> f64 {
     let n = values.len().max(2) as f64;
     let mean = values.iter().sum::<f64>() / n;
     (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-}
-
-fn median(values: &mut [f64]) -> f64 {
-    values.sort_by(f64::total_cmp);
-    let mid = values.len() / 2;
-    if values.len() % 2 == 1 {
-        values[mid]
-    } else {
-        (values[mid - 1] + values[mid]) / 2.0
-    }
 }
 
 /// `(slope, intercept)` of y on x: Theil–Sen over (at most) 10,000 pairs, then least
