@@ -15,7 +15,7 @@ use crate::error::{Error, Result};
 use crate::eval::precision::{compare_detections, PrecisionReport};
 use crate::frame::Detection;
 use crate::latency::LatencySummary;
-use crate::pipeline::{load_detector, load_detector_cached, Event, Pipeline, PipelineBuilder, StageSummary};
+use crate::pipeline::{load_detector, load_detector_cached, Event, Pipeline, StageSummary};
 use crate::settings::{DetectorSettings, Schedule, Settings};
 use crate::source::{FrameSource, Input, VideoSource};
 
@@ -288,7 +288,7 @@ fn run_pipeline(plan: &BenchPlan, detector: &DetectorSettings, schedule: Schedul
         precision: detector.precision.to_string(),
         mode: if threaded { "pipelined" } else { "sequential" },
         imgsz: detector.imgsz.to_string(),
-        requests: PipelineBuilder::detector_requests(&settings),
+        requests: detector.requests_in_flight(),
         frames: stats.frames,
         wall_s,
         frames_per_s: stats.frames as f64 / wall_s.max(1e-9),

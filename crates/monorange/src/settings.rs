@@ -84,6 +84,14 @@ impl Default for DetectorSettings {
 pub const ALL_CLASSES: &str = "all";
 
 impl DetectorSettings {
+    /// Inferences in flight: `requests`, one when it is 0 (auto) and nothing said
+    /// the pipeline will run recorded inputs (see
+    /// [`crate::pipeline::PipelineBuilder::for_inputs`]): a frame given to `process`
+    /// is answered soonest by one inference with every thread on it.
+    pub fn requests_in_flight(&self) -> usize {
+        self.requests.max(1)
+    }
+
     /// The detector's thresholds and class filter.
     pub fn config(&self) -> DetectorConfig {
         DetectorConfig {

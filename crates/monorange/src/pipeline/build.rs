@@ -43,7 +43,7 @@ pub fn load_detector_cached(
         choice: settings.backend,
         precision: settings.precision,
         threads: settings.threads,
-        requests: settings.requests.max(1),
+        requests: settings.requests_in_flight(),
         cache_dir,
     };
     let backend = backend::load(&model, &options)?;
@@ -92,14 +92,6 @@ impl PipelineBuilder {
         }
     }
 
-    /// Inferences in flight: `detector.requests`, one when it is 0 (auto) and
-    /// nothing said the pipeline will run recorded inputs (see
-    /// [`PipelineBuilder::for_inputs`]): a frame given to `process` is answered
-    /// soonest by one inference with every thread on it.
-    pub fn detector_requests(settings: &Settings) -> usize {
-        settings.detector.requests.max(1)
-    }
-
     /// Tunes `auto` settings for a run over these inputs: two inferences in flight
     /// where frames queue up for the detector (recorded inputs on the threaded
     /// schedule: 28 % more frames per second at 384x640 on two cores), one for
@@ -141,7 +133,6 @@ impl PipelineBuilder {
             None => {
                 let mut detector_settings = s.detector.clone();
                 detector_settings.conf = Self::detector_conf(s);
-                detector_settings.requests = Self::detector_requests(s);
                 Box::new(load_detector(&detector_settings)?)
             }
         };
