@@ -186,18 +186,25 @@ fn measure_stage(
     on_event: &mut dyn FnMut(Event),
     stats: &mut RunStats,
 ) -> Result<()> {
+    // Frames whose boxes are still in flight, oldest first.
     let mut waiting: VecDeque<Frame> = VecDeque::new();
-    let finish =
-        |measure: &mut Measure, frame: Frame, detections, on_event: &mut dyn FnMut(Event), stats: &mut RunStats| {
-            let result = measure.measure_detected(&frame, detections, &mut stats.stages)?;
-            measure.report(on_event, stats);
-            stats.count(&frame, &result);
-            on_event(Event::Frame {
-                frame: &frame,
-                result: &result,
-            });
-            Ok::<bool, Error>(measured.send((frame, result)).is_ok())
-        };
+    // The oldest waiting frame with its boxes, through the rest of the stages and on
+    // to the sinks; false once the sinks have gone.
+    let finish = |measure: &mut Measure,
+                  waiting: &mut VecDeque<Frame>,
+                  detections,
+                  on_event: &mut dyn FnMut(Event),
+                  stats: &mut RunStats| {
+        let frame = waiting.pop_front().ok_or_else(lost_frame)?;
+        let result = measure.measure_detected(&frame, detections, &mut stats.stages)?;
+        measure.report(on_event, stats);
+        stats.count(&frame, &result);
+        on_event(Event::Frame {
+            frame: &frame,
+            result: &result,
+        });
+        Ok::<bool, Error>(measured.send((frame, result)).is_ok())
+    };
     loop {
         let item = if waiting.is_empty() {
             match prepared.recv() {
@@ -211,11 +218,9 @@ fn measure_stage(
                 // Nothing queued (a live source between frames): finish the oldest
                 // frame now rather than hold its result until the next one comes.
                 Err(TryRecvError::Empty) => {
-                    if let Some(detections) = measure.detector.drain_one()? {
-                        let frame = waiting.pop_front().ok_or_else(lost_frame)?;
-                        if !finish(measure, frame, detections, on_event, stats)? {
-                            return Ok(());
-                        }
+                    let detections = measure.detector.drain_one()?.ok_or_else(lost_result)?;
+                    if !finish(measure, &mut waiting, detections, on_event, stats)? {
+                        return Ok(());
                     }
                     continue;
                 }
@@ -237,15 +242,13 @@ fn measure_stage(
         let _ = free_inputs.try_send(p.input);
         waiting.push_back(p.frame);
         if let Some(detections) = done {
-            let frame = waiting.pop_front().ok_or_else(lost_frame)?;
-            if !finish(measure, frame, detections, on_event, stats)? {
+            if !finish(measure, &mut waiting, detections, on_event, stats)? {
                 return Ok(());
             }
         }
     }
     while let Some(detections) = measure.detector.drain_one()? {
-        let frame = waiting.pop_front().ok_or_else(lost_frame)?;
-        if !finish(measure, frame, detections, on_event, stats)? {
+        if !finish(measure, &mut waiting, detections, on_event, stats)? {
             break;
         }
     }
@@ -254,6 +257,12 @@ fn measure_stage(
 
 fn lost_frame() -> Error {
     Error::Inference("the detector returned more results than it was given frames".into())
+}
+
+/// A detector that took a frame and has nothing in flight would leave it waiting
+/// for ever.
+fn lost_result() -> Error {
+    Error::Inference("the detector has no result in flight for a frame it was given".into())
 }
 
 fn decode_stage(
