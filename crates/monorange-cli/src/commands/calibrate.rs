@@ -157,6 +157,20 @@ fn write_camera(camera: &Camera, out: Option<&std::path::Path>) -> anyhow::Resul
 /// Height above the road and pitch from the cars of a drive, on the intrinsics of
 /// a camera file or a field of view.
 fn from_traffic(args: &CalibrateArgs, video: &std::path::Path) -> anyhow::Result<Camera> {
+    // Every flag is checked before the drive is read: detection takes a while.
+    let car_height_m = args.car_height_m.unwrap_or(CAR_BOX_HEIGHT_M);
+    anyhow::ensure!(
+        car_height_m.is_finite() && car_height_m > 0.5 && car_height_m < 3.0,
+        "--car-height-m {car_height_m}: a car's box height in metres, between 0.5 and 3"
+    );
+    let hfov_deg = args.hfov.unwrap_or(DEFAULT_HFOV_DEG);
+    let camera_file = match &args.camera {
+        Some(path) => Some(Camera::from_file(path)?),
+        None => {
+            Camera::from_hfov(640, 480, hfov_deg)?;
+            None
+        }
+    };
     let input = Input::from_path(video)?;
     let mut source = input.open()?;
     let detector_settings = DetectorSettings {
@@ -167,15 +181,10 @@ fn from_traffic(args: &CalibrateArgs, video: &std::path::Path) -> anyhow::Result
     let mut detector = load_detector(&detector_settings)?;
     let traffic = collect_traffic(&mut detector, source.as_mut(), MIN_CAR_SCORE)?;
     anyhow::ensure!(traffic.frames_read > 0, "{}: no frames", video.display());
-    let mut camera = match &args.camera {
-        Some(path) => Camera::from_file(path)?.for_image_size(traffic.width, traffic.height),
-        None => Camera::from_hfov(traffic.width, traffic.height, args.hfov.unwrap_or(DEFAULT_HFOV_DEG))?,
+    let mut camera = match camera_file {
+        Some(c) => c.for_image_size(traffic.width, traffic.height),
+        None => Camera::from_hfov(traffic.width, traffic.height, hfov_deg)?,
     };
-    let car_height_m = args.car_height_m.unwrap_or(CAR_BOX_HEIGHT_M);
-    anyhow::ensure!(
-        car_height_m.is_finite() && car_height_m > 0.5 && car_height_m < 3.0,
-        "--car-height-m {car_height_m}: a car's box height in metres, between 0.5 and 3"
-    );
     let e = estimate_mount(&traffic.boxes, &camera, car_height_m)
         .with_context(|| format!("{}: cannot calibrate the camera's height and pitch", video.display()))?;
     eprintln!(
