@@ -48,6 +48,10 @@ pub struct FitArgs {
     /// day; see the README) and without the monotonic size constraint.
     #[arg(long)]
     pub with_rig_position: bool,
+    /// Learned form: estimate with the trees alone, never combined with the
+    /// ground-contact cue (which needs the camera's mount height).
+    #[arg(long)]
+    pub without_ground_cue: bool,
     /// Learning rate of the learned form.
     #[arg(long, default_value_t = LearnParams::default().learning_rate)]
     pub learning_rate: f32,
@@ -88,6 +92,7 @@ pub fn fit(args: FitArgs) -> anyhow::Result<std::process::ExitCode> {
                 defaults.leave_out.clone()
             },
             monotone_size: !args.with_rig_position,
+            ground_cue: !args.without_ground_cue,
             ..defaults
         };
         let started = std::time::Instant::now();

@@ -13,7 +13,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::trees::TreeEnsemble;
+use super::fusion::{fuse, ground_cue, Cue};
+use super::trees::{PackedEnsemble, TreeEnsemble};
 use super::{ClassSizes, Distance, DistanceEstimator};
 use crate::camera::Camera;
 use crate::frame::{Detection, DistanceMethod};
@@ -131,10 +132,61 @@ pub struct LearnedModel {
     /// models from before this field use every feature.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub left_out: Vec<String>,
+    /// The spread of ln(true / estimated) per class by slice (whole or cut boxes, by
+    /// estimated distance), on recording days the probe model did not see: what the
+    /// ground cue is weighed against. Models from before this field have none.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub log_sigma_by_slice: std::collections::BTreeMap<String, SliceSigmas>,
+    /// Whether estimates combine the trees with the ground-contact cue where the
+    /// camera's mount height is known (`monorange fit --without-ground-cue` turns it off).
+    #[serde(default = "yes", skip_serializing_if = "is_yes")]
+    pub ground_cue: bool,
     pub trees: TreeEnsemble,
 }
 
+fn yes() -> bool {
+    true
+}
+
+fn is_yes(b: &bool) -> bool {
+    *b
+}
+
+/// Upper edges of the estimated-distance bands of [`SliceSigmas`], metres.
+pub const SIGMA_BAND_EDGES_M: [f64; 3] = [10.0, 20.0, 40.0];
+
+/// The band of [`SIGMA_BAND_EDGES_M`] a distance falls in.
+pub fn sigma_band(meters: f64) -> usize {
+    SIGMA_BAND_EDGES_M.iter().take_while(|&&edge| meters >= edge).count()
+}
+
+/// One class's spreads by band, for boxes clear of the frame's edges and boxes cut
+/// by one; 0 where too few held-out boxes could tell.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SliceSigmas {
+    pub whole: [f64; 4],
+    pub cut: [f64; 4],
+}
+
 impl LearnedModel {
+    /// The relative uncertainty of a box of a class, cut by the frame's edge or not, at
+    /// an estimated distance: its slice's spread where the model has one, else the
+    /// class's.
+    pub fn log_sigma_at(&self, class_name: &str, cut: bool, meters: f64) -> Option<f64> {
+        let slice = self.log_sigma_by_slice.get(class_name).map(|s| {
+            let band = sigma_band(meters);
+            if cut {
+                s.cut[band]
+            } else {
+                s.whole[band]
+            }
+        });
+        match slice {
+            Some(sd) if sd > 0.0 => Some(sd),
+            _ => self.log_sigma(class_name),
+        }
+    }
+
     /// The relative uncertainty of a class. Classes the training data did not have
     /// take the spread of the class that shares their code (buses trucks',
     /// motorcycles bicycles'), else the largest spread: never none.
@@ -172,18 +224,37 @@ impl LearnedModel {
     }
 }
 
-/// Wraps a model for use in the frame loop.
+/// Wraps a model for use in the frame loop. When the camera's mount height is known
+/// (stated, or from `monorange calibrate --video`), the trees' estimate is combined
+/// with the ground-contact cue by their uncertainties (see `fusion`).
 pub struct LearnedEstimator {
     model: LearnedModel,
     anchors: ClassSizes,
+    /// The trees laid out for speed; `None` for a model that does not validate (it
+    /// then predicts through the checked compact form).
+    packed: Option<PackedEnsemble>,
+    /// Columns of the features the model predicts without.
+    left_out_columns: Vec<usize>,
 }
 
 impl LearnedEstimator {
     pub fn new(model: LearnedModel) -> Self {
         LearnedEstimator {
+            packed: PackedEnsemble::new(&model.trees, N_FEATURES),
+            left_out_columns: model
+                .left_out
+                .iter()
+                .filter_map(|name| FEATURE_NAMES.iter().position(|f| f == name))
+                .collect(),
             model,
             anchors: anchor_sizes(),
         }
+    }
+
+    /// The trees alone, never combined with the ground cue.
+    pub fn trees_only(mut self) -> Self {
+        self.model.ground_cue = false;
+        self
     }
 
     pub fn model(&self) -> &LearnedModel {
@@ -198,12 +269,53 @@ impl DistanceEstimator for LearnedEstimator {
 
     fn estimate(&self, det: &Detection, camera: &Camera) -> Option<Distance> {
         let row = features(&det.bbox, &det.class_name, camera, &self.anchors)?;
-        let meters = self.model.predict(&row);
-        let log_sigma = self.model.log_sigma(&det.class_name);
-        (meters.is_finite() && meters > 0.0).then(|| Distance {
-            meters,
-            sigma_m: log_sigma.map(|s| meters * s),
-            method: DistanceMethod::Learned,
+        let meters = match &self.packed {
+            Some(packed) => {
+                let mut masked = row;
+                for &c in &self.left_out_columns {
+                    masked[c] = f64::NAN;
+                }
+                (row[0] + packed.predict(&masked)).exp()
+            }
+            None => self.model.predict(&row),
+        };
+        if !(meters.is_finite() && meters > 0.0) {
+            return None;
+        }
+        let cut = row[8..12].iter().any(|&touches| touches > 0.5);
+        let trees_sd = self.model.log_sigma_at(&det.class_name, cut, meters);
+        let ground = match (self.model.ground_cue, trees_sd) {
+            (true, Some(_)) => {
+                let height_m = self.anchors.get(&det.class_name)?.height_m;
+                ground_cue(&det.bbox, &det.class_name, height_m, camera)
+            }
+            _ => None,
+        };
+        let estimate = match (trees_sd, ground) {
+            (Some(sd), Some(ground)) => fuse(&[
+                Cue {
+                    ln_m: meters.ln(),
+                    ln_sd: sd,
+                },
+                ground,
+            ]),
+            (Some(sd), None) => Some(Cue {
+                ln_m: meters.ln(),
+                ln_sd: sd,
+            }),
+            (None, _) => None,
+        };
+        Some(match estimate {
+            Some(cue) => Distance {
+                meters: cue.meters(),
+                sigma_m: Some(cue.meters() * cue.ln_sd),
+                method: DistanceMethod::Learned,
+            },
+            None => Distance {
+                meters,
+                sigma_m: None,
+                method: DistanceMethod::Learned,
+            },
         })
     }
 }

@@ -2,6 +2,7 @@
 //! camera's forward axis (depth, z), the longitudinal distance driver-assistance
 //! functions use.
 
+pub mod fusion;
 pub mod ground;
 pub mod learned;
 pub mod model_file;
@@ -36,8 +37,12 @@ named_enum! {
     #[derive(Default)]
     pub enum EstimatorName("estimator") {
         /// Boosted trees on intrinsics-normalised box features, trained on KITTI.
+        /// Combined with the ground-contact cue by their uncertainties where the
+        /// camera's mount height is known.
         #[default]
         Learned = "learned",
+        /// The learned trees alone, never combined with the ground cue.
+        LearnedTrees = "learned-trees",
         /// Triangle similarity on box height, width only where the height is cut off.
         Pinhole = "pinhole",
         /// Triangle similarity on box height only.
@@ -142,6 +147,7 @@ pub fn estimator_by_name(name: EstimatorName, sizes: &ClassSizes) -> Result<Box<
     };
     Ok(match name {
         EstimatorName::Learned => Box::new(embedded_learned()?),
+        EstimatorName::LearnedTrees => Box::new(embedded_learned()?.trees_only()),
         EstimatorName::Pinhole => Box::new(PinholeEstimator::new(SizeCue::Auto, sizes.clone())),
         EstimatorName::PinholeHeight => Box::new(PinholeEstimator::new(SizeCue::Height, sizes.clone())),
         EstimatorName::PinholeWidth => Box::new(PinholeEstimator::new(SizeCue::Width, sizes.clone())),

@@ -7,14 +7,18 @@ use forust_ml::{GradientBooster, Matrix};
 
 use super::augment::{Jitter, Rng};
 use crate::distance::learned::{
-    anchor_sizes, features, leave_out, FeatureRow, LearnedModel, FEATURE_NAMES, RIG_SPECIFIC_FEATURES,
+    anchor_sizes, features, leave_out, sigma_band, FeatureRow, LearnedModel, SliceSigmas, FEATURE_NAMES,
+    RIG_SPECIFIC_FEATURES,
 };
 use crate::distance::trees::{CompactTree, TreeEnsemble, LEAF};
 use crate::error::{Error, Result};
 use crate::eval::dataset::{fold_of, Sample};
+use crate::eval::folds::calibration_key;
 
-/// Booster settings. The defaults were chosen by 5-fold cross-validation by frame
-/// blocks on the KITTI training labels (see the README's table).
+/// Booster settings. 50 trees of depth 5 at rate 0.3 score as well as the earlier 300
+/// of depth 6 at 0.08 held out by recording day (Car AbsRel 0.075 / 0.071 / 0.099
+/// against 0.074 / 0.070 / 0.103 with the ground cue, self-calibrated) at a seventh of
+/// the cost: under 1 µs a box.
 #[derive(Debug, Clone)]
 pub struct LearnParams {
     pub iterations: usize,
@@ -29,19 +33,22 @@ pub struct LearnParams {
     /// Constrain the trees so that, other things equal, a taller box is never
     /// farther (see `monotone_size_constraints`).
     pub monotone_size: bool,
+    /// Whether the model combines its trees with the ground-contact cue.
+    pub ground_cue: bool,
 }
 
 impl Default for LearnParams {
     fn default() -> Self {
         LearnParams {
-            iterations: 300,
-            learning_rate: 0.08,
-            max_depth: 6,
+            iterations: 50,
+            learning_rate: 0.3,
+            max_depth: 5,
             seed: 7,
             augment_copies: 3,
             jitter: Jitter::default(),
             leave_out: RIG_SPECIFIC_FEATURES.iter().map(|s| s.to_string()).collect(),
             monotone_size: true,
+            ground_cue: true,
         }
     }
 }
@@ -51,6 +58,7 @@ struct Table {
     target: Vec<f64>,
     classes: Vec<&'static str>,
     frames: Vec<String>,
+    calibrations: Vec<(i64, i64, i64)>,
     truth_m: Vec<f64>,
 }
 
@@ -61,6 +69,7 @@ fn table(samples: &[&Sample], params: &LearnParams) -> Table {
         target: Vec::new(),
         classes: Vec::new(),
         frames: Vec::new(),
+        calibrations: Vec::new(),
         truth_m: Vec::new(),
     };
     let mut rng = Rng::new(params.seed);
@@ -83,6 +92,7 @@ fn table(samples: &[&Sample], params: &LearnParams) -> Table {
             t.rows.push(row);
             t.classes.push(class);
             t.frames.push(s.frame.clone().unwrap_or_else(|| s.line.to_string()));
+            t.calibrations.push(calibration_key(&s.camera));
             t.truth_m.push(s.distance_m);
         }
     }
@@ -159,9 +169,26 @@ fn fit_booster(rows: &[FeatureRow], target: &[f64], params: &LearnParams) -> Res
     Ok(compact(&booster))
 }
 
-/// Trains on `samples` (rows of unscored classes are left out). The per-class
-/// uncertainty comes from a model trained on four fifths of the frames and scored
-/// on the last fifth; the returned model is then trained on everything.
+/// Which rows the probe model for the uncertainties leaves out: every recording day
+/// but the largest where there are several (so the spreads are those of a day the
+/// trees have not seen, as a user's camera is), else a fifth of the frames.
+fn probe_holdout(t: &Table) -> Vec<bool> {
+    let mut days: BTreeMap<(i64, i64, i64), usize> = BTreeMap::new();
+    for c in &t.calibrations {
+        *days.entry(*c).or_default() += 1;
+    }
+    match days.iter().max_by_key(|(_, n)| **n) {
+        Some((largest, _)) if days.len() > 1 => t.calibrations.iter().map(|c| c != largest).collect(),
+        _ => t.frames.iter().map(|f| fold_of(f, 5) == 0).collect(),
+    }
+}
+
+/// Held-out boxes a slice needs for its own spread.
+const MIN_SLICE_ROWS: usize = 30;
+
+/// Trains on `samples` (rows of unscored classes are left out). The uncertainties
+/// come from a probe model trained without some rows (see `probe_holdout`) and
+/// scored on them; the returned model is then trained on everything.
 pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: &str) -> Result<LearnedModel> {
     let mut t = table(samples, params);
     let left_out = params.leave_out.clone();
@@ -174,7 +201,7 @@ pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: 
             t.rows.len()
         )));
     }
-    let holdout: Vec<bool> = t.frames.iter().map(|f| fold_of(f, 5) == 0).collect();
+    let holdout = probe_holdout(&t);
     let pick = |keep: bool| -> (Vec<FeatureRow>, Vec<f64>) {
         t.rows
             .iter()
@@ -186,6 +213,7 @@ pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: 
     };
     let (train_rows, train_y) = pick(false);
     let mut log_sigma_by_class = BTreeMap::new();
+    let mut log_sigma_by_slice = BTreeMap::new();
     if !train_rows.is_empty() && holdout.iter().any(|h| *h) {
         let probe = LearnedModel {
             name: name.into(),
@@ -193,22 +221,43 @@ pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: 
             log_sigma_by_class: BTreeMap::new(),
             trained_on: String::new(),
             left_out: left_out.clone(),
+            log_sigma_by_slice: BTreeMap::new(),
+            ground_cue: false,
             trees: fit_booster(&train_rows, &train_y, params)?,
         };
         // Scored on the held-out label boxes and their jittered copies alike: the
         // spread then covers detector boxes too.
         let mut by_class: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
+        let mut by_slice: BTreeMap<(&str, bool, usize), Vec<f64>> = BTreeMap::new();
         for i in (0..t.rows.len()).filter(|&i| holdout[i]) {
-            by_class
-                .entry(t.classes[i])
+            let estimate_m = probe.predict(&t.rows[i]);
+            let error = (t.truth_m[i] / estimate_m).ln();
+            let cut = t.rows[i][8..12].iter().any(|&touches| touches > 0.5);
+            by_class.entry(t.classes[i]).or_default().push(error);
+            by_slice
+                .entry((t.classes[i], cut, sigma_band(estimate_m)))
                 .or_default()
-                .push((t.truth_m[i] / probe.predict(&t.rows[i])).ln());
+                .push(error);
         }
         for (class, logs) in by_class {
             let n = logs.len() as f64;
             let mean = logs.iter().sum::<f64>() / n;
             let var = logs.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
             log_sigma_by_class.insert(class.to_string(), var.sqrt());
+        }
+        // Root mean square, bias included: on a day it has not seen, the trees' bias
+        // is part of their error.
+        for ((class, cut, band), logs) in by_slice {
+            if logs.len() < MIN_SLICE_ROWS {
+                continue;
+            }
+            let rms = (logs.iter().map(|v| v * v).sum::<f64>() / logs.len() as f64).sqrt();
+            let slice: &mut SliceSigmas = log_sigma_by_slice.entry(class.to_string()).or_default();
+            if cut {
+                slice.cut[band] = rms;
+            } else {
+                slice.whole[band] = rms;
+            }
         }
     }
     Ok(LearnedModel {
@@ -217,6 +266,8 @@ pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: 
         log_sigma_by_class,
         trained_on: trained_on.into(),
         left_out,
+        log_sigma_by_slice,
+        ground_cue: params.ground_cue,
         trees: fit_booster(&t.rows, &t.target, params)?,
     })
 }

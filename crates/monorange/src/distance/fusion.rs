@@ -1,0 +1,171 @@
+//! Combining distance cues by their uncertainty. Each cue is a log-distance with a
+//! one-sigma spread; independent cues combine by inverse-variance weighting in log
+//! space, so the sharper cue wins where it is sharp (the road contact of a near
+//! car, whose box height may be cut off) and the other where that one is blunt (the
+//! same contact 40 m away, where a pixel is metres).
+
+use crate::camera::Camera;
+use crate::geometry::{BBox, BorderContact};
+
+/// One estimate of `ln(distance in metres)`, with its one-sigma spread.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cue {
+    pub ln_m: f64,
+    pub ln_sd: f64,
+}
+
+impl Cue {
+    pub fn meters(&self) -> f64 {
+        self.ln_m.exp()
+    }
+}
+
+/// The inverse-variance combination of independent cues; `None` when no cue has a
+/// finite, positive spread.
+pub fn fuse(cues: &[Cue]) -> Option<Cue> {
+    let (mut sum_w, mut sum_wx) = (0.0, 0.0);
+    for c in cues {
+        if c.ln_sd.is_finite() && c.ln_sd > 0.0 && c.ln_m.is_finite() {
+            let w = 1.0 / (c.ln_sd * c.ln_sd);
+            sum_w += w;
+            sum_wx += w * c.ln_m;
+        }
+    }
+    (sum_w > 0.0).then(|| Cue {
+        ln_m: sum_wx / sum_w,
+        ln_sd: sum_w.sqrt().recip(),
+    })
+}
+
+/// Uncertainty of a box's bottom edge, pixels (box jitter and the contact's blur).
+const BOTTOM_EDGE_SD_PX: f64 = 2.5;
+/// Road slope and pitch changes from braking, radians (about 0.5 degrees).
+const PITCH_SD_RAD: f64 = 0.015;
+/// Relative uncertainty of a mount height, calibrated or stated.
+const MOUNT_SD_REL: f64 = 0.05;
+
+/// Footprint of a class on the road, metres: (length, width). The box's bottom edge
+/// is the road contact of the object's nearest corner, and depth is measured to its
+/// centre, half its extent along the line of sight farther.
+fn footprint_m(class_name: &str) -> Option<(f64, f64)> {
+    Some(match class_name {
+        "car" => (3.9, 1.62),
+        "truck" => (7.0, 2.5),
+        "bus" => (11.0, 2.55),
+        "person" => (0.5, 0.6),
+        "bicycle" | "motorcycle" => (1.8, 0.6),
+        _ => return None,
+    })
+}
+
+/// Half the object's extent along the line of sight, metres, from how wide its box is
+/// for its height: a car seen from behind shows its width, one seen side-on its length.
+/// `height_m` is the class's typical height.
+fn depth_offset_m(bbox: &BBox, class_name: &str, height_m: f64, sides_cut: bool) -> Option<(f64, f64)> {
+    let (length, width) = footprint_m(class_name)?;
+    let h = f64::from(bbox.height_px());
+    // Share of the length that faces the camera (|sin| of the relative yaw); a box
+    // cut at a side shows too little of it, so take the middle of the range.
+    let side_on = if sides_cut || h < 1.0 || length <= width {
+        0.5
+    } else {
+        let visible_width_m = f64::from(bbox.width_px()) / h * height_m;
+        ((visible_width_m - width) / (length - width)).clamp(0.0, 1.0)
+    };
+    let along_sight = length * (1.0 - side_on * side_on).sqrt() + width * side_on;
+    // The yaw read from the aspect is rough: a third of the offset either way.
+    Some((along_sight / 2.0, along_sight / 6.0))
+}
+
+/// The ground-contact cue: the camera's height and pitch and the box's bottom row
+/// fix the distance to the object's nearest road contact, to which half its depth
+/// extent is added. `None` without a mount height, for a box cut at the bottom (its
+/// bottom edge is not on the road) and near or above the horizon.
+pub fn ground_cue(bbox: &BBox, class_name: &str, height_m: f64, camera: &Camera) -> Option<Cue> {
+    let mount_m = camera.mount_height_m?;
+    let contact = BorderContact::detected(bbox, camera.width, camera.height);
+    if contact.bottom {
+        return None;
+    }
+    let pitch = camera.pitch_deg.unwrap_or(0.0).to_radians();
+    let angle = ((f64::from(bbox.y2) - camera.cy) / camera.fy).atan() + pitch;
+    if angle <= 0.01 {
+        return None;
+    }
+    let contact_m = mount_m / angle.tan();
+    let (offset_m, offset_sd_m) = depth_offset_m(bbox, class_name, height_m, contact.left || contact.right)?;
+    let meters = contact_m + offset_m;
+    // d(contact)/d(angle) = -h / sin²(angle)
+    let angle_sd = (BOTTOM_EDGE_SD_PX / camera.fy).hypot(PITCH_SD_RAD);
+    let contact_sd_m = mount_m / angle.sin().powi(2) * angle_sd;
+    let sd_m = contact_sd_m.hypot(offset_sd_m).hypot(contact_m * MOUNT_SD_REL);
+    Some(Cue {
+        ln_m: meters.ln(),
+        ln_sd: sd_m / meters,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sharper_cue_weighs_more_and_the_spread_shrinks() {
+        let sharp = Cue {
+            ln_m: 10f64.ln(),
+            ln_sd: 0.05,
+        };
+        let blunt = Cue {
+            ln_m: 20f64.ln(),
+            ln_sd: 0.20,
+        };
+        let f = fuse(&[sharp, blunt]).unwrap();
+        // Weights 400 and 25: ln d = (400 ln 10 + 25 ln 20) / 425.
+        let want = (400.0 * 10f64.ln() + 25.0 * 20f64.ln()) / 425.0;
+        assert!((f.ln_m - want).abs() < 1e-12);
+        assert!(f.ln_sd < 0.05 && (f.ln_sd - 425f64.sqrt().recip()).abs() < 1e-12);
+        assert_eq!(fuse(&[sharp]).unwrap(), sharp);
+        assert!(fuse(&[]).is_none());
+        assert!(fuse(&[Cue {
+            ln_m: 1.0,
+            ln_sd: f64::NAN
+        }])
+        .is_none());
+    }
+
+    fn kitti() -> Camera {
+        let mut cam = Camera::from_kitti_calib_str(
+            "P2: 721.5377 0 609.5593 44.85728 0 721.5377 172.854 0.2163791 0 0 1 0.002745884\n",
+        )
+        .unwrap();
+        cam.mount_height_m = Some(1.65);
+        cam.pitch_deg = Some(0.0);
+        cam
+    }
+
+    #[test]
+    fn ground_cue_reaches_the_centre_of_a_car_seen_from_behind() {
+        // KITTI frame 000003's car, seen from behind: bottom edge at row 284.77, true
+        // depth 13.22 m; the contact alone gives 10.64 m.
+        let b = BBox::new(614.24, 181.78, 727.31, 284.77);
+        let cue = ground_cue(&b, "car", 1.53, &kitti()).unwrap();
+        assert!((cue.meters() - 13.22).abs() / 13.22 < 0.05, "{cue:?}");
+        assert!(cue.ln_sd > 0.03 && cue.ln_sd < 0.2, "{cue:?}");
+        // Farther away the contact is blunter.
+        let far = BBox::new(600.0, 175.0, 640.0, 200.0);
+        assert!(ground_cue(&far, "car", 1.53, &kitti()).unwrap().ln_sd > cue.ln_sd);
+    }
+
+    #[test]
+    fn no_ground_cue_without_a_height_a_road_contact_or_below_the_horizon() {
+        let b = BBox::new(614.24, 181.78, 727.31, 284.77);
+        let mut no_mount = kitti();
+        no_mount.mount_height_m = None;
+        assert!(ground_cue(&b, "car", 1.53, &no_mount).is_none());
+        let cut = BBox::new(500.0, 200.0, 900.0, 374.0);
+        assert!(ground_cue(&cut, "car", 1.53, &kitti()).is_none());
+        let above = BBox::new(600.0, 150.0, 640.0, 172.0);
+        assert!(ground_cue(&above, "car", 1.53, &kitti()).is_none());
+        assert!(ground_cue(&b, "dog", 1.53, &kitti()).is_none());
+    }
+}
