@@ -141,6 +141,10 @@ pub struct MeasureArgs {
     /// Minimum detection score.
     #[arg(long, value_name = "F")]
     pub conf: Option<f64>,
+    /// Estimate the camera's height and pitch from the cars it sees, as the run goes,
+    /// and measure with them once 30 cars near and far were seen (JSON `camera_mount`).
+    #[arg(long)]
+    pub self_calibrate: bool,
 }
 
 impl MeasureArgs {
@@ -165,6 +169,10 @@ impl MeasureArgs {
                 .collect();
         }
         f.set(&mut s.detector.conf, "detector.conf", "conf", &self.conf);
+        if self.self_calibrate {
+            f.note("camera.self_calibrate", "self-calibrate", &true);
+            s.camera.self_calibrate = true;
+        }
         Ok(())
     }
 }

@@ -10,6 +10,7 @@ use monorange::detect::decode::decode;
 use monorange::detect::letterbox::Letterboxer;
 use monorange::detect::nms::nms;
 use monorange::detect::OutputLayout;
+use monorange::distance::fusion::{fuse, ground_cue, Cue};
 use monorange::distance::{embedded_learned, GroundPlaneEstimator, PinholeEstimator, SizeCue};
 use monorange::{BBox, Camera, Detection, DistanceEstimator};
 
@@ -86,13 +87,52 @@ fn stages(c: &mut Criterion) {
             Box::new(PinholeEstimator::new(SizeCue::Auto, Default::default())),
         ),
         ("ground", Box::new(GroundPlaneEstimator)),
-        ("learned", Box::new(embedded_learned().unwrap())),
+        ("learned (trees + ground cue)", Box::new(embedded_learned().unwrap())),
+        ("learned-trees", Box::new(embedded_learned().unwrap().trees_only())),
     ];
     for (name, e) in &estimators {
         c.bench_function(&format!("distance {name}, 50 objects"), |b| {
             b.iter(|| dets.iter().filter_map(|d| e.estimate(black_box(d), &camera)).count())
         });
     }
+    // The cue combination alone: each box's ground cue and its inverse-variance
+    // combination with a second cue.
+    c.bench_function("ground cue + fuse, 50 objects", |b| {
+        b.iter(|| {
+            dets.iter()
+                .filter_map(|d| {
+                    let ground = ground_cue(black_box(&d.bbox), &d.class_name, 1.53, &camera)?;
+                    let trees = Cue {
+                        ln_m: ground.ln_m + 0.1,
+                        ln_sd: 0.15,
+                    };
+                    fuse(&[trees, ground])
+                })
+                .count()
+        })
+    });
+}
+
+/// One online refit of camera height and pitch from a full buffer of car boxes
+/// (`run --self-calibrate`), on the frame loop's thread.
+fn self_calibration(c: &mut Criterion) {
+    use monorange::fit::mount::{estimate_mount_resampled, CarBox, CAR_BOX_HEIGHT_M};
+    let camera = Camera::from_hfov(1280, 720, 60.0).unwrap();
+    let boxes: Vec<CarBox> = (0..monorange::self_calibrate::MAX_BOXES)
+        .map(|i| {
+            let z = 8.0 + (i as f64 * 7.3) % 52.0;
+            let bottom = camera.cy + camera.fy * 1.4 / z;
+            let h = camera.fy * CAR_BOX_HEIGHT_M / z * (1.0 + ((i % 11) as f64 - 5.0) * 0.01);
+            let x = 300.0 + (i % 7) as f64 * 80.0;
+            CarBox {
+                frame: i as u64 * 6,
+                bbox: BBox::new(x as f32, (bottom - h) as f32, (x + h * 1.1) as f32, bottom as f32),
+            }
+        })
+        .collect();
+    c.bench_function("self-calibration refit, 2000 car boxes, 20 resamples", |b| {
+        b.iter(|| estimate_mount_resampled(black_box(&boxes), &camera, CAR_BOX_HEIGHT_M, 20).unwrap())
+    });
 }
 
 /// The tracker and range filters with 50 objects moving a little every frame.
@@ -148,5 +188,5 @@ fn tracking(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, stages, tracking);
+criterion_group!(benches, stages, tracking, self_calibration);
 criterion_main!(benches);

@@ -165,10 +165,24 @@ pub struct FrameDescription {
     pub unverified_distances: Vec<String>,
 }
 
+/// The camera's mount as self-calibration estimated it from the traffic so far;
+/// the JSON `camera_mount`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CameraMount {
+    pub height_m: f64,
+    pub height_sd_m: f64,
+    pub pitch_deg: f64,
+    pub pitch_sd_deg: f64,
+    /// Car boxes the estimate came from.
+    pub boxes: usize,
+}
+
 /// Everything a frame yields.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FrameResult {
     pub objects: Vec<MeasuredObject>,
     pub warnings: Vec<Warning>,
     pub description: Option<FrameDescription>,
+    /// With self-calibration, the mount the distances were measured with.
+    pub camera_mount: Option<CameraMount>,
 }

@@ -49,6 +49,7 @@ mod fuzz;
 pub mod geometry;
 pub mod latency;
 pub mod pipeline;
+pub mod self_calibrate;
 pub mod settings;
 pub mod sink;
 pub mod source;

@@ -112,6 +112,9 @@ pub struct CameraSettings {
     pub file: Option<PathBuf>,
     /// Horizontal field of view when there is no file, degrees.
     pub hfov_deg: f64,
+    /// Estimate the camera's mount height and pitch from the cars it sees while it
+    /// runs, and measure with them once there are enough (see `self_calibrate`).
+    pub self_calibrate: bool,
 }
 
 impl Default for CameraSettings {
@@ -119,6 +122,7 @@ impl Default for CameraSettings {
         CameraSettings {
             file: None,
             hfov_deg: DEFAULT_HFOV_DEG,
+            self_calibrate: false,
         }
     }
 }
@@ -595,6 +599,7 @@ requests = 2
 [camera]
 file = "cam.toml"
 hfov_deg = 90.0
+self_calibrate = true
 [distance]
 estimator = "pinhole"
 [distance.sizes.car]

@@ -358,3 +358,61 @@ fn calibrate_from_a_drive_gives_a_plausible_height_and_pitch_and_refuses_a_clip_
     assert_clear_failure(&o, "test_video.mp4");
     assert!(stderr(&o).contains("at least 30"), "{}", stderr(&o));
 }
+
+#[test]
+fn self_calibration_finds_the_mount_during_a_run_and_measures_with_it_from_then_on() {
+    let drive = fixture("udacity/solidWhiteRight.mp4");
+    let lines = |o: &std::process::Output| -> Vec<Value> {
+        assert!(o.status.success(), "{}", stderr(o));
+        String::from_utf8_lossy(&o.stdout)
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect()
+    };
+    let base = [
+        "run",
+        drive.as_str(),
+        "--hfov",
+        "60",
+        "--json",
+        "-",
+        "--backend",
+        "onnxruntime",
+    ];
+    let plain = lines(&monorange(&base));
+    let calibrated = lines(&monorange(&[&base[..], &["--self-calibrate"]].concat()));
+    assert_eq!(plain.len(), calibrated.len());
+    let first = calibrated
+        .iter()
+        .position(|f| f.get("camera_mount").is_some())
+        .expect("no frame carried a camera mount");
+    // Not before 30 cars were sampled, and on every frame once it is there.
+    assert!(first > 30, "mount after {first} frames");
+    assert!(calibrated[first..].iter().all(|f| f.get("camera_mount").is_some()));
+    let mount = &calibrated.last().unwrap()["camera_mount"];
+    let height = mount["height_m"].as_f64().unwrap();
+    assert!((1.0..=2.0).contains(&height), "{mount}");
+    assert!(mount["boxes"].as_u64().unwrap() >= 30, "{mount}");
+    assert!(mount["height_sd_m"].as_f64().unwrap() > 0.0, "{mount}");
+    // Before the mount is known the distances are those of a plain run; after it
+    // the ground cue joins in and they move.
+    let distances = |f: &Value| -> Vec<f64> {
+        f["objects"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter_map(|o| o["distance_m"].as_f64())
+            .collect()
+    };
+    for k in 0..first {
+        assert_eq!(distances(&plain[k]), distances(&calibrated[k]), "frame {k}");
+    }
+    let moved = (first..plain.len())
+        .filter(|&k| distances(&plain[k]) != distances(&calibrated[k]))
+        .count();
+    assert!(
+        moved > (plain.len() - first) / 2,
+        "{moved} of {} frames moved",
+        plain.len() - first
+    );
+}

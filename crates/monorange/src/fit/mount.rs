@@ -129,9 +129,33 @@ pub struct MountEstimate {
     pub frames_used: usize,
 }
 
+impl MountEstimate {
+    /// The estimate as a frame carries it.
+    pub fn reading(&self) -> crate::frame::CameraMount {
+        crate::frame::CameraMount {
+            height_m: self.mount_height_m,
+            height_sd_m: self.mount_height_sd_m,
+            pitch_deg: self.pitch_deg,
+            pitch_sd_deg: self.pitch_sd_deg,
+            boxes: self.boxes_used,
+        }
+    }
+}
+
 /// Estimates the camera's height and pitch from car boxes seen by `camera` (whose
 /// `fy` and `cy` turn the horizon row into a pitch), cars being `car_height_m` tall.
 pub fn estimate_mount(boxes: &[CarBox], camera: &Camera, car_height_m: f64) -> Result<MountEstimate> {
+    estimate_mount_resampled(boxes, camera, car_height_m, BOOTSTRAP_ROUNDS)
+}
+
+/// [`estimate_mount`] with `rounds` resamples for the uncertainty (fewer are faster
+/// and rougher).
+pub fn estimate_mount_resampled(
+    boxes: &[CarBox],
+    camera: &Camera,
+    car_height_m: f64,
+    rounds: usize,
+) -> Result<MountEstimate> {
     let frames = {
         let mut f: Vec<u64> = boxes.iter().map(|b| b.frame).collect();
         f.sort_unstable();
@@ -188,7 +212,7 @@ pub fn estimate_mount(boxes: &[CarBox], camera: &Camera, car_height_m: f64) -> R
     let blocks: Vec<Vec<(f64, f64)>> = blocks.into_values().collect();
     let mut rng = Rng::new(0x006d_6f75_6e74);
     let (mut heights, mut pitches) = (Vec::new(), Vec::new());
-    for _ in 0..BOOTSTRAP_ROUNDS {
+    for _ in 0..rounds.max(2) {
         let mut sample = Vec::with_capacity(points.len());
         for _ in 0..blocks.len() {
             let i = ((rng.uniform() * blocks.len() as f64) as usize).min(blocks.len() - 1);

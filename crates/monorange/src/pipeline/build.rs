@@ -14,6 +14,7 @@ use crate::describe::{VlmClient, VlmConfig};
 use crate::detect::{Detector, YoloDetector};
 use crate::distance::{EstimatorName, EstimatorSpec};
 use crate::error::{Error, Result};
+use crate::self_calibrate::SelfCalibration;
 use crate::settings::{
     CameraSettings, DescribeSettings, DetectorSettings, OutputSettings, Schedule, Settings, TrackingSettings,
 };
@@ -142,6 +143,7 @@ impl PipelineBuilder {
                 detector,
                 estimator,
                 camera,
+                self_calibration: self.settings.camera.self_calibrate.then(SelfCalibration::new),
                 tracking,
                 describing,
             },

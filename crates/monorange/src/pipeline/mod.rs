@@ -45,6 +45,7 @@ use crate::distance::DistanceEstimator;
 use crate::error::{Error, Result};
 use crate::frame::{Detection, Frame, FrameResult, MeasuredObject};
 use crate::latency::{LatencyHistogram, LatencySummary};
+use crate::self_calibrate::SelfCalibration;
 use crate::settings::{Schedule, Settings};
 use crate::sink::Outputs;
 use crate::source::{FrameSource, Input};
@@ -168,6 +169,7 @@ pub(crate) struct Measure {
     detector: Box<dyn Detector>,
     estimator: Box<dyn DistanceEstimator>,
     camera: CameraModel,
+    self_calibration: Option<SelfCalibration>,
     tracking: Option<TrackingStage>,
     describing: Option<DescribeStage>,
 }
@@ -177,6 +179,9 @@ impl Measure {
     fn reset(&mut self) {
         if let Some(t) = self.tracking.as_mut() {
             t.reset();
+        }
+        if let Some(c) = self.self_calibration.as_mut() {
+            c.reset();
         }
         if let Some(d) = self.describing.as_mut() {
             d.reset();
@@ -203,12 +208,18 @@ impl Measure {
         detections: Vec<Detection>,
         latencies: &mut StageLatencies,
     ) -> Result<FrameResult> {
-        let camera = self.camera.for_frame(frame.width(), frame.height())?;
+        let mut camera = self.camera.for_frame(frame.width(), frame.height())?;
         let t0 = Instant::now();
+        let camera_mount = self.self_calibration.as_mut().and_then(|c| {
+            c.observe(frame.index, frame.ts_ms, &detections, &camera);
+            c.apply(&mut camera);
+            c.estimate().map(|e| e.reading())
+        });
         let objects = measure(detections, self.estimator.as_ref(), &camera);
         latencies.postprocess.record(t0.elapsed());
         let mut result = FrameResult {
             objects,
+            camera_mount,
             ..Default::default()
         };
         if let Some(tracking) = self.tracking.as_mut() {

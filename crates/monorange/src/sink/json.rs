@@ -48,6 +48,9 @@ pub struct FrameRecord {
     pub description_note: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub unverified_distances: Option<Vec<String>>,
+    /// With `--self-calibrate`: the camera height and pitch this frame was measured with.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub camera_mount: Option<crate::frame::CameraMount>,
 }
 
 fn round(v: f64, decimals: i32) -> f64 {
@@ -91,6 +94,13 @@ impl FrameRecord {
             description_of_frame: result.description.as_ref().map(|d| d.of_frame),
             description_note: result.description.as_ref().and_then(|d| d.note.clone()),
             unverified_distances: result.description.as_ref().map(|d| d.unverified_distances.clone()),
+            camera_mount: result.camera_mount.map(|m| crate::frame::CameraMount {
+                height_m: round(m.height_m, 3),
+                height_sd_m: round(m.height_sd_m, 3),
+                pitch_deg: round(m.pitch_deg, 2),
+                pitch_sd_deg: round(m.pitch_sd_deg, 2),
+                boxes: m.boxes,
+            }),
         }
     }
 }
