@@ -7,7 +7,7 @@ use forust_ml::{GradientBooster, Matrix};
 
 use super::augment::{Jitter, Rng};
 use crate::distance::learned::{
-    anchor_sizes, features, leave_out, sigma_band, FeatureRow, LearnedModel, SliceSigmas, FEATURE_NAMES,
+    anchor_sizes, features, leave_out, sigma_band, FeatureRow, LearnedModel, SliceSigmas, FEATURE_NAMES, N_FEATURES,
     RIG_SPECIFIC_FEATURES,
 };
 use crate::distance::trees::{CompactTree, TreeEnsemble, LEAF};
@@ -150,8 +150,8 @@ fn monotone_size_constraints() -> forust_ml::constraints::ConstraintMap {
 
 fn fit_booster(rows: &[FeatureRow], target: &[f64], params: &LearnParams) -> Result<TreeEnsemble> {
     let n = rows.len();
-    let mut data = Vec::with_capacity(n * 14);
-    for c in 0..14 {
+    let mut data = Vec::with_capacity(n * N_FEATURES);
+    for c in 0..N_FEATURES {
         data.extend(rows.iter().map(|r| r[c]));
     }
     let mut booster = GradientBooster::default()
@@ -164,7 +164,7 @@ fn fit_booster(rows: &[FeatureRow], target: &[f64], params: &LearnParams) -> Res
         .set_parallel(true)
         .set_monotone_constraints(params.monotone_size.then(monotone_size_constraints));
     booster
-        .fit_unweighted(&Matrix::new(&data, n, 14), target, None)
+        .fit_unweighted(&Matrix::new(&data, n, N_FEATURES), target, None)
         .map_err(|e| Error::InvalidArgument(format!("training failed: {e}")))?;
     Ok(compact(&booster))
 }
@@ -287,17 +287,19 @@ mod tests {
         let rows: Vec<FeatureRow> = (0..n).map(|_| std::array::from_fn(|_| uniform())).collect();
         let y: Vec<f64> = rows.iter().map(|r| (3.0 * r[1]).sin() + r[2] * r[3]).collect();
         let mut data = Vec::new();
-        for c in 0..14 {
+        for c in 0..N_FEATURES {
             data.extend(rows.iter().map(|r| r[c]));
         }
         let mut booster = GradientBooster::default()
             .set_objective_type(ObjectiveType::SquaredLoss)
             .set_iterations(40)
             .set_parallel(false);
-        booster.fit_unweighted(&Matrix::new(&data, n, 14), &y, None).unwrap();
-        let reference = booster.predict(&Matrix::new(&data, n, 14), false);
+        booster
+            .fit_unweighted(&Matrix::new(&data, n, N_FEATURES), &y, None)
+            .unwrap();
+        let reference = booster.predict(&Matrix::new(&data, n, N_FEATURES), false);
         let ours = compact(&booster);
-        ours.validate(14).unwrap();
+        ours.validate(N_FEATURES).unwrap();
         for (r, want) in rows.iter().zip(reference) {
             assert!((ours.predict(r) - want).abs() < 1e-9);
         }
