@@ -8,14 +8,13 @@ use std::path::PathBuf;
 use clap::Args;
 use monorange::distance::{DistanceEstimator, EstimatorSpec};
 use monorange::eval::dataset::Sample;
-use monorange::eval::folds::calibration_key;
 use monorange::eval::folds::{assign, select};
 use monorange::eval::labelled_images::read_dir;
 use monorange::eval::metrics::Report;
 use monorange::eval::photos::evaluate_photos;
 use monorange::eval::report::{estimator_tables, recall_table};
 use monorange::eval::score::score;
-use monorange::fit::mount::{estimate_mount, usable, CarBox};
+use monorange::fit::mount::{self_calibrated, LABEL_CAR_HEIGHT_M};
 use monorange::pipeline::load_detector;
 
 use super::{load_dataset, FoldArgs};
@@ -105,7 +104,13 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
         let dataset = load_dataset(&args.dataset, args.camera.as_deref())?;
         let selected = select(&dataset.samples, fold, true);
         anyhow::ensure!(!selected.is_empty(), "{}: no rows to score", args.dataset.display());
-        let calibrated = args.self_calibrate.then(|| self_calibrated(&selected));
+        let calibrated = args.self_calibrate.then(|| {
+            let (samples, notes) = self_calibrated(&selected, LABEL_CAR_HEIGHT_M);
+            for note in notes {
+                eprintln!("monorange: {note}");
+            }
+            samples
+        });
         let samples: Vec<&Sample> = match &calibrated {
             Some(owned) => owned.iter().collect(),
             None => selected,
@@ -145,47 +150,4 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
     }
     print!("{}", estimator_tables(&names, &reports));
     Ok(std::process::ExitCode::SUCCESS)
-}
-
-/// Height of a car's label box, metres: KITTI's mean car height (detector boxes are
-/// shorter; see `fit::mount::CAR_BOX_HEIGHT_M`).
-const LABEL_CAR_HEIGHT_M: f64 = 1.53;
-
-/// The samples with each calibration's mount height and pitch estimated from its
-/// own car boxes. A calibration whose boxes cannot fix them keeps its camera, and
-/// says so.
-fn self_calibrated(samples: &[&Sample]) -> Vec<Sample> {
-    let mut groups: BTreeMap<(i64, i64, i64), Vec<usize>> = BTreeMap::new();
-    for (i, s) in samples.iter().enumerate() {
-        groups.entry(calibration_key(&s.camera)).or_default().push(i);
-    }
-    let mut out: Vec<Sample> = samples.iter().map(|s| (*s).clone()).collect();
-    for members in groups.values() {
-        let camera = samples[members[0]].camera.clone();
-        let boxes: Vec<CarBox> = members
-            .iter()
-            .map(|&i| samples[i])
-            .filter(|s| s.class == Some("car") && usable(&s.bbox, s.camera.width, s.camera.height))
-            .map(|s| CarBox {
-                frame: s.frame.as_deref().and_then(|f| f.parse().ok()).unwrap_or(s.line as u64),
-                bbox: s.bbox,
-            })
-            .collect();
-        let label = format!("fx {:.2}, cx {:.2}, cy {:.2}", camera.fx, camera.cx, camera.cy);
-        match estimate_mount(&boxes, &camera, LABEL_CAR_HEIGHT_M) {
-            Ok(m) => {
-                eprintln!(
-                    "monorange: calibration {label}: camera {:.2} +- {:.2} m high, pitch {:.2} +- {:.2} degrees, \
-                     from {} car boxes",
-                    m.mount_height_m, m.mount_height_sd_m, m.pitch_deg, m.pitch_sd_deg, m.boxes_used
-                );
-                for &i in members {
-                    out[i].camera.mount_height_m = Some(m.mount_height_m);
-                    out[i].camera.pitch_deg = Some(m.pitch_deg);
-                }
-            }
-            Err(e) => eprintln!("monorange: calibration {label}: keeps its camera: {e}"),
-        }
-    }
-    out
 }

@@ -77,22 +77,28 @@ fn depth_offset_m(bbox: &BBox, class_name: &str, height_m: f64, sides_cut: bool)
     Some((along_sight / 2.0, along_sight / 6.0))
 }
 
+/// Distance to where the box's bottom edge meets the road, metres, and that edge's
+/// angle below the horizon: `None` without a mount height, for a box cut at the
+/// bottom (its bottom edge is not on the road) and near or above the horizon.
+pub fn road_contact(bbox: &BBox, camera: &Camera) -> Option<(f64, f64)> {
+    let mount_m = camera.mount_height_m?;
+    if BorderContact::detected(bbox, camera.width, camera.height).bottom {
+        return None;
+    }
+    let pitch = camera.pitch_deg.unwrap_or(0.0).to_radians();
+    let angle = ((f64::from(bbox.y2) - camera.cy) / camera.fy).atan() + pitch;
+    // Near or above the horizon the distance is unbounded.
+    (angle > 0.005).then(|| (mount_m / angle.tan(), angle))
+}
+
 /// The ground-contact cue: the camera's height and pitch and the box's bottom row
 /// fix the distance to the object's nearest road contact, to which half its depth
 /// extent is added. `None` without a mount height, for a box cut at the bottom (its
 /// bottom edge is not on the road) and near or above the horizon.
 pub fn ground_cue(bbox: &BBox, class_name: &str, height_m: f64, camera: &Camera) -> Option<Cue> {
+    let (contact_m, angle) = road_contact(bbox, camera)?;
     let mount_m = camera.mount_height_m?;
     let contact = BorderContact::detected(bbox, camera.width, camera.height);
-    if contact.bottom {
-        return None;
-    }
-    let pitch = camera.pitch_deg.unwrap_or(0.0).to_radians();
-    let angle = ((f64::from(bbox.y2) - camera.cy) / camera.fy).atan() + pitch;
-    if angle <= 0.01 {
-        return None;
-    }
-    let contact_m = mount_m / angle.tan();
     let (offset_m, offset_sd_m) = depth_offset_m(bbox, class_name, height_m, contact.left || contact.right)?;
     let meters = contact_m + offset_m;
     // d(contact)/d(angle) = -h / sin²(angle)

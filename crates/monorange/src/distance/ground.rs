@@ -5,10 +5,10 @@
 //! It needs a calibrated mount height and a flat road, and fails for boxes cut off
 //! at the bottom of the frame (their bottom edge is not on the road).
 
+use super::fusion::road_contact;
 use super::{Distance, DistanceEstimator};
 use crate::camera::Camera;
 use crate::frame::{Detection, DistanceMethod};
-use crate::geometry::BorderContact;
 
 /// Uncertainty of the bottom edge, pixels (box jitter plus the contact point's blur).
 const BOTTOM_EDGE_SD_PX: f64 = 2.0;
@@ -24,18 +24,8 @@ impl DistanceEstimator for GroundPlaneEstimator {
     }
 
     fn estimate(&self, det: &Detection, camera: &Camera) -> Option<Distance> {
+        let (meters, angle) = road_contact(&det.bbox, camera)?;
         let height_m = camera.mount_height_m?;
-        if BorderContact::detected(&det.bbox, camera.width, camera.height).bottom {
-            return None;
-        }
-        let pitch = camera.pitch_deg.unwrap_or(0.0).to_radians();
-        let below_axis = ((det.bbox.y2 as f64 - camera.cy) / camera.fy).atan();
-        let angle = below_axis + pitch;
-        // Near or above the horizon the distance is unbounded.
-        if angle <= 0.005 {
-            return None;
-        }
-        let meters = height_m / angle.tan();
         // d(distance)/d(angle) = -h / sin²(angle)
         let d_angle = (BOTTOM_EDGE_SD_PX / camera.fy).hypot(PITCH_SD_RAD);
         let sigma_m = height_m / angle.sin().powi(2) * d_angle;
