@@ -96,3 +96,13 @@ def test_frames_are_processed_with_the_interpreter_released(ranger):
     done.set()
     t.join()
     assert len(ticks) > 1000
+
+
+def test_self_calibration_is_a_keyword_and_its_mount_reaches_the_records():
+    drive = FIXTURES / "udacity" / "solidWhiteRight.mp4"
+    records = list(monorange.Ranger(hfov=60, self_calibrate=True).run(str(drive)))
+    cli = run_json(str(drive), "--hfov", "60", "--self-calibrate")
+    assert [r.get("camera_mount") for r in records] == [r.get("camera_mount") for r in cli]
+    mounts = [r["camera_mount"] for r in records if "camera_mount" in r]
+    assert mounts and 1.0 <= mounts[-1]["height_m"] <= 2.0
+    assert "camera_mount" not in records[0]

@@ -51,6 +51,19 @@ pub struct Detection {
     pub class_name: Arc<str>,
 }
 
+#[cfg(test)]
+impl Detection {
+    /// A confident COCO `car` in a box, for tests.
+    pub(crate) fn car(bbox: BBox) -> Detection {
+        Detection {
+            bbox,
+            score: 0.9,
+            class_id: 2,
+            class_name: Arc::from("car"),
+        }
+    }
+}
+
 /// How a distance was obtained; its name is the JSON `method`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum DistanceMethod {

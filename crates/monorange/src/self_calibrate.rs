@@ -102,15 +102,9 @@ impl SelfCalibration {
 mod tests {
     use super::*;
     use crate::geometry::BBox;
-    use std::sync::Arc;
 
     fn car(bbox: BBox) -> Detection {
-        Detection {
-            bbox,
-            score: 0.9,
-            class_id: 2,
-            class_name: Arc::from("car"),
-        }
+        Detection::car(bbox)
     }
 
     /// Cars 1.45 m tall at 8 to 60 m seen by a camera 1.4 m up and level.

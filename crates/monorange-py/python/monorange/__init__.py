@@ -10,7 +10,8 @@ Any setting of the `--config` file is a keyword: by its key when that names one
 setting (``conf=0.3``, ``ego_speed_kmh=90``), as ``section={...}``
 (``tracking={"fcw_ttc_s": 3.0}``), or from a file (``config="monorange.toml"``).
 A few keywords follow the command line's flags: ``camera`` (a camera file), ``hfov``,
-``track``, ``describe_every``.
+``track``, ``describe_every``. ``self_calibrate=True`` finds the camera's height and pitch
+from the cars it sees, as `run --self-calibrate` does (records then carry ``camera_mount``).
 """
 
 from __future__ import annotations

@@ -94,12 +94,7 @@ mod tests {
     use std::sync::Arc;
 
     fn car(bbox: BBox) -> Detection {
-        Detection {
-            bbox,
-            score: 0.9,
-            class_id: 2,
-            class_name: Arc::from("car"),
-        }
+        Detection::car(bbox)
     }
 
     fn kitti_camera() -> Camera {
