@@ -101,7 +101,7 @@ fn stages(c: &mut Criterion) {
         b.iter(|| {
             dets.iter()
                 .filter_map(|d| {
-                    let ground = ground_cue(black_box(&d.bbox), &d.class_name, 1.53, &camera)?;
+                    let ground = ground_cue(black_box(&d.bbox), &d.class_name, &camera)?;
                     let trees = Cue {
                         ln_m: ground.ln_m + 0.1,
                         ln_sd: 0.15,

@@ -58,22 +58,16 @@ fn footprint_m(class_name: &str) -> Option<(f64, f64)> {
     })
 }
 
-/// Half the object's extent along the line of sight, metres, from how wide its box is
-/// for its height: a car seen from behind shows its width, one seen side-on its length.
-/// `height_m` is the class's typical height.
-fn depth_offset_m(bbox: &BBox, class_name: &str, height_m: f64, sides_cut: bool) -> Option<(f64, f64)> {
+/// Half the object's typical extent along the line of sight, metres, with its spread.
+/// Traffic is mostly seen from behind or ahead, a quarter turned on average. (Reading
+/// the yaw from the box's aspect scored no better held out by day, and would make the
+/// estimate depend on the box's height through the contact too: a taller box could
+/// then come out farther.)
+fn depth_offset_m(class_name: &str) -> Option<(f64, f64)> {
     let (length, width) = footprint_m(class_name)?;
-    let h = f64::from(bbox.height_px());
-    // Share of the length that faces the camera (|sin| of the relative yaw); a box
-    // cut at a side shows too little of it, so take the middle of the range.
-    let side_on = if sides_cut || h < 1.0 || length <= width {
-        0.5
-    } else {
-        let visible_width_m = f64::from(bbox.width_px()) / h * height_m;
-        ((visible_width_m - width) / (length - width)).clamp(0.0, 1.0)
-    };
-    let along_sight = length * (1.0 - side_on * side_on).sqrt() + width * side_on;
-    // The yaw read from the aspect is rough: a third of the offset either way.
+    const SIDE_ON: f64 = 0.25;
+    let along_sight = length * (1.0 - SIDE_ON * SIDE_ON).sqrt() + width * SIDE_ON;
+    // A third of the offset either way: the yaw is not known.
     Some((along_sight / 2.0, along_sight / 6.0))
 }
 
@@ -95,11 +89,10 @@ pub fn road_contact(bbox: &BBox, camera: &Camera) -> Option<(f64, f64)> {
 /// fix the distance to the object's nearest road contact, to which half its depth
 /// extent is added. `None` without a mount height, for a box cut at the bottom (its
 /// bottom edge is not on the road) and near or above the horizon.
-pub fn ground_cue(bbox: &BBox, class_name: &str, height_m: f64, camera: &Camera) -> Option<Cue> {
+pub fn ground_cue(bbox: &BBox, class_name: &str, camera: &Camera) -> Option<Cue> {
     let (contact_m, angle) = road_contact(bbox, camera)?;
     let mount_m = camera.mount_height_m?;
-    let contact = BorderContact::detected(bbox, camera.width, camera.height);
-    let (offset_m, offset_sd_m) = depth_offset_m(bbox, class_name, height_m, contact.left || contact.right)?;
+    let (offset_m, offset_sd_m) = depth_offset_m(class_name)?;
     let meters = contact_m + offset_m;
     // d(contact)/d(angle) = -h / sin²(angle)
     let angle_sd = (BOTTOM_EDGE_SD_PX / camera.fy).hypot(PITCH_SD_RAD);
@@ -154,12 +147,12 @@ mod tests {
         // KITTI frame 000003's car, seen from behind: bottom edge at row 284.77, true
         // depth 13.22 m; the contact alone gives 10.64 m.
         let b = BBox::new(614.24, 181.78, 727.31, 284.77);
-        let cue = ground_cue(&b, "car", 1.53, &kitti()).unwrap();
+        let cue = ground_cue(&b, "car", &kitti()).unwrap();
         assert!((cue.meters() - 13.22).abs() / 13.22 < 0.05, "{cue:?}");
         assert!(cue.ln_sd > 0.03 && cue.ln_sd < 0.2, "{cue:?}");
         // Farther away the contact is blunter.
         let far = BBox::new(600.0, 175.0, 640.0, 200.0);
-        assert!(ground_cue(&far, "car", 1.53, &kitti()).unwrap().ln_sd > cue.ln_sd);
+        assert!(ground_cue(&far, "car", &kitti()).unwrap().ln_sd > cue.ln_sd);
     }
 
     #[test]
@@ -167,11 +160,11 @@ mod tests {
         let b = BBox::new(614.24, 181.78, 727.31, 284.77);
         let mut no_mount = kitti();
         no_mount.mount_height_m = None;
-        assert!(ground_cue(&b, "car", 1.53, &no_mount).is_none());
+        assert!(ground_cue(&b, "car", &no_mount).is_none());
         let cut = BBox::new(500.0, 200.0, 900.0, 374.0);
-        assert!(ground_cue(&cut, "car", 1.53, &kitti()).is_none());
+        assert!(ground_cue(&cut, "car", &kitti()).is_none());
         let above = BBox::new(600.0, 150.0, 640.0, 172.0);
-        assert!(ground_cue(&above, "car", 1.53, &kitti()).is_none());
-        assert!(ground_cue(&b, "dog", 1.53, &kitti()).is_none());
+        assert!(ground_cue(&above, "car", &kitti()).is_none());
+        assert!(ground_cue(&b, "dog", &kitti()).is_none());
     }
 }

@@ -283,14 +283,17 @@ impl DistanceEstimator for LearnedEstimator {
             return None;
         }
         let cut = row[8..12].iter().any(|&touches| touches > 0.5);
-        let trees_sd = self.model.log_sigma_at(&det.class_name, cut, meters);
-        let ground = match (self.model.ground_cue, trees_sd) {
-            (true, Some(_)) => {
-                let height_m = self.anchors.get(&det.class_name)?.height_m;
-                ground_cue(&det.bbox, &det.class_name, height_m, camera)
-            }
-            _ => None,
-        };
+        let ground = self
+            .model
+            .ground_cue
+            .then(|| ground_cue(&det.bbox, &det.class_name, camera))
+            .flatten();
+        // The trees' spread is looked up at the contact's distance where there is one,
+        // which does not move with the box's height: so the weights do not either,
+        // and a taller box with the same contact still never comes out farther.
+        let trees_sd = self
+            .model
+            .log_sigma_at(&det.class_name, cut, ground.map_or(meters, |g| g.meters()));
         let estimate = match (trees_sd, ground) {
             (Some(sd), Some(ground)) => fuse(&[
                 Cue {
@@ -353,6 +356,40 @@ mod tests {
             assert!((a - b).abs() < 1e-9, "{f:?} vs {f2:?}");
         }
         assert!(features(&b, "dog", &cam, &anchor_sizes()).is_none());
+    }
+
+    proptest::proptest! {
+        // With the road contact combined in, as without it: the same contact, the
+        // same sides and a taller box never make a box of a class farther.
+        #[test]
+        fn a_taller_box_with_the_same_road_contact_is_never_farther(
+            x1 in 10.0f32..1000.0,
+            width in 8.0f32..220.0,
+            bottom in 180.0f32..370.0,
+            height in 8.0f32..150.0,
+            grow in 0.5f32..40.0,
+            class in proptest::sample::select(vec!["car", "truck", "person", "bicycle"]),
+            mount in proptest::option::of(1.0f64..2.5),
+        ) {
+            let mut cam = Camera::from_hfov(1242, 375, 81.0).unwrap();
+            cam.mount_height_m = mount;
+            cam.pitch_deg = mount.map(|_| 0.5);
+            let top = (bottom - height).max(20.0);
+            let e = crate::distance::embedded_learned().unwrap();
+            let at = |y1: f32| {
+                let det = Detection {
+                    bbox: BBox::new(x1, y1, x1 + width, bottom),
+                    score: 0.9,
+                    class_id: 0,
+                    class_name: std::sync::Arc::from(class),
+                };
+                e.estimate(&det, &cam).map(|d| d.meters)
+            };
+            let (short, tall) = (at(top), at((top - grow).max(10.0)));
+            if let (Some(short), Some(tall)) = (short, tall) {
+                proptest::prop_assert!(tall <= short * (1.0 + 1e-9), "{tall} m > {short} m");
+            }
+        }
     }
 
     #[test]
