@@ -39,7 +39,9 @@ pub fn fuse(cues: &[Cue]) -> Option<Cue> {
 
 /// Uncertainty of a box's bottom edge, pixels (box jitter and the contact's blur).
 const BOTTOM_EDGE_SD_PX: f64 = 2.5;
-/// Road slope and pitch changes from braking, radians (about 0.5 degrees).
+/// Road slope, pitch changes from braking and the error of a horizon found from
+/// traffic, radians (0.86 degrees). Held out by recording day, 0.009 let a tilted day's
+/// contact outweigh the trees and 0.025 gave away most of the near gain.
 const PITCH_SD_RAD: f64 = 0.015;
 /// Relative uncertainty of a mount height, calibrated or stated.
 const MOUNT_SD_REL: f64 = 0.05;
