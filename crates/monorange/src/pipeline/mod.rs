@@ -286,8 +286,12 @@ impl Pipeline {
     }
 
     /// Uses another camera from now on (for a request that names its own); the
-    /// camera it replaces comes back.
+    /// camera it replaces comes back. Self-calibration starts afresh: the mount it
+    /// found belongs to the other camera.
     pub fn set_camera(&mut self, camera: CameraModel) -> CameraModel {
+        if let Some(c) = self.measure.self_calibration.as_mut() {
+            c.reset();
+        }
         std::mem::replace(&mut self.measure.camera, camera)
     }
 

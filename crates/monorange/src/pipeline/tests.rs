@@ -336,3 +336,53 @@ fn process_gives_what_run_writes() {
         .unwrap();
     assert_eq!(Some(direct), via_run);
 }
+
+/// One car a frame, at 8 to 60 m in turn, as a camera 1.4 m up and level sees it on
+/// 1280x720 frames with a 60-degree field of view.
+struct Traffic {
+    next: usize,
+}
+
+impl Detector for Traffic {
+    fn preprocessor(&self) -> Letterboxer {
+        Letterboxer::new(32, 32)
+    }
+    fn detect_prepared(&mut self, _input: &[f32], _t: &LetterboxTransform) -> Result<Vec<Detection>> {
+        let camera = Camera::from_hfov(1280, 720, 60.0)?;
+        let z = 8.0 + (self.next as f64 * 7.3) % 52.0;
+        self.next += 1;
+        let bottom = camera.cy + camera.fy * 1.4 / z;
+        let h = camera.fy * crate::fit::mount::CAR_BOX_HEIGHT_M / z;
+        let x = camera.cx - h / 2.0;
+        let mut det = car(0.9);
+        det.bbox = BBox::new(x as f32, (bottom - h) as f32, (x + 1.1 * h) as f32, bottom as f32);
+        Ok(vec![det])
+    }
+}
+
+#[test]
+fn self_calibration_reaches_the_results_and_starts_afresh_for_another_camera() {
+    let mut settings = Settings::default();
+    settings.camera.hfov_deg = 60.0;
+    settings.camera.self_calibrate = true;
+    let mut pipeline = Pipeline::builder(&settings)
+        .with_detector(Box::new(Traffic { next: 0 }))
+        .build()
+        .unwrap();
+    let frame = |i: u64| Frame {
+        image: RgbImage::new(1280, 720),
+        source: "traffic".into(),
+        index: i,
+        ts_ms: i as f64 * 200.0,
+        kind: SourceKind::Video { fps: 5.0 },
+    };
+    let mounts: Vec<Option<crate::frame::CameraMount>> = (0..40)
+        .map(|i| pipeline.process(&frame(i)).unwrap().camera_mount)
+        .collect();
+    assert!(mounts[..29].iter().all(Option::is_none), "{mounts:?}");
+    let found = mounts[39].expect("no mount after 40 cars");
+    assert!((found.height_m - 1.4).abs() < 0.05, "{found:?}");
+    // A request with its own camera: what was found does not carry over to it.
+    pipeline.set_camera(CameraModel::FieldOfView { hfov_deg: 60.0 });
+    assert_eq!(pipeline.process(&frame(40)).unwrap().camera_mount, None);
+}
