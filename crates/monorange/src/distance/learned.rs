@@ -14,7 +14,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::fusion::{fuse, ground_cue, Cue};
-use super::trees::{PackedEnsemble, TreeEnsemble};
+use super::trees::TreeEnsemble;
 use super::{ClassSizes, Distance, DistanceEstimator};
 use crate::camera::Camera;
 use crate::frame::{Detection, DistanceMethod};
@@ -53,6 +53,11 @@ pub const FEATURE_NAMES: [&str; N_FEATURES] = [
 /// 0.152 / 0.242 / 0.116 to 0.074 / 0.066 / 0.112 on the three days, below the
 /// pinhole estimate's 0.126 / 0.096 / 0.137 on each.
 pub const RIG_SPECIFIC_FEATURES: &[&str] = &["bottom_over_fy_per_mount", "top_over_fy"];
+
+/// Whether a row's box touches an edge of the frame (its `touches_*` flags).
+pub fn touches_a_border(row: &FeatureRow) -> bool {
+    row[8..12].iter().any(|&touches| touches > 0.5)
+}
 
 /// Sets the named features of a row to missing (the trees' missing branch).
 pub fn leave_out(row: &mut FeatureRow, names: &[String]) {
@@ -230,22 +235,11 @@ impl LearnedModel {
 pub struct LearnedEstimator {
     model: LearnedModel,
     anchors: ClassSizes,
-    /// The trees laid out for speed; `None` for a model that does not validate (it
-    /// then predicts through the checked compact form).
-    packed: Option<PackedEnsemble>,
-    /// Columns of the features the model predicts without.
-    left_out_columns: Vec<usize>,
 }
 
 impl LearnedEstimator {
     pub fn new(model: LearnedModel) -> Self {
         LearnedEstimator {
-            packed: PackedEnsemble::new(&model.trees, N_FEATURES),
-            left_out_columns: model
-                .left_out
-                .iter()
-                .filter_map(|name| FEATURE_NAMES.iter().position(|f| f == name))
-                .collect(),
             model,
             anchors: anchor_sizes(),
         }
@@ -269,20 +263,11 @@ impl DistanceEstimator for LearnedEstimator {
 
     fn estimate(&self, det: &Detection, camera: &Camera) -> Option<Distance> {
         let row = features(&det.bbox, &det.class_name, camera, &self.anchors)?;
-        let meters = match &self.packed {
-            Some(packed) => {
-                let mut masked = row;
-                for &c in &self.left_out_columns {
-                    masked[c] = f64::NAN;
-                }
-                (row[0] + packed.predict(&masked)).exp()
-            }
-            None => self.model.predict(&row),
-        };
+        let meters = self.model.predict(&row);
         if !(meters.is_finite() && meters > 0.0) {
             return None;
         }
-        let cut = row[8..12].iter().any(|&touches| touches > 0.5);
+        let cut = touches_a_border(&row);
         let ground = self
             .model
             .ground_cue
@@ -294,31 +279,25 @@ impl DistanceEstimator for LearnedEstimator {
         let trees_sd = self
             .model
             .log_sigma_at(&det.class_name, cut, ground.map_or(meters, |g| g.meters()));
-        let estimate = match (trees_sd, ground) {
-            (Some(sd), Some(ground)) => fuse(&[
-                Cue {
-                    ln_m: meters.ln(),
-                    ln_sd: sd,
-                },
-                ground,
-            ]),
-            (Some(sd), None) => Some(Cue {
-                ln_m: meters.ln(),
-                ln_sd: sd,
-            }),
-            (None, _) => None,
-        };
-        Some(match estimate {
-            Some(cue) => Distance {
-                meters: cue.meters(),
-                sigma_m: Some(cue.meters() * cue.ln_sd),
-                method: DistanceMethod::Learned,
-            },
-            None => Distance {
+        let Some(sd) = trees_sd else {
+            return Some(Distance {
                 meters,
                 sigma_m: None,
                 method: DistanceMethod::Learned,
-            },
+            });
+        };
+        let trees = Cue {
+            ln_m: meters.ln(),
+            ln_sd: sd,
+        };
+        let cue = match ground {
+            Some(ground) => fuse(&[trees, ground]).unwrap_or(trees),
+            None => trees,
+        };
+        Some(Distance {
+            meters: cue.meters(),
+            sigma_m: Some(cue.meters() * cue.ln_sd),
+            method: DistanceMethod::Learned,
         })
     }
 }

@@ -101,80 +101,6 @@ impl TreeEnsemble {
     }
 }
 
-/// The ensemble laid out for speed: every tree's nodes in one array, each node's
-/// split in one place (the compact form's six arrays cost a cache miss each). Built
-/// only from an ensemble that validates, so every index is in range.
-#[derive(Debug, Clone)]
-pub struct PackedEnsemble {
-    base_score: f64,
-    nodes: Vec<PackedNode>,
-    /// First node and node count of each tree.
-    roots: Vec<(u32, u32)>,
-}
-
-#[derive(Debug, Clone, Copy)]
-struct PackedNode {
-    threshold: f64,
-    /// Leaf value at leaves.
-    value: f32,
-    feature: u16,
-    left: u32,
-    right: u32,
-    missing: u32,
-}
-
-impl PackedEnsemble {
-    /// `None` when the ensemble does not validate for `n_features`.
-    pub fn new(e: &TreeEnsemble, n_features: usize) -> Option<PackedEnsemble> {
-        e.validate(n_features).ok()?;
-        let mut nodes = Vec::new();
-        let mut roots = Vec::with_capacity(e.trees.len());
-        for t in &e.trees {
-            let start = nodes.len() as u32;
-            roots.push((start, t.feature.len() as u32));
-            for i in 0..t.feature.len() {
-                nodes.push(PackedNode {
-                    threshold: t.threshold[i],
-                    value: t.value[i],
-                    feature: t.feature[i],
-                    left: start + t.left[i],
-                    right: start + t.right[i],
-                    missing: start + t.missing[i],
-                });
-            }
-        }
-        Some(PackedEnsemble {
-            base_score: e.base_score,
-            nodes,
-            roots,
-        })
-    }
-
-    pub fn predict(&self, row: &[f64]) -> f64 {
-        let mut sum = self.base_score;
-        for &(start, len) in &self.roots {
-            let mut node = &self.nodes[start as usize];
-            // Validated indices stay in range; the bound stops a cycle.
-            for _ in 0..len {
-                if node.feature == LEAF {
-                    sum += node.value as f64;
-                    break;
-                }
-                let v = row.get(node.feature as usize).copied().unwrap_or(f64::NAN);
-                let next = if v.is_nan() {
-                    node.missing
-                } else if v < node.threshold {
-                    node.left
-                } else {
-                    node.right
-                };
-                node = &self.nodes[next as usize];
-            }
-        }
-        sum
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -200,22 +126,10 @@ mod tests {
         assert_eq!(e.predict(&[2.0]), 12.0);
         assert_eq!(e.predict(&[f64::NAN]), 12.0);
         assert!(e.validate(1).is_ok());
-        let packed = PackedEnsemble::new(&e, 1).unwrap();
-        for x in [1.0, 2.0, f64::NAN, -5.0] {
-            assert_eq!(packed.predict(&[x]), e.predict(&[x]));
-        }
         let mut bad = stump();
         bad.left[0] = 9;
         assert!(bad.validate(1).is_err());
         assert!(stump().validate(0).is_err());
-        assert!(PackedEnsemble::new(
-            &TreeEnsemble {
-                base_score: 0.0,
-                trees: vec![bad.clone()]
-            },
-            1
-        )
-        .is_none());
         // Unvalidated and broken: no panic, no endless walk.
         let mut short = stump();
         short.right.clear();

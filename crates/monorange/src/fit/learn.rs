@@ -7,8 +7,8 @@ use forust_ml::{GradientBooster, Matrix};
 
 use super::augment::{Jitter, Rng};
 use crate::distance::learned::{
-    anchor_sizes, features, leave_out, sigma_band, FeatureRow, LearnedModel, SliceSigmas, FEATURE_NAMES, N_FEATURES,
-    RIG_SPECIFIC_FEATURES,
+    anchor_sizes, features, leave_out, sigma_band, touches_a_border, FeatureRow, LearnedModel, SliceSigmas,
+    FEATURE_NAMES, N_FEATURES, RIG_SPECIFIC_FEATURES,
 };
 use crate::distance::trees::{CompactTree, TreeEnsemble, LEAF};
 use crate::error::{Error, Result};
@@ -232,7 +232,7 @@ pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: 
         for i in (0..t.rows.len()).filter(|&i| holdout[i]) {
             let estimate_m = probe.predict(&t.rows[i]);
             let error = (t.truth_m[i] / estimate_m).ln();
-            let cut = t.rows[i][8..12].iter().any(|&touches| touches > 0.5);
+            let cut = touches_a_border(&t.rows[i]);
             by_class.entry(t.classes[i]).or_default().push(error);
             by_slice
                 .entry((t.classes[i], cut, sigma_band(estimate_m)))
