@@ -8,7 +8,7 @@ use std::collections::VecDeque;
 
 use crate::camera::Camera;
 use crate::fit::mount::{
-    estimate_mount_resampled, usable, CarBox, MountEstimate, CAR_BOX_HEIGHT_M, MIN_BOXES, SAMPLES_PER_S,
+    car_boxes, estimate_mount_resampled, CarBox, FrameSampler, MountEstimate, CAR_BOX_HEIGHT_M, MIN_BOXES,
 };
 use crate::frame::Detection;
 
@@ -23,8 +23,8 @@ const ONLINE_BOOTSTRAP_ROUNDS: usize = 20;
 /// Detector score a car needs to count.
 const MIN_SCORE: f32 = 0.5;
 
-/// Refit when the boxes have grown by this share since the last fit (and every
-/// this share of `MAX_BOXES` new boxes once full).
+/// Refit when the new boxes since the last fit are this share of the ones from
+/// before it (once the buffer is full: 400 new to the 1,600 left of the old).
 const REFIT_GROWTH: f64 = 0.25;
 
 /// The online estimate and what it came from.
@@ -32,7 +32,7 @@ const REFIT_GROWTH: f64 = 0.25;
 pub struct SelfCalibration {
     boxes: VecDeque<CarBox>,
     new_since_fit: usize,
-    next_sample_ms: f64,
+    sampler: FrameSampler,
     estimate: Option<MountEstimate>,
 }
 
@@ -51,29 +51,25 @@ impl SelfCalibration {
         self.estimate.as_ref()
     }
 
-    /// Takes the cars of a frame (at most [`SAMPLES_PER_S`] frames a second count:
+    /// Takes the cars of a frame (at most [`SAMPLES_PER_S`](crate::fit::mount::SAMPLES_PER_S) frames a second count:
     /// consecutive frames show the same cars) and refits when enough new ones came.
     /// Returns whether the estimate changed.
     pub fn observe(&mut self, frame_index: u64, ts_ms: f64, detections: &[Detection], camera: &Camera) -> bool {
-        if ts_ms < self.next_sample_ms {
+        if !self.sampler.take(ts_ms) {
             return false;
         }
-        self.next_sample_ms = ts_ms + 1000.0 / SAMPLES_PER_S;
-        for d in detections {
-            if &*d.class_name == "car" && d.score >= MIN_SCORE && usable(&d.bbox, camera.width, camera.height) {
-                if self.boxes.len() == MAX_BOXES {
-                    self.boxes.pop_front();
-                }
-                self.boxes.push_back(CarBox {
-                    frame: frame_index,
-                    bbox: d.bbox,
-                });
-                self.new_since_fit += 1;
+        for b in car_boxes(detections, frame_index, (camera.width, camera.height), MIN_SCORE) {
+            if self.boxes.len() == MAX_BOXES {
+                self.boxes.pop_front();
             }
+            self.boxes.push_back(b);
+            self.new_since_fit += 1;
         }
-        let had = self.boxes.len() - self.new_since_fit.min(self.boxes.len());
-        let due = self.boxes.len() >= MIN_BOXES
-            && self.new_since_fit as f64 >= REFIT_GROWTH * (had.max(MIN_BOXES) as f64).min(MAX_BOXES as f64);
+        // The boxes from before the last fit that are still kept (never more than
+        // the buffer holds).
+        let had = self.boxes.len().saturating_sub(self.new_since_fit);
+        let due =
+            self.boxes.len() >= MIN_BOXES && self.new_since_fit as f64 >= REFIT_GROWTH * had.max(MIN_BOXES) as f64;
         if !due {
             return false;
         }

@@ -20,7 +20,7 @@ use crate::eval::dataset::Sample;
 use crate::eval::folds::calibration_key;
 use crate::eval::metrics::median;
 use crate::fit::augment::Rng;
-use crate::frame::SourceKind;
+use crate::frame::{Detection, SourceKind};
 use crate::geometry::BBox;
 use crate::source::FrameSource;
 
@@ -64,6 +64,37 @@ pub fn usable(bbox: &BBox, width: u32, height: u32) -> bool {
 /// Frames sampled per second of video: consecutive frames show the same cars.
 pub const SAMPLES_PER_S: f64 = 5.0;
 
+/// Picks [`SAMPLES_PER_S`] frames a second from a time line.
+#[derive(Debug, Clone, Default)]
+pub struct FrameSampler {
+    next_ms: f64,
+}
+
+impl FrameSampler {
+    /// Whether the frame at `ts_ms` is sampled.
+    pub fn take(&mut self, ts_ms: f64) -> bool {
+        if ts_ms < self.next_ms {
+            return false;
+        }
+        self.next_ms = ts_ms + 1000.0 / SAMPLES_PER_S;
+        true
+    }
+}
+
+/// The usable boxes of the detector's `car` class, score at least `min_score`, among
+/// a frame's detections.
+pub fn car_boxes<'a>(
+    detections: &'a [Detection],
+    frame: u64,
+    (width, height): (u32, u32),
+    min_score: f32,
+) -> impl Iterator<Item = CarBox> + 'a {
+    detections
+        .iter()
+        .filter(move |d| &*d.class_name == "car" && d.score >= min_score && usable(&d.bbox, width, height))
+        .map(move |d| CarBox { frame, bbox: d.bbox })
+}
+
 /// The usable car boxes of a source, and its frame size.
 #[derive(Debug, Clone, Default)]
 pub struct Traffic {
@@ -79,7 +110,7 @@ pub struct Traffic {
 /// boxes. A frame of another size than the first is an error: one camera at a time.
 pub fn collect_traffic(detector: &mut dyn Detector, source: &mut dyn FrameSource, min_score: f32) -> Result<Traffic> {
     let mut t = Traffic::default();
-    let mut next_sample_ms = 0.0;
+    let mut sampler = FrameSampler::default();
     while let Some(frame) = source.next_frame()? {
         t.frames_read += 1;
         if t.width == 0 {
@@ -97,21 +128,13 @@ pub fn collect_traffic(detector: &mut dyn Detector, source: &mut dyn FrameSource
                 ),
             });
         }
-        if matches!(frame.kind, SourceKind::Video { .. }) {
-            if frame.ts_ms < next_sample_ms {
-                continue;
-            }
-            next_sample_ms = frame.ts_ms + 1000.0 / SAMPLES_PER_S;
+        if matches!(frame.kind, SourceKind::Video { .. }) && !sampler.take(frame.ts_ms) {
+            continue;
         }
         t.frames_detected += 1;
-        for d in detector.detect(&frame)? {
-            if &*d.class_name == "car" && d.score >= min_score && usable(&d.bbox, t.width, t.height) {
-                t.boxes.push(CarBox {
-                    frame: frame.index,
-                    bbox: d.bbox,
-                });
-            }
-        }
+        let detections = detector.detect(&frame)?;
+        t.boxes
+            .extend(car_boxes(&detections, frame.index, (t.width, t.height), min_score));
     }
     Ok(t)
 }
