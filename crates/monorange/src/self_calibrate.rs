@@ -88,8 +88,7 @@ impl SelfCalibration {
     /// The camera with the estimated mount height and pitch, once there is an estimate.
     pub fn apply(&self, camera: &mut Camera) {
         if let Some(e) = &self.estimate {
-            camera.mount_height_m = Some(e.mount_height_m);
-            camera.pitch_deg = Some(e.pitch_deg);
+            e.apply(camera);
         }
     }
 }

@@ -155,6 +155,12 @@ pub struct MountEstimate {
 }
 
 impl MountEstimate {
+    /// Gives `camera` this mount height and pitch.
+    pub fn apply(&self, camera: &mut Camera) {
+        camera.mount_height_m = Some(self.mount_height_m);
+        camera.pitch_deg = Some(self.pitch_deg);
+    }
+
     /// The estimate as a frame carries it.
     pub fn reading(&self) -> crate::frame::CameraMount {
         crate::frame::CameraMount {
@@ -292,8 +298,7 @@ pub fn self_calibrated(samples: &[&Sample], car_height_m: f64) -> (Vec<Sample>, 
                     m.mount_height_m, m.mount_height_sd_m, m.pitch_deg, m.pitch_sd_deg, m.boxes_used
                 ));
                 for &i in members {
-                    out[i].camera.mount_height_m = Some(m.mount_height_m);
-                    out[i].camera.pitch_deg = Some(m.pitch_deg);
+                    m.apply(&mut out[i].camera);
                 }
             }
             Err(e) => notes.push(format!("calibration {label}: keeps its camera: {e}")),
