@@ -9,6 +9,7 @@ use std::collections::VecDeque;
 use crate::camera::Camera;
 use crate::fit::mount::{
     car_boxes, estimate_mount_resampled, CarBox, FrameSampler, MountEstimate, CAR_BOX_HEIGHT_M, MIN_BOXES,
+    MIN_CAR_SCORE,
 };
 use crate::frame::Detection;
 
@@ -19,9 +20,6 @@ pub const MAX_BOXES: usize = 2000;
 /// Resamples for the online uncertainty: enough for its size, cheap enough to run
 /// between frames.
 const ONLINE_BOOTSTRAP_ROUNDS: usize = 20;
-
-/// Detector score a car needs to count.
-const MIN_SCORE: f32 = 0.5;
 
 /// Refit when the new boxes since the last fit are this share of the ones from
 /// before it (once the buffer is full: 400 new to the 1,600 left of the old).
@@ -58,7 +56,7 @@ impl SelfCalibration {
         if !self.sampler.take(ts_ms) {
             return false;
         }
-        for b in car_boxes(detections, frame_index, (camera.width, camera.height), MIN_SCORE) {
+        for b in car_boxes(detections, frame_index, (camera.width, camera.height), MIN_CAR_SCORE) {
             if self.boxes.len() == MAX_BOXES {
                 self.boxes.pop_front();
             }

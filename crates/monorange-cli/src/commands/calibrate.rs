@@ -9,7 +9,7 @@ use monorange::camera::DEFAULT_HFOV_DEG;
 use monorange::fit::calibrate::{
     calibrate_from_photos, camera_from_lens, Extent, LensSpec, ReferencePhoto, WidthHeight,
 };
-use monorange::fit::mount::{collect_traffic, estimate_mount, CAR_BOX_HEIGHT_M};
+use monorange::fit::mount::{collect_traffic, estimate_mount, CAR_BOX_HEIGHT_M, MIN_CAR_SCORE};
 use monorange::pipeline::load_detector;
 use monorange::settings::DetectorSettings;
 use monorange::Input;
@@ -202,9 +202,6 @@ fn from_traffic(args: &CalibrateArgs, video: &std::path::Path) -> anyhow::Result
     camera.pitch_deg = Some((e.pitch_deg * 100.0).round() / 100.0);
     Ok(camera)
 }
-
-/// Car detections below this score are too often parts of cars, or not cars.
-const MIN_CAR_SCORE: f32 = 0.5;
 
 fn from_photos(args: &CalibrateArgs) -> anyhow::Result<Camera> {
     let (size_m, extent) = match (args.object_width_m, args.object_height_m) {

@@ -61,6 +61,9 @@ pub fn usable(bbox: &BBox, width: u32, height: u32) -> bool {
         && bbox.height_px() >= MIN_BOX_HEIGHT_PX
 }
 
+/// Car detections below this score are too often parts of cars, or not cars.
+pub const MIN_CAR_SCORE: f32 = 0.5;
+
 /// Frames sampled per second of video: consecutive frames show the same cars.
 pub const SAMPLES_PER_S: f64 = 5.0;
 
