@@ -23,6 +23,9 @@ use crate::distance::{ClassSizes, EstimatorSpec, SizeOverride};
 use crate::error::{Error, Result};
 use crate::track::{TrackerConfig, WarningConfig};
 
+mod serve;
+pub use serve::ServeSettings;
+
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Settings {
@@ -33,6 +36,7 @@ pub struct Settings {
     pub describe: DescribeSettings,
     pub run: RunSettings,
     pub output: OutputSettings,
+    pub serve: ServeSettings,
 }
 
 /// The model, the runtime it runs on, and what it keeps.
@@ -315,6 +319,12 @@ const UNSET: &[(&str, &str, &str)] = &[
     ("describe", "prompt", "the built-in prompt"),
     ("output", "out", "none"),
     ("output", "json", "none"),
+    ("serve", "source", "none: the API only, no live view"),
+    (
+        "serve",
+        "camera_dir",
+        "none: requests give hfov_deg or use the server's camera",
+    ),
 ];
 
 /// Top-level keys of the first settings files, before there were sections.
@@ -470,7 +480,7 @@ impl Settings {
             )?;
         }
         check(self.run.queue_depth > 0, "run.queue_depth", "must be at least 1")?;
-        Ok(())
+        self.serve.validate()
     }
 
     /// Every setting as TOML: set ones as values, unset ones as comments saying
@@ -628,6 +638,21 @@ max_frames = 10
 [output]
 out = "out"
 json = "-"
+[serve]
+bind = "0.0.0.0:9000"
+source = "drive.mp4"
+loop = true
+workers = 2
+queue = 4
+max_body_mb = 16
+max_pixels = 20000000
+camera_dir = "cameras"
+allow_hosts = ["car.local"]
+header_timeout_s = 5.0
+body_timeout_s = 20.0
+max_connections = 64
+max_stream_clients = 4
+shutdown_grace_s = 3.0
 "#;
 
     #[test]
@@ -641,6 +666,7 @@ json = "-"
         assert_ne!(s.describe, d.describe);
         assert_ne!(s.run, d.run);
         assert_ne!(s.output, d.output);
+        assert_ne!(s.serve, d.serve);
         assert_eq!(s.distance.sizes["car"].width_m, 1.8);
         assert_eq!(s.distance.sizes["truck"], d.distance.sizes["truck"], "other rows stay");
         let printed = s.to_toml();
@@ -689,5 +715,17 @@ json = "-"
         assert_eq!(s.detector.conf, 0.5);
         assert_eq!(s.camera.file, Some(PathBuf::from("c.toml")));
         assert_eq!(s.distance.sizes["car"].height_m, 1.4);
+        for (text, key) in [
+            ("[serve]\nworkers = 0\n", "serve.workers"),
+            ("[serve]\nheader_timeout_s = -1.0\n", "serve.header_timeout_s"),
+            ("[serve]\nallow_hosts = [\"http://car.local/\"]\n", "serve.allow_hosts"),
+        ] {
+            let e = Settings::from_toml(text).unwrap_err().to_string();
+            assert!(e.contains(key), "{e}");
+        }
+        let e = Settings::from_toml("[serve]\nbind = \"car:80\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bind"), "{e}");
     }
 }
