@@ -20,6 +20,12 @@ const MAX_DECODED_BYTES: u64 = 800 << 20;
 
 /// Decodes an image file's bytes strictly, upright by its EXIF orientation.
 pub fn decode_image(bytes: &[u8]) -> std::result::Result<RgbImage, String> {
+    decode_image_within(bytes, u64::MAX)
+}
+
+/// [`decode_image`], refusing from the header alone an image of more than
+/// `max_pixels` pixels (a server's bound: a small file may declare a huge image).
+pub fn decode_image_within(bytes: &[u8], max_pixels: u64) -> std::result::Result<RgbImage, String> {
     use image::ImageDecoder;
     if jpeg_is_truncated(bytes) {
         return Err("truncated JPEG: the file ends before its end-of-image marker".into());
@@ -34,6 +40,11 @@ pub fn decode_image(bytes: &[u8]) -> std::result::Result<RgbImage, String> {
         .set_limits(image::Limits::default())
         .map_err(|e| e.to_string())?;
     let (w, h) = decoder.dimensions();
+    if u64::from(w) * u64::from(h) > max_pixels {
+        return Err(format!(
+            "the image declares {w}x{h} pixels, over the limit of {max_pixels} pixels"
+        ));
+    }
     if decoder.total_bytes() > MAX_DECODED_BYTES {
         return Err(format!(
             "the file declares {w}x{h} pixels, over the limit of {} MiB decoded",
@@ -45,7 +56,8 @@ pub fn decode_image(bytes: &[u8]) -> std::result::Result<RgbImage, String> {
         .unwrap_or(image::metadata::Orientation::NoTransforms);
     let mut image = image::DynamicImage::from_decoder(decoder).map_err(|e| e.to_string())?;
     image.apply_orientation(orientation);
-    Ok(image.to_rgb8())
+    // No copy when the image is RGB already.
+    Ok(image.into_rgb8())
 }
 
 /// A list of image files, one frame each.
@@ -105,6 +117,14 @@ mod tests {
     fn a_header_declaring_gigabytes_is_refused_not_allocated() {
         let err = decode_image(include_bytes!("testdata/bmp-declares-30gb.bin")).unwrap_err();
         assert!(err.to_lowercase().contains("limit"), "{err}");
+    }
+
+    #[test]
+    fn a_pixel_limit_refuses_from_the_header_and_lets_smaller_images_through() {
+        let png = encoded(image::ImageFormat::Png);
+        let err = decode_image_within(&png, 16 * 12 - 1).unwrap_err();
+        assert!(err.contains("16x12") && err.contains("limit"), "{err}");
+        assert_eq!(decode_image_within(&png, 16 * 12).unwrap().dimensions(), (16, 12));
     }
 
     proptest::proptest! {
