@@ -5,7 +5,9 @@
 //! 2. `$MONORANGE_HOME`,
 //! 3. a `.monorange/` folder in the current directory or any parent,
 //! 4. a `.monorange/` folder beside the executable or any parent (a cargo build in the
-//!    checkout finds the checkout's folder).
+//!    checkout finds the checkout's folder),
+//! 5. `../lib/monorange/` from the executable's folder: the Debian package's layout
+//!    (`/usr/bin/monorange`, `/usr/lib/monorange/`).
 
 use std::path::{Path, PathBuf};
 
@@ -32,12 +34,23 @@ fn home_candidates() -> Vec<PathBuf> {
     if let Ok(cwd) = std::env::current_dir() {
         push_ancestors(&cwd);
     }
-    if let Ok(exe) = std::env::current_exe() {
-        if let Some(dir) = exe.parent() {
-            push_ancestors(dir);
+    if let Some(dir) = exe_dir() {
+        push_ancestors(&dir);
+        if let Some(installed) = installed_home(&dir) {
+            out.push(installed);
         }
     }
     out
+}
+
+fn exe_dir() -> Option<PathBuf> {
+    std::env::current_exe().ok()?.parent().map(Path::to_path_buf)
+}
+
+/// The package's read-only home beside `bin/`, when there is one.
+fn installed_home(exe_dir: &Path) -> Option<PathBuf> {
+    let home = exe_dir.parent()?.join("lib/monorange");
+    home.is_dir().then_some(home)
 }
 
 fn find_in_homes(relative: &str) -> Option<PathBuf> {
@@ -77,7 +90,15 @@ pub fn cache_dir() -> Option<PathBuf> {
     if let Some(dir) = std::env::var_os("MONORANGE_CACHE") {
         return Some(PathBuf::from(dir));
     }
-    home_candidates().into_iter().next().map(|home| home.join("cache"))
+    let home = home_candidates().into_iter().next()?;
+    // The package's home is read-only for users: their cache is their own.
+    if exe_dir().and_then(|d| installed_home(&d)).as_ref() == Some(&home) {
+        let user_cache = std::env::var_os("XDG_CACHE_HOME")
+            .map(PathBuf::from)
+            .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))?;
+        return Some(user_cache.join("monorange"));
+    }
+    Some(home.join("cache"))
 }
 
 /// Path of the OpenVINO C library, when it is installed.
