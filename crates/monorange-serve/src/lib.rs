@@ -1,65 +1,43 @@
 //! `monorange serve`: an HTTP API and a live dashboard on the library's one entry
-//! point. Each part has one job:
+//! point, made to stay up on a network. Each part has one job:
 //!
-//! - [`pool`]: the measuring workers behind `POST /v1/measure`, each with its own
-//!   pipeline and a bounded queue in front (a full queue is a 503, never a backlog);
-//! - [`live`]: the live source's pipeline, whose frame records and annotated JPEGs
-//!   go to every subscriber of `/v1/events` and `/v1/video.mjpg`;
-//! - [`routes`]: the endpoints and the dashboard's files; [`auth`]: the token;
-//!   [`api_error`]: every error as `{"error", "detail"}` with its status.
+//! - [`listen`]: connections, their cap and header timeout, the graceful stop;
+//! - [`guard`]: the Host allow-list, the Origin check and the browser headers;
+//! - [`auth`]: the token, and the session cookie a browser signs in with;
+//! - [`pool`]: the measuring workers behind `POST /v1/measure`, admitted before
+//!   the body is read (a full pool is a 503, never a backlog);
+//! - [`live`]: the live source's pipeline, supervised ([`supervise`]), whose frame
+//!   records and annotated JPEGs go to every subscriber of `/v1/events` and
+//!   `/v1/video.mjpg`;
+//! - [`routes`]: the endpoints and the dashboard's files; [`api_error`]: every
+//!   error as `{"error", "detail"}` with its status.
 
 pub mod api_error;
 pub mod auth;
+pub mod guard;
+pub mod listen;
 pub mod live;
 pub mod pool;
 pub mod routes;
+pub mod supervise;
 
 use std::net::SocketAddr;
-use std::path::PathBuf;
 use std::sync::Arc;
+use std::time::Duration;
 
 use monorange::{Input, Settings};
+use tokio::sync::{watch, Semaphore};
 
 /// The environment variable that holds the access token.
 pub const TOKEN_ENV: &str = "MONORANGE_TOKEN";
 
-/// What a server is started with.
+/// What a server is started with: the settings (their `[serve]` section says where
+/// it listens and what it bounds) and the token, which is never a setting.
 #[derive(Debug, Clone)]
 pub struct ServeConfig {
-    /// The pipeline: detector, camera, estimator, tracking, descriptions.
     pub settings: Settings,
-    pub bind: SocketAddr,
-    /// The live source of `/v1/events` and `/v1/video.mjpg`.
-    pub source: Option<Input>,
-    /// Play the live source again from the start when it ends.
-    pub loop_source: bool,
-    pub max_body_bytes: usize,
-    /// Measuring workers, each with its own loaded model.
-    pub workers: usize,
-    /// Requests that may wait for a worker; beyond them the answer is 503.
-    pub queue: usize,
-    /// Camera TOML files a request may name with `?camera=NAME` (NAME.toml here).
-    pub camera_dir: Option<PathBuf>,
-    /// Required as `Authorization: Bearer TOKEN` (or `?token=`) when set.
+    /// Required as `Authorization: Bearer TOKEN` (or a session cookie) when set.
     pub token: Option<String>,
-}
-
-impl ServeConfig {
-    /// A server on `bind` with the defaults: one worker, eight waiting requests,
-    /// bodies up to 32 MiB.
-    pub fn new(settings: Settings, bind: SocketAddr) -> Self {
-        ServeConfig {
-            settings,
-            bind,
-            source: None,
-            loop_source: false,
-            max_body_bytes: 32 << 20,
-            workers: 1,
-            queue: 8,
-            camera_dir: None,
-            token: None,
-        }
-    }
 }
 
 /// Why a server could not start.
@@ -89,35 +67,71 @@ pub fn check_security(bind: &SocketAddr, token: Option<&str>) -> Result<(), Serv
     Ok(())
 }
 
+fn seconds(s: f64) -> Duration {
+    Duration::from_secs_f64(s.clamp(0.0, 1e9))
+}
+
 /// Starts the workers and the live source, then serves until `shutdown` resolves.
+/// Then it accepts no more connections, ends the streams, lets requests in flight
+/// finish for up to `shutdown_grace_s`, stops the source and returns.
 /// `on_ready` hears the address actually bound (port 0 picks a free one).
 pub async fn serve(
     config: ServeConfig,
     on_ready: impl FnOnce(SocketAddr),
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> Result<(), ServeError> {
-    check_security(&config.bind, config.token.as_deref())?;
-    let pool = pool::MeasurePool::start(&config.settings, config.workers, config.queue)?;
-    let live = match &config.source {
-        Some(input) => Some(live::Live::start(&config.settings, input.clone(), config.loop_source)?),
+    let s = config.settings.serve.clone();
+    let token = config.token.clone().filter(|t| !t.is_empty());
+    check_security(&s.bind, token.as_deref())?;
+    let pool = pool::MeasurePool::start(&config.settings, s.workers, s.queue, s.max_pixels)?;
+    let live = match &s.source {
+        Some(path) => Some(Arc::new(live::Live::start(
+            &config.settings,
+            Input::from_path(path)?,
+            s.loop_source,
+        )?)),
         None => None,
     };
+    let (down, down_rx) = watch::channel(false);
+    let max_body_bytes = s.max_body_mb.max(1) << 20;
     let state = routes::AppState {
         pool: Arc::new(pool),
-        live: live.map(Arc::new),
-        camera_dir: config.camera_dir.clone(),
-        token: config.token.clone().filter(|t| !t.is_empty()),
+        live: live.clone(),
+        camera_dir: s.camera_dir.clone(),
         backend: config.settings.detector.backend.resolve().to_string(),
-        max_body_bytes: config.max_body_bytes,
+        max_body_bytes,
+        event_clients: Arc::new(Semaphore::new(s.max_stream_clients)),
+        video_clients: Arc::new(Semaphore::new(s.max_stream_clients)),
+        shutdown: down_rx,
     };
-    let app = routes::router(state, config.max_body_bytes);
-    let listener = tokio::net::TcpListener::bind(config.bind)
+    let limits = routes::RouterLimits {
+        auth: auth::Auth::new(token)?,
+        hosts: guard::Hosts::new(&s.allow_hosts),
+        max_body_bytes,
+        body_timeout: seconds(s.body_timeout_s),
+    };
+    let app = routes::router(state, limits);
+    let listener = tokio::net::TcpListener::bind(s.bind)
         .await
-        .map_err(|source| ServeError::Bind {
-            addr: config.bind,
-            source,
-        })?;
+        .map_err(|source| ServeError::Bind { addr: s.bind, source })?;
     on_ready(listener.local_addr()?);
-    axum::serve(listener, app).with_graceful_shutdown(shutdown).await?;
+    let listen_limits = listen::ListenLimits {
+        max_connections: s.max_connections,
+        header_timeout: seconds(s.header_timeout_s),
+    };
+    let open = listen::accept_until(listener, app, listen_limits, shutdown).await;
+    let grace = seconds(s.shutdown_grace_s);
+    let _ = down.send(true);
+    if tokio::time::timeout(grace, open.shutdown()).await.is_err() {
+        eprintln!(
+            "monorange: {} s of grace are over: closing the requests still open",
+            s.shutdown_grace_s
+        );
+    }
+    if let Some(live) = live {
+        tokio::task::spawn_blocking(move || live.stop(Duration::from_secs(5)))
+            .await
+            .ok();
+    }
     Ok(())
 }

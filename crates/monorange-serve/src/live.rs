@@ -1,23 +1,32 @@
 //! The live source: its own pipeline on a thread of its own (tracking on, video
 //! files played in real time), whose frames go out as they are made: the frame
-//! record (the `run --json` schema) and the annotated frame as JPEG, to every
-//! subscriber; a slow subscriber misses frames, it never slows the pipeline.
+//! record (the `run --json` schema) and the annotated frame as one JPEG, shared by
+//! every subscriber; a slow subscriber misses frames, it never slows the pipeline.
+//! The thread supervises the source: it says what the source is doing
+//! ([`SourceStatus`]), plays a looped source again, and retries a looped source or
+//! a camera that fails, waiting longer each time ([`Backoff`]).
 
 use std::sync::{Arc, Mutex};
-use std::time::Instant;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
+use bytes::Bytes;
 use monorange::describe::jpeg;
 use monorange::frame::{Frame, FrameResult};
+use monorange::pipeline::Event;
 use monorange::sink::{draw_frame, FrameRecord, Sink};
 use monorange::{Input, Pipeline, Settings};
 use serde::Serialize;
-use tokio::sync::broadcast;
+use tokio::sync::{broadcast, watch};
+
+use crate::supervise::{Backoff, SourceState, SourceStatus, StopFlag};
 
 /// One processed frame, ready to send.
 pub struct LiveFrame {
     /// The frame record as JSON.
     pub record: String,
-    pub jpeg: Vec<u8>,
+    /// The annotated frame as a part of the MJPEG stream, encoded once.
+    pub part: Bytes,
 }
 
 /// How the live pipeline keeps up, once a second.
@@ -35,11 +44,16 @@ pub struct Live {
     pub stats: broadcast::Sender<LiveStats>,
     /// The newest frame, for a subscriber that has just come.
     pub latest: Arc<Mutex<Option<Arc<LiveFrame>>>>,
+    pub status: watch::Receiver<SourceStatus>,
+    stop: Arc<StopFlag>,
+    pipeline_stop: Arc<std::sync::atomic::AtomicBool>,
+    thread: Mutex<Option<JoinHandle<()>>>,
 }
 
 /// Frames a subscriber may fall behind by before it misses some.
 const BACKLOG: usize = 8;
 const JPEG_QUALITY: u8 = 80;
+pub const BOUNDARY: &str = "monorange-frame";
 
 impl Live {
     pub fn start(settings: &Settings, input: Input, loop_source: bool) -> monorange::Result<Live> {
@@ -62,23 +76,167 @@ impl Live {
             frames_total: 0,
             last_ts_ms: 0.0,
         };
-        let mut pipeline = Pipeline::builder(&s).with_sink(Box::new(sink)).build()?;
-        std::thread::spawn(move || loop {
-            let outcome = pipeline.run(std::slice::from_ref(&input), &mut |event| {
-                if let monorange::pipeline::Event::SourceError(e) = event {
-                    eprintln!("monorange: error: live source: {e}");
-                }
-            });
-            if let Err(e) = outcome {
-                eprintln!("monorange: error: live source: {e}");
-                return;
-            }
-            if !loop_source {
-                return;
-            }
-        });
-        Ok(Live { frames, stats, latest })
+        let pipeline = Pipeline::builder(&s).with_sink(Box::new(sink)).build()?;
+        let (status_tx, status) = watch::channel(SourceStatus::new(SourceState::Starting, None));
+        let stop = Arc::new(StopFlag::default());
+        let pipeline_stop = pipeline.stop_handle();
+        // A looped file or a camera comes back (a remounted disk, a replugged
+        // camera); a single pass of a file does not.
+        let retry = loop_source || matches!(input, Input::Camera(_));
+        let supervisor = Supervisor {
+            pipeline,
+            input,
+            loop_source,
+            retry,
+            status: status_tx,
+            stop: stop.clone(),
+        };
+        let thread = std::thread::spawn(move || supervisor.run());
+        Ok(Live {
+            frames,
+            stats,
+            latest,
+            status,
+            stop,
+            pipeline_stop,
+            thread: Mutex::new(Some(thread)),
+        })
     }
+
+    /// Stops the source (and its ffmpeg) and waits up to `grace` for its thread.
+    pub fn stop(&self, grace: Duration) {
+        self.stop.stop();
+        self.pipeline_stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        let Some(thread) = self.thread.lock().unwrap_or_else(|e| e.into_inner()).take() else {
+            return;
+        };
+        let t0 = Instant::now();
+        while !thread.is_finished() && t0.elapsed() < grace {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        if thread.is_finished() {
+            let _ = thread.join();
+        }
+    }
+}
+
+struct Supervisor {
+    pipeline: Pipeline,
+    input: Input,
+    loop_source: bool,
+    retry: bool,
+    status: watch::Sender<SourceStatus>,
+    stop: Arc<StopFlag>,
+}
+
+/// A new state, told to the subscribers only when it is one: a looped source
+/// that starts again is still live, since the same time.
+fn set(status: &watch::Sender<SourceStatus>, new: SourceStatus) {
+    status.send_if_modified(|now| {
+        let changed = now.state != new.state || now.error != new.error;
+        if changed {
+            *now = new;
+        }
+        changed
+    });
+}
+
+impl Supervisor {
+    fn set(&self, status: SourceStatus) {
+        set(&self.status, status);
+    }
+
+    fn run(mut self) {
+        let mut backoff = Backoff::default();
+        let input = [self.input.clone()];
+        let name = source_name(&self.input);
+        while !self.stop.is_stopped() {
+            let mut got_frames = false;
+            let mut last_error = None;
+            let status = self.status.clone();
+            let outcome = self.pipeline.run(&input, &mut |event| match event {
+                Event::Frame { .. } if !got_frames => {
+                    got_frames = true;
+                    set(&status, SourceStatus::new(SourceState::Live, None));
+                }
+                Event::SourceError(e) => last_error = Some(e.to_string()),
+                _ => {}
+            });
+            if got_frames {
+                backoff.reset();
+            }
+            if self.stop.is_stopped() {
+                break;
+            }
+            let error = outcome
+                .err()
+                .map(|e| e.to_string())
+                .or(last_error)
+                // A looped source that gave nothing at all must not spin.
+                .or_else(|| (!got_frames && self.loop_source).then(|| "the source gave no frames".to_string()))
+                .map(|e| hide_path(&e, &self.input, &name));
+            match (error, self.retry) {
+                (None, true) => continue,
+                (None, false) => {
+                    self.set(SourceStatus::new(SourceState::Ended, None));
+                    return;
+                }
+                (Some(e), true) => {
+                    let wait = backoff.wait();
+                    eprintln!(
+                        "monorange: error: live source: {e}; trying again in {} s",
+                        wait.as_secs()
+                    );
+                    let mut s = SourceStatus::new(SourceState::Retrying, Some(e));
+                    s.retry_in_s = Some(wait.as_secs_f64());
+                    self.status.send_replace(s);
+                    if self.stop.sleep(wait) {
+                        break;
+                    }
+                }
+                (Some(e), false) => {
+                    eprintln!("monorange: error: live source: {e}");
+                    self.set(SourceStatus::new(SourceState::Failed, Some(e)));
+                    return;
+                }
+            }
+        }
+        self.status.send_replace(SourceStatus::new(SourceState::Stopped, None));
+    }
+}
+
+/// The source as a client may see it: its file name, not where it is on the server.
+fn source_name(input: &Input) -> String {
+    let path = match input {
+        Input::Images(paths) => paths.first().and_then(|p| p.parent()),
+        Input::Video(p) | Input::Camera(p) => Some(p.as_path()),
+    };
+    path.and_then(|p| p.file_name())
+        .map_or_else(|| "the source".into(), |n| n.to_string_lossy().into_owned())
+}
+
+fn hide_path(error: &str, input: &Input, name: &str) -> String {
+    let mut out = error.to_string();
+    let paths: Vec<&std::path::Path> = match input {
+        Input::Images(paths) => paths.iter().filter_map(|p| p.parent()).take(1).collect(),
+        Input::Video(p) | Input::Camera(p) => vec![p.as_path()],
+    };
+    for p in paths {
+        out = out.replace(&*p.to_string_lossy(), name);
+    }
+    out
+}
+
+/// The MJPEG part of one frame.
+fn part(jpeg: &[u8]) -> Bytes {
+    let mut out = format!(
+        "--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {}\r\n\r\n",
+        jpeg.len()
+    )
+    .into_bytes();
+    out.extend_from_slice(jpeg);
+    out.extend_from_slice(b"\r\n");
+    Bytes::from(out)
 }
 
 struct Broadcast {
@@ -115,7 +273,10 @@ impl Sink for Broadcast {
         let latency_ms = self.clock.as_ref().map_or(0.0, |(t0, ts0, _)| {
             (now.duration_since(*t0).as_secs_f64() * 1e3 - (frame.ts_ms - ts0)).max(0.0)
         });
-        let live = Arc::new(LiveFrame { record, jpeg });
+        let live = Arc::new(LiveFrame {
+            record,
+            part: part(&jpeg),
+        });
         if let Ok(mut latest) = self.latest.lock() {
             *latest = Some(live.clone());
         }

@@ -1,69 +1,137 @@
 //! The measuring workers: a few threads, each with its own pipeline (its own loaded
-//! model), fed by one bounded queue. A request that finds the queue full is told to
-//! come back (503), so a flood cannot pile up memory or latency.
+//! model), fed by one bounded queue.
+//!
+//! - A request is admitted (a place in the queue reserved) before its body is
+//!   read, so a full pool answers 503 at once and never holds more bodies than
+//!   it has places.
+//! - A job whose client has gone is dropped before inference: a stale queue never
+//!   makes the next real client wait.
+//! - A worker that panics answers 500 for that job, is rebuilt, and the pool says
+//!   it is degraded until it is back.
 
-use std::sync::mpsc::{self, Receiver, SyncSender, TrySendError};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 use axum::http::StatusCode;
+use bytes::Bytes;
 use monorange::camera::CameraModel;
 use monorange::frame::{Frame, SourceKind};
 use monorange::sink::FrameRecord;
-use monorange::source::decode_image;
+use monorange::source::decode_image_within;
 use monorange::{Pipeline, Settings};
-use tokio::sync::oneshot;
+use tokio::sync::{mpsc, oneshot};
 
 use crate::api_error::ApiError;
 
 /// One image to measure.
 pub struct Job {
-    pub image: Vec<u8>,
+    pub image: Bytes,
     /// Another camera than the server's, for this request only.
     pub camera: Option<CameraModel>,
     pub reply: oneshot::Sender<Result<String, ApiError>>,
 }
 
-pub struct MeasurePool {
-    jobs: SyncSender<Job>,
+/// What a worker does with a job: the frame record as JSON text.
+pub trait Measure {
+    fn measure(&mut self, image: &[u8], camera: Option<CameraModel>) -> Result<String, ApiError>;
 }
+
+/// How the workers are, for `/healthz`.
+#[derive(Debug, Default)]
+pub struct PoolHealth {
+    pub configured: usize,
+    /// Workers with a loaded pipeline, waiting or working.
+    pub ready: AtomicUsize,
+    pub panics: AtomicU64,
+    /// Jobs dropped unmeasured because their client had gone.
+    pub abandoned: AtomicU64,
+}
+
+impl PoolHealth {
+    pub fn degraded(&self) -> bool {
+        self.ready.load(Ordering::SeqCst) < self.configured
+    }
+}
+
+pub struct MeasurePool {
+    jobs: mpsc::Sender<Job>,
+    pub health: Arc<PoolHealth>,
+}
+
+/// A reserved place in the queue.
+pub struct Admission(mpsc::OwnedPermit<Job>);
+
+impl Admission {
+    pub fn send(self, job: Job) {
+        self.0.send(job);
+    }
+}
+
+type Factory<M> = Arc<dyn Fn() -> monorange::Result<M> + Send + Sync>;
 
 impl MeasurePool {
     /// Loads `workers` pipelines (no tracking, no descriptions, no outputs: each
-    /// request stands alone) and waits until they are ready.
-    pub fn start(settings: &Settings, workers: usize, queue: usize) -> monorange::Result<MeasurePool> {
+    /// request stands alone) and waits until they are ready. Images of more than
+    /// `max_pixels` pixels are refused from their headers.
+    pub fn start(settings: &Settings, workers: usize, queue: usize, max_pixels: u64) -> monorange::Result<MeasurePool> {
         let mut s = settings.clone();
         s.tracking.enabled = false;
         s.describe = Default::default();
         s.output = Default::default();
-        let (jobs, rx) = mpsc::sync_channel::<Job>(queue);
+        let factory = move || {
+            Ok(PipelineMeasure {
+                pipeline: Pipeline::from_settings(&s)?,
+                max_pixels,
+            })
+        };
+        Self::start_with(Arc::new(factory), workers, queue)
+    }
+
+    /// The pool with workers made by `factory` (the real pipelines, or a test's).
+    pub fn start_with<M: Measure + 'static>(
+        factory: Factory<M>,
+        workers: usize,
+        queue: usize,
+    ) -> monorange::Result<MeasurePool> {
+        let workers = workers.max(1);
+        let (jobs, rx) = mpsc::channel::<Job>(queue.max(1));
         let rx = Arc::new(Mutex::new(rx));
-        let (ready_tx, ready_rx) = mpsc::channel::<monorange::Result<()>>();
-        for _ in 0..workers.max(1) {
-            let (s, rx, ready) = (s.clone(), rx.clone(), ready_tx.clone());
-            std::thread::spawn(move || match Pipeline::from_settings(&s) {
-                Ok(pipeline) => {
+        let health = Arc::new(PoolHealth {
+            configured: workers,
+            ..PoolHealth::default()
+        });
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel::<monorange::Result<()>>();
+        for _ in 0..workers {
+            let (factory, rx, ready, health) = (factory.clone(), rx.clone(), ready_tx.clone(), health.clone());
+            std::thread::spawn(move || match factory() {
+                Ok(m) => {
+                    health.ready.fetch_add(1, Ordering::SeqCst);
                     let _ = ready.send(Ok(()));
-                    work(pipeline, &rx);
+                    work(m, &factory, &rx, &health);
                 }
                 Err(e) => {
                     let _ = ready.send(Err(e));
                 }
             });
         }
-        for _ in 0..workers.max(1) {
+        for _ in 0..workers {
             ready_rx
                 .recv()
                 .map_err(|_| monorange::Error::InvalidArgument("a measuring worker did not start".into()))??;
         }
-        Ok(MeasurePool { jobs })
+        Ok(MeasurePool { jobs, health })
     }
 
-    /// Queues a job; a full queue gives it back as a 503.
-    pub fn submit(&self, job: Job) -> Result<(), ApiError> {
-        match self.jobs.try_send(job) {
-            Ok(()) => Ok(()),
-            Err(TrySendError::Full(_)) => Err(ApiError::busy("every worker is busy and the queue is full; retry")),
-            Err(TrySendError::Disconnected(_)) => Err(ApiError::new(
+    /// Reserves a place for a job; a full queue is a 503 at once.
+    pub fn admit(&self) -> Result<Admission, ApiError> {
+        match self.jobs.clone().try_reserve_owned() {
+            Ok(permit) => Ok(Admission(permit)),
+            Err(mpsc::error::TrySendError::Full(_)) => {
+                Err(ApiError::busy("every worker is busy and the queue is full; retry"))
+            }
+            Err(mpsc::error::TrySendError::Closed(_)) => Err(ApiError::new(
                 StatusCode::SERVICE_UNAVAILABLE,
                 "stopped",
                 "the measuring workers have stopped",
@@ -72,37 +140,184 @@ impl MeasurePool {
     }
 }
 
-fn work(mut pipeline: Pipeline, jobs: &Mutex<Receiver<Job>>) {
-    loop {
-        let job = match jobs.lock() {
-            Ok(rx) => match rx.recv() {
-                Ok(job) => job,
-                Err(_) => return,
-            },
-            Err(_) => return,
-        };
-        let answer = measure(&mut pipeline, job.image, job.camera);
-        let _ = job.reply.send(answer);
+fn next_job(jobs: &Mutex<mpsc::Receiver<Job>>) -> Option<Job> {
+    jobs.lock().unwrap_or_else(|e| e.into_inner()).blocking_recv()
+}
+
+fn work<M: Measure>(mut m: M, factory: &Factory<M>, jobs: &Mutex<mpsc::Receiver<Job>>, health: &PoolHealth) {
+    while let Some(job) = next_job(jobs) {
+        if job.reply.is_closed() {
+            health.abandoned.fetch_add(1, Ordering::Relaxed);
+            continue;
+        }
+        match catch_unwind(AssertUnwindSafe(|| m.measure(&job.image, job.camera))) {
+            Ok(answer) => {
+                let _ = job.reply.send(answer);
+            }
+            Err(_) => {
+                health.panics.fetch_add(1, Ordering::Relaxed);
+                health.ready.fetch_sub(1, Ordering::SeqCst);
+                let _ = job.reply.send(Err(ApiError::new(
+                    StatusCode::INTERNAL_SERVER_ERROR,
+                    "worker_failed",
+                    "the measuring worker failed on this image; it is being replaced",
+                )));
+                drop(m);
+                m = rebuilt(factory);
+                health.ready.fetch_add(1, Ordering::SeqCst);
+            }
+        }
     }
 }
 
-/// The frame record as JSON text, in the field order of `run --json`.
-fn measure(pipeline: &mut Pipeline, bytes: Vec<u8>, camera: Option<CameraModel>) -> Result<String, ApiError> {
-    let image = decode_image(&bytes)
-        .map_err(|reason| ApiError::bad_request("not_an_image", format!("the body is not an image: {reason}")))?;
-    let frame = Frame {
-        image,
-        source: "request".into(),
-        index: 0,
-        ts_ms: 0.0,
-        kind: SourceKind::Image,
-    };
-    let previous = camera.map(|c| pipeline.set_camera(c));
-    let result = pipeline.process(&frame);
-    if let Some(c) = previous {
-        pipeline.set_camera(c);
+/// A fresh worker after a panic; a pipeline that loaded once may fail to load
+/// again for a while (memory), so keep trying, slowly.
+fn rebuilt<M: Measure>(factory: &Factory<M>) -> M {
+    let mut wait = Duration::from_millis(250);
+    loop {
+        match catch_unwind(AssertUnwindSafe(|| factory())) {
+            Ok(Ok(m)) => return m,
+            Ok(Err(e)) => eprintln!("monorange: error: a measuring worker could not be rebuilt: {e}"),
+            Err(_) => eprintln!("monorange: error: a measuring worker could not be rebuilt"),
+        }
+        std::thread::sleep(wait);
+        wait = (wait * 2).min(Duration::from_secs(30));
     }
-    let result = result.map_err(|e| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, "failed", e.to_string()))?;
-    serde_json::to_string(&FrameRecord::new(&frame, &result))
-        .map_err(|e| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, "failed", e.to_string()))
+}
+
+struct PipelineMeasure {
+    pipeline: Pipeline,
+    max_pixels: u64,
+}
+
+impl Measure for PipelineMeasure {
+    /// The frame record as JSON text, in the field order of `run --json`.
+    fn measure(&mut self, bytes: &[u8], camera: Option<CameraModel>) -> Result<String, ApiError> {
+        let image = decode_image_within(bytes, self.max_pixels)
+            .map_err(|reason| ApiError::bad_request("not_an_image", format!("the body is not an image: {reason}")))?;
+        let frame = Frame {
+            image,
+            source: "request".into(),
+            index: 0,
+            ts_ms: 0.0,
+            kind: SourceKind::Image,
+        };
+        let previous = camera.map(|c| self.pipeline.set_camera(c));
+        let result = self.pipeline.process(&frame);
+        if let Some(c) = previous {
+            self.pipeline.set_camera(c);
+        }
+        let result = result.map_err(|e| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, "failed", e.to_string()))?;
+        serde_json::to_string(&FrameRecord::new(&frame, &result))
+            .map_err(|e| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, "failed", e.to_string()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::atomic::AtomicBool;
+
+    use super::*;
+
+    /// Answers with the image's bytes; panics on "panic"; waits on "slow" until let go.
+    struct Fake {
+        measured: Arc<AtomicUsize>,
+        hold: Arc<AtomicBool>,
+    }
+
+    impl Measure for Fake {
+        fn measure(&mut self, image: &[u8], _: Option<CameraModel>) -> Result<String, ApiError> {
+            match image {
+                b"panic" => panic!("a worker's bug"),
+                b"slow" => {
+                    while self.hold.load(Ordering::SeqCst) {
+                        std::thread::sleep(Duration::from_millis(5));
+                    }
+                }
+                _ => {}
+            }
+            self.measured.fetch_add(1, Ordering::SeqCst);
+            Ok(String::from_utf8_lossy(image).into_owned())
+        }
+    }
+
+    fn pool(queue: usize) -> (MeasurePool, Arc<AtomicUsize>, Arc<AtomicBool>) {
+        let measured = Arc::new(AtomicUsize::new(0));
+        let hold = Arc::new(AtomicBool::new(true));
+        let (m, h) = (measured.clone(), hold.clone());
+        let factory: Factory<Fake> = Arc::new(move || {
+            Ok(Fake {
+                measured: m.clone(),
+                hold: h.clone(),
+            })
+        });
+        (MeasurePool::start_with(factory, 1, queue).unwrap(), measured, hold)
+    }
+
+    fn submit(
+        pool: &MeasurePool,
+        image: &'static [u8],
+    ) -> Result<oneshot::Receiver<Result<String, ApiError>>, ApiError> {
+        let admission = pool.admit()?;
+        let (reply, answer) = oneshot::channel();
+        admission.send(Job {
+            image: Bytes::from_static(image),
+            camera: None,
+            reply,
+        });
+        Ok(answer)
+    }
+
+    fn wait_until(what: &str, ok: impl Fn() -> bool) {
+        let t0 = std::time::Instant::now();
+        while !ok() {
+            assert!(t0.elapsed() < Duration::from_secs(10), "never: {what}");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    #[test]
+    fn a_panicking_worker_answers_500_is_replaced_and_the_pool_is_degraded_meanwhile() {
+        let (pool, _, hold) = pool(4);
+        hold.store(false, Ordering::SeqCst);
+        let answer = submit(&pool, b"panic").unwrap().blocking_recv().unwrap();
+        assert_eq!(answer.unwrap_err().status, StatusCode::INTERNAL_SERVER_ERROR);
+        assert_eq!(pool.health.panics.load(Ordering::SeqCst), 1);
+        wait_until("the worker is back", || !pool.health.degraded());
+        let answer = submit(&pool, b"fine").unwrap().blocking_recv().unwrap();
+        assert_eq!(answer.unwrap(), "fine");
+    }
+
+    #[test]
+    fn jobs_whose_client_has_gone_are_dropped_before_they_are_measured() {
+        let (pool, measured, hold) = pool(4);
+        let first = submit(&pool, b"slow").unwrap();
+        wait_until("the worker has the first job", || {
+            pool.admit().is_ok() && pool.jobs.capacity() == 4
+        });
+        for _ in 0..3 {
+            drop(submit(&pool, b"gone").unwrap()); // the client hangs up
+        }
+        let last = submit(&pool, b"last").unwrap();
+        hold.store(false, Ordering::SeqCst);
+        assert_eq!(first.blocking_recv().unwrap().unwrap(), "slow");
+        assert_eq!(last.blocking_recv().unwrap().unwrap(), "last");
+        assert_eq!(
+            measured.load(Ordering::SeqCst),
+            2,
+            "the three abandoned jobs were not measured"
+        );
+        assert_eq!(pool.health.abandoned.load(Ordering::SeqCst), 3);
+    }
+
+    #[test]
+    fn a_full_queue_is_refused_at_admission() {
+        let (pool, _, hold) = pool(1);
+        let _working = submit(&pool, b"slow").unwrap();
+        wait_until("the worker has it", || pool.jobs.capacity() == 1);
+        let _held = pool.admit().unwrap(); // a request still reading its body
+        let err = pool.admit().err().unwrap();
+        assert_eq!((err.status, err.error), (StatusCode::SERVICE_UNAVAILABLE, "busy"));
+        hold.store(false, Ordering::SeqCst);
+    }
 }

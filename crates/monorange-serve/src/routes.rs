@@ -2,7 +2,9 @@
 
 use std::convert::Infallible;
 use std::path::PathBuf;
+use std::sync::atomic::Ordering;
 use std::sync::Arc;
+use std::time::Duration;
 
 use axum::body::{Body, Bytes};
 use axum::extract::rejection::QueryRejection;
@@ -12,29 +14,47 @@ use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::{Json, Router};
+use futures_util::Stream;
 use monorange::camera::CameraModel;
 use monorange::settings::CameraSettings;
 use serde::Deserialize;
-use tokio::sync::oneshot;
-use tokio_stream::wrappers::BroadcastStream;
+use tokio::sync::{oneshot, watch, OwnedSemaphorePermit, Semaphore};
+use tokio_stream::wrappers::{BroadcastStream, WatchStream};
 use tokio_stream::StreamExt;
+use tower_http::timeout::RequestBodyDeadlineLayer;
 
 use crate::api_error::ApiError;
-use crate::live::Live;
+use crate::auth::Auth;
+use crate::guard::Hosts;
+use crate::live::{Live, BOUNDARY};
 use crate::pool::{Job, MeasurePool};
+use crate::supervise::{SourceState, SourceStatus};
 
 #[derive(Clone)]
 pub struct AppState {
     pub pool: Arc<MeasurePool>,
     pub live: Option<Arc<Live>>,
     pub camera_dir: Option<PathBuf>,
-    pub token: Option<String>,
     pub backend: String,
     pub max_body_bytes: usize,
+    /// Places for `/v1/events` and for `/v1/video.mjpg` clients.
+    pub event_clients: Arc<Semaphore>,
+    pub video_clients: Arc<Semaphore>,
+    /// Turns true when the server begins to shut down: the streams end.
+    pub shutdown: watch::Receiver<bool>,
 }
 
-pub fn router(state: AppState, max_body_bytes: usize) -> Router {
-    Router::new()
+/// What the router is built with besides the state.
+pub struct RouterLimits {
+    pub auth: Auth,
+    pub hosts: Hosts,
+    pub max_body_bytes: usize,
+    pub body_timeout: Duration,
+}
+
+pub fn router(state: AppState, limits: RouterLimits) -> Router {
+    let measure_route = post(measure).layer(RequestBodyDeadlineLayer::new(limits.body_timeout));
+    let guarded = Router::new()
         .route("/", get(dashboard))
         .route(
             "/app.js",
@@ -53,15 +73,29 @@ pub fn router(state: AppState, max_body_bytes: usize) -> Router {
             get(|| file("text/css", include_str!("../static/uPlot.min.css"))),
         )
         .route("/healthz", get(healthz))
-        .route("/v1/measure", post(measure))
+        .route("/v1/measure", measure_route)
         .route("/v1/events", get(events))
         .route("/v1/video.mjpg", get(video))
         .fallback(not_found)
         .layer(axum::middleware::from_fn_with_state(
-            state.token.clone(),
+            limits.auth.clone(),
             crate::auth::require_token,
+        ));
+    // Open: the login form, and a liveness probe that says nothing but "ok".
+    let open = Router::new()
+        .route("/login", post(crate::auth::login).with_state(limits.auth))
+        .route("/livez", get(|| async { "ok" }));
+    let [nosniff, referrer, csp, frames] = crate::guard::security_headers();
+    open.merge(guarded)
+        .layer(axum::middleware::from_fn_with_state(
+            limits.hosts,
+            crate::guard::check_host_and_origin,
         ))
-        .layer(DefaultBodyLimit::max(max_body_bytes))
+        .layer(DefaultBodyLimit::max(limits.max_body_bytes))
+        .layer(nosniff)
+        .layer(referrer)
+        .layer(csp)
+        .layer(frames)
         .with_state(state)
 }
 
@@ -81,12 +115,29 @@ async fn not_found(uri: axum::http::Uri) -> ApiError {
     )
 }
 
+fn source_status(state: &AppState) -> Option<SourceStatus> {
+    state.live.as_ref().map(|l| l.status.borrow().clone())
+}
+
 async fn healthz(State(state): State<AppState>) -> Json<serde_json::Value> {
+    let source = source_status(&state);
+    let source_down = source
+        .as_ref()
+        .is_some_and(|s| matches!(s.state, SourceState::Retrying | SourceState::Failed));
+    let health = &state.pool.health;
+    let degraded = health.degraded() || source_down;
     Json(serde_json::json!({
-        "status": "ok",
+        "status": if degraded { "degraded" } else { "ok" },
         "version": env!("CARGO_PKG_VERSION"),
         "backend": state.backend,
-        "live_source": state.live.is_some(),
+        "live_source": source.as_ref().is_some_and(|s| s.state == SourceState::Live),
+        "source": source,
+        "workers": {
+            "configured": health.configured,
+            "ready": health.ready.load(Ordering::SeqCst),
+            "panics": health.panics.load(Ordering::Relaxed),
+            "abandoned_requests": health.abandoned.load(Ordering::Relaxed),
+        },
     }))
 }
 
@@ -128,11 +179,14 @@ fn request_camera(state: &AppState, q: &MeasureQuery) -> Result<Option<CameraMod
             ));
         }
         let settings = CameraSettings {
-            file: Some(path),
+            file: Some(path.clone()),
             ..CameraSettings::default()
         };
-        let camera = monorange::pipeline::camera_model(&settings)
-            .map_err(|e| ApiError::bad_request("bad_camera", e.to_string()))?;
+        let camera = monorange::pipeline::camera_model(&settings).map_err(|e| {
+            // The client named the camera; where the server keeps it is not theirs.
+            let reason = e.to_string().replace(&*path.to_string_lossy(), &format!("{name}.toml"));
+            ApiError::bad_request("bad_camera", reason)
+        })?;
         return Ok(Some(camera));
     }
     match q.hfov_deg {
@@ -156,6 +210,37 @@ fn too_large(max: usize) -> ApiError {
     )
 }
 
+/// Why a body could not be read: too slow, too large, or cut off.
+fn body_error(e: axum::Error, max: usize) -> ApiError {
+    let inner = e.into_inner();
+    let mut cause: Option<&(dyn std::error::Error + 'static)> = Some(inner.as_ref());
+    while let Some(c) = cause {
+        if c.is::<tower_http::timeout::TimeoutError>() {
+            return ApiError::new(
+                StatusCode::REQUEST_TIMEOUT,
+                "body_timeout",
+                "the body did not arrive in time (--body-timeout-s)",
+            );
+        }
+        if c.is::<http_body_util::LengthLimitError>() {
+            return too_large(max);
+        }
+        cause = c.source();
+    }
+    ApiError::bad_request("bad_body", "the body could not be read")
+}
+
+/// Bytes a refused request may still send, read and dropped, so that a small
+/// client hears the answer rather than a reset connection.
+const POLITE_DRAIN_BYTES: usize = 1 << 20;
+
+async fn drain(body: Body, declared: Option<u64>) {
+    if declared.is_some_and(|n| n <= POLITE_DRAIN_BYTES as u64) {
+        let read = axum::body::to_bytes(body, POLITE_DRAIN_BYTES);
+        let _ = tokio::time::timeout(Duration::from_secs(2), read).await;
+    }
+}
+
 async fn measure(
     State(state): State<AppState>,
     query: Result<Query<MeasureQuery>, QueryRejection>,
@@ -171,9 +256,17 @@ async fn measure(
     if declared.is_some_and(|n| n > max as u64) {
         return Err(too_large(max));
     }
+    // A place in the queue before the body: a full pool reads no body.
+    let admission = match state.pool.admit() {
+        Ok(a) => a,
+        Err(busy) => {
+            drain(request.into_body(), declared).await;
+            return Err(busy);
+        }
+    };
     let body: Bytes = axum::body::to_bytes(request.into_body(), max)
         .await
-        .map_err(|_| too_large(max))?;
+        .map_err(|e| body_error(e, max))?;
     // The parameters are checked after the body is read, so that a client still
     // sending gets the answer rather than a closed connection.
     let Query(q) = query.map_err(|e| ApiError::bad_request("bad_parameter", e.body_text()))?;
@@ -185,11 +278,13 @@ async fn measure(
     }
     let camera = request_camera(&state, &q)?;
     let (reply, answer) = oneshot::channel();
-    state.pool.submit(Job {
-        image: body.to_vec(),
+    admission.send(Job {
+        image: body,
         camera,
         reply,
-    })?;
+    });
+    // Dropping this future (the client hung up) closes `answer`: the worker then
+    // skips the job.
     let record = answer
         .await
         .map_err(|_| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, "failed", "the worker stopped"))??;
@@ -206,38 +301,65 @@ fn live_of(state: &AppState) -> Result<Arc<Live>, ApiError> {
     })
 }
 
+fn stream_place(places: &Arc<Semaphore>) -> Result<OwnedSemaphorePermit, ApiError> {
+    places.clone().try_acquire_owned().map_err(|_| {
+        ApiError::new(
+            StatusCode::SERVICE_UNAVAILABLE,
+            "too_many_streams",
+            "this server has as many stream clients as it takes (--max-stream-clients); retry",
+        )
+    })
+}
+
+/// Resolves when the server begins to shut down.
+async fn shutting_down(mut rx: watch::Receiver<bool>) {
+    let _ = rx.wait_for(|down| *down).await;
+}
+
+/// `stream` until shutdown, holding `place` as long as it runs.
+fn until_shutdown<T>(
+    stream: impl Stream<Item = T> + Send + 'static,
+    state: &AppState,
+    place: OwnedSemaphorePermit,
+) -> impl Stream<Item = T> + Send + 'static {
+    let ending = futures_util::StreamExt::take_until(stream, shutting_down(state.shutdown.clone()));
+    ending.map(move |item| {
+        let _held = &place;
+        item
+    })
+}
+
 async fn events(State(state): State<AppState>) -> Result<impl IntoResponse, ApiError> {
     let live = live_of(&state)?;
+    let place = stream_place(&state.event_clients)?;
     let frames = BroadcastStream::new(live.frames.subscribe())
         .filter_map(|f| f.ok())
         .map(|f| Event::default().event("frame").data(f.record.as_str()));
     let stats = BroadcastStream::new(live.stats.subscribe())
         .filter_map(|s| s.ok())
         .filter_map(|s| Event::default().event("stats").json_data(s).ok());
-    let stream = frames.merge(stats).map(Ok::<_, Infallible>);
+    let status = WatchStream::new(live.status.clone()).filter_map(status_event);
+    let live_events = until_shutdown(frames.merge(stats).merge(status), &state, place);
+    // The last word: the server is stopping (the dashboard says so, and does not
+    // take the closed stream for a network fault).
+    let last = tokio_stream::iter(status_event(SourceStatus::new(SourceState::Stopped, None)));
+    let stream = live_events.chain(last).map(Ok::<_, Infallible>);
     Ok(Sse::new(stream).keep_alive(KeepAlive::default()))
 }
 
-const BOUNDARY: &str = "monorange-frame";
-
-fn part(jpeg: &[u8]) -> Bytes {
-    let mut out = format!(
-        "--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {}\r\n\r\n",
-        jpeg.len()
-    )
-    .into_bytes();
-    out.extend_from_slice(jpeg);
-    out.extend_from_slice(b"\r\n");
-    Bytes::from(out)
+fn status_event(s: SourceStatus) -> Option<Event> {
+    Event::default().event("status").json_data(s).ok()
 }
 
 async fn video(State(state): State<AppState>) -> Result<Response, ApiError> {
     let live = live_of(&state)?;
-    let first = live.latest.lock().ok().and_then(|l| l.clone()).map(|f| part(&f.jpeg));
+    let place = stream_place(&state.video_clients)?;
+    let first = live.latest.lock().ok().and_then(|l| l.clone()).map(|f| f.part.clone());
+    // Every client sends the same encoded part: one JPEG per frame for them all.
     let rest = BroadcastStream::new(live.frames.subscribe())
         .filter_map(|f| f.ok())
-        .map(|f| part(&f.jpeg));
-    let stream = tokio_stream::iter(first).chain(rest).map(Ok::<_, Infallible>);
+        .map(|f| f.part.clone());
+    let stream = until_shutdown(tokio_stream::iter(first).chain(rest), &state, place).map(Ok::<_, Infallible>);
     Ok((
         [(
             header::CONTENT_TYPE,

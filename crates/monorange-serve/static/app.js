@@ -1,12 +1,12 @@
-// The live dashboard: frame records and stats from /v1/events (Server-Sent Events),
-// the annotated video from /v1/video.mjpg; both reconnect by themselves.
+// The live dashboard: frame records, stats and the source's status from /v1/events
+// (Server-Sent Events), the annotated video from /v1/video.mjpg; both reconnect by
+// themselves. A server with a token signs the browser in with a cookie, which both
+// streams carry: the token is never in a URL here.
 "use strict";
 
 const WINDOW_S = 30;
 const MAX_TRACKS = 6;
 const COLOURS = ["#4cf", "#fc4", "#f6c", "#6f6", "#f84", "#c8f"];
-const token = new URLSearchParams(location.search).get("token");
-const withToken = (path) => (token ? `${path}?token=${encodeURIComponent(token)}` : path);
 
 // Recent frames: { t: seconds, tracks: { id: { d, ttc } } }.
 let history = [];
@@ -54,9 +54,21 @@ function showDescription(record) {
   }
 }
 
+// The chart's time line: a new source starts it afresh; the same source played
+// again (a looped video, whose time goes back) continues it, so that the last 30 s
+// stay on the chart.
+let timeline = { source: null, offset: 0, last: 0 };
+
 function remember(record) {
-  const t = record.ts_ms / 1000;
-  if (history.length && t < history[history.length - 1].t) history = []; // a new source
+  let t = record.ts_ms / 1000;
+  if (record.source !== timeline.source) {
+    history = [];
+    timeline = { source: record.source, offset: 0, last: t };
+  } else if (t + timeline.offset < timeline.last) {
+    timeline.offset = timeline.last - t + 0.04; // one frame on from the last
+  }
+  t += timeline.offset;
+  timeline.last = t;
   const tracks = {};
   for (const o of record.objects) {
     if (o.track_id !== null && o.distance_m !== null) tracks[o.track_id] = { d: o.distance_m, ttc: o.ttc_s };
@@ -77,7 +89,7 @@ function makeChart(el, ids, label) {
     width,
     height: 220,
     scales: { x: { time: false } },
-    axes: [{ stroke: "#aaa", label: "source time, s" }, { stroke: "#aaa", label }],
+    axes: [{ stroke: "#aaa", label: "time, s" }, { stroke: "#aaa", label }],
     series: [{}, ...ids.map((id, i) => ({ label: `#${id}`, stroke: COLOURS[i % COLOURS.length], width: 2, spanGaps: false }))],
   };
   el.replaceChildren();
@@ -102,16 +114,39 @@ function drawCharts() {
   document.getElementById("distance-chart").dataset.points = String(history.length * ids.length);
 }
 
+// What the source is doing, as the server says (`status` events).
+function showStatus(s) {
+  const status = document.getElementById("status");
+  const texts = {
+    starting: "starting…",
+    live: "live",
+    ended: "source ended",
+    retrying: `source lost: ${s.error || "?"} (next try in ${Math.round(s.retry_in_s || 0)} s)`,
+    failed: `source failed: ${s.error || "?"}`,
+    stopped: "server stopped",
+  };
+  status.textContent = texts[s.state] || s.state;
+  status.className = `status ${s.state === "live" ? "live" : s.state === "starting" ? "" : "down"}`;
+}
+
 function connectEvents() {
   const status = document.getElementById("status");
-  const source = new EventSource(withToken("/v1/events"));
-  source.addEventListener("open", () => {
-    status.textContent = "live";
-    status.className = "status live";
-  });
+  const source = new EventSource("/v1/events");
+  let stopped = false;
   source.addEventListener("error", () => {
+    if (stopped) return;
     status.textContent = "reconnecting…";
     status.className = "status down";
+  });
+  source.addEventListener("status", (e) => {
+    const s = JSON.parse(e.data);
+    stopped = s.state === "stopped";
+    if (stopped) {
+      // The server is going away (a restart, say): come back to it in a while.
+      source.close();
+      setTimeout(() => location.reload(), 5000);
+    }
+    showStatus(s);
   });
   source.addEventListener("frame", (e) => {
     const record = JSON.parse(e.data);
@@ -130,8 +165,8 @@ function connectEvents() {
 
 function connectVideo() {
   const img = document.getElementById("video");
-  img.onerror = () => setTimeout(() => (img.src = withToken("/v1/video.mjpg") + (token ? "&" : "?") + "t=" + Date.now()), 1000);
-  img.src = withToken("/v1/video.mjpg");
+  img.onerror = () => setTimeout(() => (img.src = "/v1/video.mjpg?t=" + Date.now()), 1000);
+  img.src = "/v1/video.mjpg";
 }
 
 connectEvents();

@@ -2,23 +2,79 @@
 //! over HTTP, and its dashboard in a real (headless) browser.
 
 use std::io::{BufRead, BufReader, Read};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
 use super::common::{fixture, monorange};
 
+mod network;
+
 /// A running server, stopped when dropped.
 struct Server {
     child: Child,
     url: String,
+    /// What it has written to stderr so far, line by line.
+    log: Arc<Mutex<Vec<String>>>,
 }
 
 impl Drop for Server {
     fn drop(&mut self) {
         let _ = self.child.kill();
         let _ = self.child.wait();
+    }
+}
+
+impl Server {
+    fn addr(&self) -> &str {
+        self.url.trim_start_matches("http://")
+    }
+
+    fn signal(&self, name: &str) {
+        let pid = self.child.id().to_string();
+        let ok = Command::new("kill").args(["-s", name, &pid]).status().unwrap();
+        assert!(ok.success());
+    }
+
+    /// Its exit status, if it exits within `limit` (a bound on a wait).
+    fn wait_exit(&mut self, limit: Duration) -> Option<ExitStatus> {
+        let t0 = Instant::now();
+        while t0.elapsed() < limit {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                return Some(status);
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        None
+    }
+
+    fn log_lines(&self, needle: &str) -> usize {
+        self.log.lock().unwrap().iter().filter(|l| l.contains(needle)).count()
+    }
+
+    /// Peak resident memory so far, MiB.
+    fn peak_rss_mb(&self) -> f64 {
+        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id())).unwrap();
+        let kb: f64 = status
+            .lines()
+            .find(|l| l.starts_with("VmHWM:"))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .unwrap()
+            .parse()
+            .unwrap();
+        kb / 1024.0
+    }
+
+    fn health(&self) -> Value {
+        agent()
+            .get(&format!("{}/healthz", self.url))
+            .call()
+            .unwrap()
+            .body_mut()
+            .read_json()
+            .unwrap()
     }
 }
 
@@ -43,8 +99,14 @@ fn start(args: &[&str], token: Option<&str>) -> Server {
         }
     };
     // Keep reading its stderr so that it never blocks on a full pipe.
-    std::thread::spawn(move || for _ in lines {});
-    Server { child, url }
+    let log = Arc::new(Mutex::new(Vec::new()));
+    let kept = log.clone();
+    std::thread::spawn(move || {
+        for line in lines.map_while(Result::ok) {
+            kept.lock().unwrap().push(line);
+        }
+    });
+    Server { child, url, log }
 }
 
 fn agent() -> ureq::Agent {
@@ -326,10 +388,31 @@ impl Browser {
     }
 }
 
+/// Without a token, and with one as a server off loopback has: the page is opened
+/// once as `/?token=...` (a token with the characters a URL must escape), signs in
+/// with a cookie, drops the token from the address bar, and its files and streams
+/// all load. One after the other: two browsers and two live pipelines at once on
+/// two cores would starve both pages.
 #[test]
-fn the_dashboard_in_a_real_browser_lists_objects_with_distances_and_charts_them() {
-    let server = start(&["--source", &fixture("udacity/test_video.mp4"), "--loop"], None);
-    let mut browser = Browser::open(&format!("{}/", server.url));
+fn the_dashboard_in_a_real_browser_lists_objects_with_distances_and_charts_them_with_or_without_a_token() {
+    dashboard_in_a_browser(None, "dashboard.png");
+    dashboard_in_a_browser(Some("a+b/c=d"), "dashboard-token.png");
+}
+
+fn dashboard_in_a_browser(token: Option<&str>, shot_name: &str) {
+    let server = start(&["--source", &fixture("udacity/test_video.mp4"), "--loop"], token);
+    let page = match token {
+        Some(t) => format!(
+            "{}/?token={}",
+            server.url,
+            t.replace('+', "%2B").replace('/', "%2F").replace('=', "%3D")
+        ),
+        None => format!("{}/", server.url),
+    };
+    // Navigated to, not opened by URL: the DevTools endpoint would decode the
+    // token's escapes on the way.
+    let mut browser = Browser::open("about:blank");
+    browser.call("Page.navigate", serde_json::json!({ "url": page }));
     let probe = r#"JSON.stringify({
         rows: document.querySelectorAll('#objects tr.object').length,
         distances: [...document.querySelectorAll('#objects tr.object td:nth-child(3)')].map(t => t.textContent),
@@ -337,7 +420,8 @@ fn the_dashboard_in_a_real_browser_lists_objects_with_distances_and_charts_them(
         paths: document.querySelectorAll('#distance-chart canvas').length,
         status: document.getElementById('status').textContent,
         fps: document.getElementById('fps').textContent,
-        video: document.getElementById('video').naturalWidth
+        video: document.getElementById('video').naturalWidth,
+        address: location.href
     })"#;
     let started = Instant::now();
     let state: Value = loop {
@@ -367,12 +451,16 @@ fn the_dashboard_in_a_real_browser_lists_objects_with_distances_and_charts_them(
     assert!(state["paths"].as_u64() >= Some(1), "{state}");
     assert_eq!(state["status"], "live", "{state}");
     assert!(state["video"].as_u64() > Some(0), "the annotated video shows: {state}");
+    assert!(
+        !state["address"].as_str().unwrap().contains("token"),
+        "the token leaves the address bar: {state}"
+    );
     let shot = browser.call("Page.captureScreenshot", serde_json::json!({"format": "png"}));
     let png = base64_decode(shot["data"].as_str().unwrap());
     assert!(png.starts_with(b"\x89PNG"));
     let artefacts = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("artefacts");
     std::fs::create_dir_all(&artefacts).unwrap();
-    std::fs::write(artefacts.join("dashboard.png"), &png).unwrap();
+    std::fs::write(artefacts.join(shot_name), &png).unwrap();
 }
 
 fn base64_decode(text: &str) -> Vec<u8> {

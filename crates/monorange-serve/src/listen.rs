@@ -1,0 +1,78 @@
+//! The listener: hyper's HTTP/1 server with a timer, so that a request's head
+//! (and the next one on a kept-alive connection) must come within the header
+//! timeout; at most `max_connections` open at once (more wait in the kernel's
+//! backlog); each connection watched so that a shutdown lets requests in flight
+//! finish and closes idle ones.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use axum::Router;
+use hyper::body::Incoming;
+use hyper::server::conn::http1;
+use hyper_util::rt::{TokioIo, TokioTimer};
+use hyper_util::server::graceful::GracefulShutdown;
+use tokio::net::TcpListener;
+use tokio::sync::Semaphore;
+use tower::ServiceExt;
+
+use crate::guard::LocalAddr;
+
+#[derive(Debug, Clone, Copy)]
+pub struct ListenLimits {
+    pub max_connections: usize,
+    pub header_timeout: Duration,
+}
+
+/// Serves connections until `stop` resolves; then accepts no more and hands back
+/// the watch over the open ones, for the caller to let them finish.
+pub async fn accept_until(
+    listener: TcpListener,
+    app: Router,
+    limits: ListenLimits,
+    stop: impl std::future::Future<Output = ()>,
+) -> GracefulShutdown {
+    let graceful = GracefulShutdown::new();
+    let places = Arc::new(Semaphore::new(limits.max_connections.max(1)));
+    let mut http = http1::Builder::new();
+    http.timer(TokioTimer::new())
+        .header_read_timeout(limits.header_timeout)
+        .keep_alive(true);
+    tokio::pin!(stop);
+    loop {
+        let place = tokio::select! {
+            p = places.clone().acquire_owned() => match p {
+                Ok(p) => p,
+                Err(_) => break,
+            },
+            () = &mut stop => break,
+        };
+        let (stream, _peer) = tokio::select! {
+            accepted = listener.accept() => match accepted {
+                Ok(a) => a,
+                Err(e) => {
+                    // Out of file descriptors, say: wait rather than spin.
+                    eprintln!("monorange: error: accepting a connection: {e}");
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                    continue;
+                }
+            },
+            () = &mut stop => break,
+        };
+        let local = stream.local_addr().ok().map(LocalAddr);
+        let app = app.clone();
+        let service = hyper::service::service_fn(move |mut req: hyper::Request<Incoming>| {
+            if let Some(local) = local {
+                req.extensions_mut().insert(local);
+            }
+            app.clone().oneshot(req)
+        });
+        let conn = graceful.watch(http.serve_connection(TokioIo::new(stream), service));
+        tokio::spawn(async move {
+            // A client that timed out or went away is no error of the server's.
+            let _ = conn.await;
+            drop(place);
+        });
+    }
+    graceful
+}
