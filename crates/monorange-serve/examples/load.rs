@@ -5,16 +5,12 @@
 //!   load URL PHOTO [CLIENTS] [SECONDS] [SERVER_PID]
 use std::time::{Duration, Instant};
 
+#[path = "bench_client/mod.rs"]
+mod bench_client;
+use bench_client::{agent, post_until, status_mb};
+
 fn rss_mb(pid: &str) -> Option<f64> {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    let kb: f64 = status
-        .lines()
-        .find(|l| l.starts_with("VmRSS:"))?
-        .split_whitespace()
-        .nth(1)?
-        .parse()
-        .ok()?;
-    Some(kb / 1024.0)
+    status_mb(pid, "VmRSS:")
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -27,36 +23,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seconds: u64 = args.get(3).map_or(Ok(60), |s| s.parse())?;
     let pid = args.get(4).cloned().unwrap_or_default();
     let before = rss_mb(&pid);
-    let agent: ureq::Agent = ureq::Agent::config_builder()
-        .http_status_as_error(false)
-        .timeout_global(Some(Duration::from_secs(120)))
-        .build()
-        .into();
+    let agent = agent();
     let deadline = Instant::now() + Duration::from_secs(seconds);
     let started = Instant::now();
     let results: Vec<(u16, f64)> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..clients)
-            .map(|_| {
-                s.spawn(|| {
-                    let mut out = Vec::new();
-                    while Instant::now() < deadline {
-                        let t0 = Instant::now();
-                        let status = match agent.post(&url).send(&photo[..]) {
-                            Ok(mut r) => {
-                                let _ = r.body_mut().read_to_vec();
-                                r.status().as_u16()
-                            }
-                            Err(_) => 0,
-                        };
-                        out.push((status, t0.elapsed().as_secs_f64() * 1e3));
-                        if status == 503 {
-                            // As Retry-After asks, a little later; not a busy loop.
-                            std::thread::sleep(Duration::from_millis(50));
-                        }
-                    }
-                    out
-                })
-            })
+            .map(|_| s.spawn(|| post_until(&agent, &url, &photo, deadline)))
             .collect();
         handles.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect()
     });

@@ -11,18 +11,12 @@ use std::net::TcpStream;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
+#[path = "bench_client/mod.rs"]
+mod bench_client;
+use bench_client::{agent, post_until, status_mb};
+
 fn rss_mb(pid: &str) -> f64 {
-    std::fs::read_to_string(format!("/proc/{pid}/status"))
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmRSS:"))?
-                .split_whitespace()
-                .nth(1)?
-                .parse::<f64>()
-                .ok()
-        })
-        .map_or(f64::NAN, |kb| kb / 1024.0)
+    status_mb(pid, "VmRSS:").unwrap_or(f64::NAN)
 }
 
 fn open_fds(pid: &str) -> usize {
@@ -102,31 +96,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             });
         }
         let posters: Vec<_> = (0..8)
-            .map(|_| {
-                s.spawn(|| {
-                    let agent: ureq::Agent = ureq::Agent::config_builder()
-                        .http_status_as_error(false)
-                        .timeout_global(Some(Duration::from_secs(120)))
-                        .build()
-                        .into();
-                    let mut out = Vec::new();
-                    while Instant::now() < deadline {
-                        let t0 = Instant::now();
-                        let status = match agent.post(&format!("{url}/v1/measure")).send(&photo[..]) {
-                            Ok(mut r) => {
-                                let _ = r.body_mut().read_to_vec();
-                                r.status().as_u16()
-                            }
-                            Err(_) => 0,
-                        };
-                        out.push((status, t0.elapsed().as_secs_f64() * 1e3));
-                        if status == 503 {
-                            std::thread::sleep(Duration::from_millis(50));
-                        }
-                    }
-                    out
-                })
-            })
+            .map(|_| s.spawn(|| post_until(&agent(), &format!("{url}/v1/measure"), &photo, deadline)))
             .collect();
         let posts = posters.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect();
         let bytes = events

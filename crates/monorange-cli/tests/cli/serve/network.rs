@@ -22,6 +22,19 @@ fn exchange(server: &Server, head: &str, body: &[u8]) -> String {
     String::from_utf8_lossy(&out[..n]).into_owned()
 }
 
+/// A `POST` of `body` with the extra header lines `headers` (each ending in CRLF).
+fn post_raw(server: &Server, path: &str, headers: &str, body: &[u8]) -> String {
+    let host = server.addr().to_string();
+    exchange(
+        server,
+        &format!(
+            "POST {path} HTTP/1.1\r\nHost: {host}\r\n{headers}Content-Length: {}\r\nConnection: close\r\n\r\n",
+            body.len()
+        ),
+        body,
+    )
+}
+
 fn get_head(server: &Server, path: &str, headers: &str) -> String {
     let host = server.addr().to_string();
     exchange(
@@ -94,16 +107,8 @@ fn a_token_reaches_every_route_by_bearer_in_any_case_by_cookie_or_percent_encode
     }
     // Unsigned, the page is a login form, which signs in by POST.
     assert!(get_head(&server, "/", "").contains("<form"));
-    let host = server.addr().to_string();
-    let form = b"token=a%2Bb%2Fc%3Dd";
-    let answer = exchange(
-        &server,
-        &format!(
-            "POST /login HTTP/1.1\r\nHost: {host}\r\nContent-Type: application/x-www-form-urlencoded\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
-            form.len()
-        ),
-        form,
-    );
+    let form_type = "Content-Type: application/x-www-form-urlencoded\r\n";
+    let answer = post_raw(&server, "/login", form_type, b"token=a%2Bb%2Fc%3Dd");
     assert!(
         answer.starts_with("HTTP/1.1 303") && answer.contains("monorange_session="),
         "{answer}"
@@ -246,26 +251,17 @@ fn a_foreign_host_and_a_cross_origin_post_are_refused_and_answers_carry_browser_
     assert!(rebinding.starts_with("HTTP/1.1 421"), "{rebinding}");
     let host = server.addr().to_string();
     let body = b"not an image, sent as a simple cross-site form";
-    let cross = exchange(
+    let cross = post_raw(
         &server,
-        &format!(
-            "POST /v1/measure HTTP/1.1\r\nHost: {host}\r\nOrigin: http://attacker.example\r\nContent-Type: text/plain\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
-            body.len()
-        ),
+        "/v1/measure",
+        "Origin: http://attacker.example\r\nContent-Type: text/plain\r\n",
         body,
     );
     assert!(
         cross.starts_with("HTTP/1.1 403") && cross.contains("cross_origin"),
         "{cross}"
     );
-    let same = exchange(
-        &server,
-        &format!(
-            "POST /v1/measure HTTP/1.1\r\nHost: {host}\r\nOrigin: http://{host}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
-            body.len()
-        ),
-        body,
-    );
+    let same = post_raw(&server, "/v1/measure", &format!("Origin: http://{host}\r\n"), body);
     assert!(
         same.starts_with("HTTP/1.1 400") && same.contains("not_an_image"),
         "{same}"
