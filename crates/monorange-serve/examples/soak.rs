@@ -63,7 +63,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let started = Instant::now();
     let deadline = started + Duration::from_secs(seconds);
     let reopened = AtomicU64::new(0);
-    let (posts, stream_bytes): (Vec<(u16, f64)>, Vec<u64>) = std::thread::scope(|s| {
+    type Soaked = (Vec<(u16, f64)>, Vec<u64>, Vec<(f64, usize)>);
+    let (posts, stream_bytes, samples): Soaked = std::thread::scope(|s| {
+        // Memory once a minute: growth that levels off is warm-up, growth that does
+        // not is a leak; two readings cannot tell them apart.
+        let samples = s.spawn(|| {
+            let mut out = Vec::new();
+            while Instant::now() < deadline {
+                std::thread::sleep(Duration::from_secs(60).min(deadline.saturating_duration_since(Instant::now())));
+                out.push((rss_mb(pid), open_fds(pid)));
+            }
+            out
+        });
         let events: Vec<_> = (0..8)
             .map(|_| s.spawn(|| stream(&format!("{url}/v1/events"), deadline)))
             .collect();
@@ -104,7 +115,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .chain(videos)
             .map(|h| h.join().unwrap_or(0))
             .collect();
-        (posts, bytes)
+        (posts, bytes, samples.join().unwrap_or_default())
     });
     // The clients have hung up; give the server a moment to see it.
     std::thread::sleep(Duration::from_secs(3));
@@ -130,6 +141,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         stream_bytes[8..].iter().sum::<u64>() as f64 / 1e6,
         reopened.load(Ordering::Relaxed)
     );
-    println!("server: resident {rss0:.0} MiB -> {rss1:.0} MiB, open fds {fds0} -> {fds1}");
+    let series: Vec<String> = samples.iter().map(|(mb, fds)| format!("{mb:.0}/{fds}")).collect();
+    println!("server, each minute (resident MiB / open fds): {}", series.join(" "));
+    println!("server: resident {rss0:.0} MiB -> {rss1:.0} MiB, open fds {fds0} -> {fds1} (clients gone)");
     Ok(())
 }

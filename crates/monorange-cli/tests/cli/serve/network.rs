@@ -189,6 +189,16 @@ fn sigint_with_open_streams_ends_them_with_a_last_status_and_exits_0() {
     assert!(first_frame.is_some());
     let mut jpeg = [0u8; 1024];
     video.body_mut().as_reader().read_exact(&mut jpeg).unwrap();
+    // Between two plays of the loop there is a moment with no decoder: wait one out.
+    let t0 = Instant::now();
+    let decoders = loop {
+        let found = children_named(server.child.id(), "ffmpeg");
+        if !found.is_empty() || t0.elapsed() > Duration::from_secs(20) {
+            break found;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(!decoders.is_empty(), "the live source decodes through ffmpeg");
     server.signal("INT");
     let rest: Vec<String> = lines.map_while(Result::ok).collect(); // ends when the stream does
     let last_status = rest
@@ -204,6 +214,33 @@ fn sigint_with_open_streams_ends_them_with_a_last_status_and_exits_0() {
         .wait_exit(Duration::from_secs(30))
         .expect("it exits with streams open");
     assert_eq!(status.code(), Some(0));
+    let left: Vec<_> = decoders
+        .iter()
+        .filter(|pid| std::path::Path::new(&format!("/proc/{pid}")).exists())
+        .collect();
+    assert!(left.is_empty(), "ffmpeg {left:?} outlived the server");
+}
+
+/// The processes whose parent is `parent` and whose name is `name`.
+fn children_named(parent: u32, name: &str) -> Vec<u32> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+            continue;
+        };
+        // "PID (NAME) STATE PPID ..."
+        let Some((head, rest)) = stat.rsplit_once(')') else {
+            continue;
+        };
+        let ppid = rest.split_whitespace().nth(1).and_then(|p| p.parse::<u32>().ok());
+        if ppid == Some(parent) && head.ends_with(&format!("({name}")) {
+            out.push(pid);
+        }
+    }
+    out
 }
 
 #[test]
