@@ -83,13 +83,11 @@ pub async fn serve(
     let s = config.settings.serve.clone();
     let token = config.token.clone().filter(|t| !t.is_empty());
     check_security(&s.bind, token.as_deref())?;
+    // A source that is not there is refused before the models load.
+    let source = s.source.as_deref().map(Input::from_path).transpose()?;
     let pool = pool::MeasurePool::start(&config.settings, s.workers, s.queue, s.max_pixels)?;
-    let live = match &s.source {
-        Some(path) => Some(Arc::new(live::Live::start(
-            &config.settings,
-            Input::from_path(path)?,
-            s.loop_source,
-        )?)),
+    let live = match source {
+        Some(input) => Some(Arc::new(live::Live::start(&config.settings, input, s.loop_source)?)),
         None => None,
     };
     let (down, down_rx) = watch::channel(false);

@@ -439,3 +439,15 @@ fn many_simultaneous_large_uploads_stay_in_bounded_memory() {
     // Admitted at most queue + worker bodies (3 x 20 MB) at a time, one copy each.
     assert!(grown < 200.0, "peak memory grew {grown:.0} MiB for 64 x 20 MB uploads");
 }
+
+#[test]
+fn a_source_that_is_not_there_is_refused_before_the_models_load() {
+    let missing = "/nonexistent/drive.mp4";
+    // With no model to load either, the first error says which came first.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_monorange"))
+        .args(["serve", "--bind", "127.0.0.1:0", "--source", missing])
+        .env("MONORANGE_MODEL", "/nonexistent/model.onnx")
+        .output()
+        .unwrap();
+    crate::common::assert_clear_failure(&o, missing);
+}
