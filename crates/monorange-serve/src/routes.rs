@@ -189,14 +189,13 @@ fn request_camera(state: &AppState, q: &MeasureQuery) -> Result<Option<CameraMod
         })?;
         return Ok(Some(camera));
     }
-    match q.hfov_deg {
-        Some(h) if h.is_finite() && h > 0.0 && h < 180.0 => Ok(Some(CameraModel::FieldOfView { hfov_deg: h })),
-        Some(h) => Err(ApiError::bad_request(
-            "bad_parameter",
-            format!("hfov_deg {h} is outside 0..180"),
-        )),
-        None => Ok(None),
-    }
+    q.hfov_deg
+        .map(|h| {
+            let hfov_deg = monorange::camera::check_hfov_deg(h)
+                .map_err(|e| ApiError::bad_request("bad_parameter", format!("hfov_deg: {e}")))?;
+            Ok(CameraModel::FieldOfView { hfov_deg })
+        })
+        .transpose()
 }
 
 fn too_large(max: usize) -> ApiError {

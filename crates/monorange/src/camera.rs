@@ -43,15 +43,27 @@ pub struct Camera {
     pub pitch_deg: Option<f64>,
 }
 
+/// The horizontal fields of view a pinhole model takes, degrees: the one rule for a
+/// camera file, `--hfov`, a settings file and a server request alike.
+pub const HFOV_RANGE_DEG: std::ops::Range<f64> = 1.0..179.0;
+
+/// A field of view inside [`HFOV_RANGE_DEG`], or why not.
+pub fn check_hfov_deg(hfov_deg: f64) -> Result<f64> {
+    if HFOV_RANGE_DEG.contains(&hfov_deg) {
+        Ok(hfov_deg)
+    } else {
+        Err(Error::InvalidCamera(format!(
+            "horizontal field of view {hfov_deg} degrees is outside {}..{}",
+            HFOV_RANGE_DEG.start, HFOV_RANGE_DEG.end
+        )))
+    }
+}
+
 impl Camera {
     /// A camera whose principal point is the image centre and whose focal length
     /// follows from the horizontal field of view (square pixels).
     pub fn from_hfov(width: u32, height: u32, hfov_deg: f64) -> Result<Camera> {
-        if !(1.0..179.0).contains(&hfov_deg) {
-            return Err(Error::InvalidCamera(format!(
-                "horizontal field of view {hfov_deg} degrees is outside 1..179"
-            )));
-        }
+        check_hfov_deg(hfov_deg)?;
         if width == 0 || height == 0 {
             return Err(Error::InvalidCamera(format!("image size {width}x{height} is empty")));
         }
@@ -243,6 +255,24 @@ impl Default for CameraModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn one_field_of_view_rule_for_the_camera_and_the_settings() {
+        for bad in [0.0, 0.5, 179.5, 180.0, f64::NAN, -10.0] {
+            assert!(check_hfov_deg(bad).is_err(), "{bad}");
+            let mut s = crate::Settings::default();
+            s.camera.hfov_deg = bad;
+            let e = s.validate().unwrap_err().to_string();
+            assert!(e.contains("camera.hfov_deg") && e.contains("1 and 179"), "{e}");
+        }
+        for good in [1.0, 65.5, 178.9] {
+            assert_eq!(check_hfov_deg(good).unwrap(), good);
+            let mut s = crate::Settings::default();
+            s.camera.hfov_deg = good;
+            s.validate().unwrap();
+            assert!(Camera::from_hfov(640, 480, good).is_ok());
+        }
+    }
 
     proptest::proptest! {
         #[test]

@@ -431,9 +431,13 @@ impl Settings {
         check(d.max_detections > 0, "detector.max_detections", "must be at least 1")?;
         let c = &self.camera;
         check(
-            c.hfov_deg.is_finite() && c.hfov_deg > 0.0 && c.hfov_deg < 180.0,
+            crate::camera::check_hfov_deg(c.hfov_deg).is_ok(),
             "camera.hfov_deg",
-            "must be between 0 and 180 degrees",
+            &format!(
+                "must be between {} and {} degrees",
+                crate::camera::HFOV_RANGE_DEG.start,
+                crate::camera::HFOV_RANGE_DEG.end
+            ),
         )?;
         for (class, s) in &self.distance.sizes {
             check(

@@ -167,7 +167,7 @@ fn from_traffic(args: &CalibrateArgs, video: &std::path::Path) -> anyhow::Result
     let camera_file = match &args.camera {
         Some(path) => Some(Camera::from_file(path)?),
         None => {
-            Camera::from_hfov(640, 480, hfov_deg)?;
+            monorange::camera::check_hfov_deg(hfov_deg)?;
             None
         }
     };

@@ -162,8 +162,9 @@ pub fn camera_model(s: &CameraSettings) -> Result<CameraModel> {
         Some(path) => CameraModel::Calibrated(Camera::from_file(path)?),
         None => {
             // Check the field of view now rather than on the first frame.
-            Camera::from_hfov(640, 480, s.hfov_deg)?;
-            CameraModel::FieldOfView { hfov_deg: s.hfov_deg }
+            CameraModel::FieldOfView {
+                hfov_deg: crate::camera::check_hfov_deg(s.hfov_deg)?,
+            }
         }
     })
 }
