@@ -105,7 +105,6 @@ pub async fn serve(
     let limits = routes::RouterLimits {
         auth: auth::Auth::new(token)?,
         hosts: guard::Hosts::new(&s.allow_hosts),
-        max_body_bytes,
         body_timeout: seconds(s.body_timeout_s),
     };
     let app = routes::router(state, limits);

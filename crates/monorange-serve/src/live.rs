@@ -205,26 +205,26 @@ impl Supervisor {
     }
 }
 
-/// The source as a client may see it: its file name, not where it is on the server.
-fn source_name(input: &Input) -> String {
-    let path = match input {
+/// Where the source is on the server: its file, device, or folder of images.
+fn source_path(input: &Input) -> Option<&std::path::Path> {
+    match input {
         Input::Images(paths) => paths.first().and_then(|p| p.parent()),
         Input::Video(p) | Input::Camera(p) => Some(p.as_path()),
-    };
-    path.and_then(|p| p.file_name())
+    }
+}
+
+/// The source as a client may see it: its file name, not where it is on the server.
+fn source_name(input: &Input) -> String {
+    source_path(input)
+        .and_then(|p| p.file_name())
         .map_or_else(|| "the source".into(), |n| n.to_string_lossy().into_owned())
 }
 
 fn hide_path(error: &str, input: &Input, name: &str) -> String {
-    let mut out = error.to_string();
-    let paths: Vec<&std::path::Path> = match input {
-        Input::Images(paths) => paths.iter().filter_map(|p| p.parent()).take(1).collect(),
-        Input::Video(p) | Input::Camera(p) => vec![p.as_path()],
-    };
-    for p in paths {
-        out = out.replace(&*p.to_string_lossy(), name);
+    match source_path(input) {
+        Some(p) => error.replace(&*p.to_string_lossy(), name),
+        None => error.to_string(),
     }
-    out
 }
 
 /// The MJPEG part of one frame.

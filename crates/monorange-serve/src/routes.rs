@@ -48,7 +48,6 @@ pub struct AppState {
 pub struct RouterLimits {
     pub auth: Auth,
     pub hosts: Hosts,
-    pub max_body_bytes: usize,
     pub body_timeout: Duration,
 }
 
@@ -91,7 +90,7 @@ pub fn router(state: AppState, limits: RouterLimits) -> Router {
             limits.hosts,
             crate::guard::check_host_and_origin,
         ))
-        .layer(DefaultBodyLimit::max(limits.max_body_bytes))
+        .layer(DefaultBodyLimit::max(state.max_body_bytes))
         .layer(nosniff)
         .layer(referrer)
         .layer(csp)
