@@ -7,7 +7,9 @@ use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use clap::Args;
-use monorange::{Error, Settings};
+use monorange::eval::folds::{Fold, FoldGroup};
+use monorange::pipeline::Plan;
+use monorange::{Error, Input, Settings};
 
 /// Which keys the flags set, so that a setting's error names the flag.
 #[derive(Default)]
@@ -19,6 +21,13 @@ impl Flags {
     /// Records that `--flag value` set `key`.
     pub fn note(&mut self, key: &'static str, flag: &str, value: &dyn Display) {
         self.given.push((key, format!("--{flag} {value}")));
+    }
+
+    /// Records a flag's value, when given, for a key the library checks itself.
+    pub fn set_none<T: Display>(&mut self, key: &'static str, flag: &str, value: &Option<T>) {
+        if let Some(v) = value {
+            self.note(key, flag, v);
+        }
     }
 
     /// Sets `slot` from a flag's value, when given.
@@ -62,6 +71,12 @@ impl Flags {
     pub fn explain(&self, e: Error) -> anyhow::Error {
         if let Error::Setting { key, reason } = &e {
             if let Some((_, flag)) = self.given.iter().rev().find(|(k, _)| k == key) {
+                // A reason that starts with the value already says it.
+                let value = flag.split_once(' ').map_or("", |(_, v)| v);
+                if !value.is_empty() && reason.starts_with(&format!("{value}:")) {
+                    let name = flag.split_once(' ').map_or(flag.as_str(), |(n, _)| n);
+                    return anyhow::anyhow!("{name} {reason}");
+                }
                 return anyhow::anyhow!("{flag}: {reason}");
             }
         }
@@ -246,7 +261,7 @@ impl VlmArgs {
     }
 }
 
-/// `--config` and `--print-config`.
+/// `--config`, `--print-config` and `--resolved`.
 #[derive(Args, Debug, Clone, Default)]
 pub struct ConfigArgs {
     /// Read settings from a TOML file; flags override it.
@@ -255,14 +270,185 @@ pub struct ConfigArgs {
     /// Print every setting (file and flags merged, defaults for the rest) as TOML and exit.
     #[arg(long)]
     pub print_config: bool,
+    /// With --print-config: also what a run over the inputs given would decide for
+    /// each `auto` (runtime, inferences in flight, the detector's threshold and input
+    /// size), as comment lines under the settings.
+    #[arg(long, requires = "print_config")]
+    pub resolved: bool,
 }
 
 impl ConfigArgs {
-    /// Prints the settings when asked; true when it did.
-    pub fn printed(&self, settings: &Settings) -> bool {
+    /// Prints the settings (and with `--resolved` the plan for `inputs`) when asked;
+    /// true when it did.
+    pub fn printed(&self, settings: &Settings, inputs: &[Input]) -> bool {
         if self.print_config {
             print!("{}", settings.to_toml());
         }
+        if self.resolved {
+            let plan = Plan::resolve(settings, inputs).with_first_frame(settings, inputs);
+            println!("\n# Resolved for the inputs given:");
+            for line in plan.to_toml().lines() {
+                println!("# {line}");
+            }
+        }
         self.print_config
     }
+}
+
+/// The inputs that can be classified, for `--print-config --resolved`.
+pub fn known_inputs(paths: &[PathBuf]) -> Vec<Input> {
+    paths
+        .iter()
+        .filter_map(|p| Input::scan(p).ok())
+        .map(|(i, _)| i)
+        .collect()
+}
+
+/// What every command that runs the pipeline takes: the detector, the distances,
+/// tracking and descriptions.
+#[derive(Args, Debug, Clone, Default)]
+pub struct PipelineArgs {
+    #[command(flatten)]
+    pub detector: DetectorArgs,
+    #[command(flatten)]
+    pub measure: MeasureArgs,
+    /// NMS IoU threshold.
+    #[arg(long, value_name = "F")]
+    pub iou: Option<f64>,
+    /// Real size of a class, CLASS=HEIGHTxWIDTH in metres (repeatable), e.g. car=1.50x1.80.
+    #[arg(long = "size", value_name = "SPEC")]
+    pub sizes: Vec<String>,
+    /// Inference threads (0 = one per core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    #[command(flatten)]
+    pub tracking: TrackingArgs,
+    /// Attach a scene description to the JSON of a frame every this many seconds of
+    /// video: the template narrator's at once, and with --vlm the model's when it
+    /// answers (computed off the frame loop, so a slow model never slows detection).
+    #[arg(long, value_name = "SECONDS")]
+    pub describe_every: Option<f64>,
+    #[command(flatten)]
+    pub vlm: VlmArgs,
+}
+
+/// Tracking, time to collision and warnings.
+#[derive(Args, Debug, Clone, Default)]
+pub struct TrackingArgs {
+    /// Track objects across frames: stable ids, filtered distance, closing speed, time
+    /// to collision and warnings (videos and cameras).
+    #[arg(long)]
+    pub track: bool,
+    /// Drop a track after this many seconds without a detection.
+    #[arg(long, value_name = "S")]
+    pub max_age_s: Option<f64>,
+    /// Width of our lane, metres: objects within it are in our path.
+    #[arg(long, value_name = "M")]
+    pub lane_width_m: Option<f64>,
+    /// Forward collision warning below this time to collision, seconds.
+    #[arg(long, value_name = "S")]
+    pub fcw_ttc_s: Option<f64>,
+    /// Following-distance warning below this time headway, seconds (the two-second rule).
+    #[arg(long, value_name = "S")]
+    pub min_headway_s: Option<f64>,
+    /// Our own speed in km/h, for the following-distance check.
+    #[arg(long, value_name = "KMH")]
+    pub ego_speed_kmh: Option<f64>,
+    /// Our own speed per frame: a CSV with ts_ms and speed_mps (or speed_kmh) columns.
+    #[arg(long, value_name = "CSV", conflicts_with = "ego_speed_kmh")]
+    pub ego_speed_csv: Option<PathBuf>,
+}
+
+impl TrackingArgs {
+    /// Sets the tracking settings the flags give.
+    pub fn apply(&self, s: &mut Settings, f: &mut Flags) {
+        let t = &mut s.tracking;
+        t.enabled |= self.track;
+        f.set(&mut t.max_age_s, "tracking.max_age_s", "max-age-s", &self.max_age_s);
+        f.set(
+            &mut t.lane_width_m,
+            "tracking.lane_width_m",
+            "lane-width-m",
+            &self.lane_width_m,
+        );
+        f.set(&mut t.fcw_ttc_s, "tracking.fcw_ttc_s", "fcw-ttc-s", &self.fcw_ttc_s);
+        f.set(
+            &mut t.min_headway_s,
+            "tracking.min_headway_s",
+            "min-headway-s",
+            &self.min_headway_s,
+        );
+        if self.ego_speed_kmh.is_some() {
+            t.ego_speed_csv = None;
+        }
+        f.set_some(
+            &mut t.ego_speed_kmh,
+            "tracking.ego_speed_kmh",
+            "ego-speed-kmh",
+            &self.ego_speed_kmh,
+        );
+        if let Some(csv) = &self.ego_speed_csv {
+            t.ego_speed_kmh = None;
+            t.ego_speed_csv = Some(csv.clone());
+        }
+    }
+}
+
+impl PipelineArgs {
+    /// Sets the settings the flags give.
+    pub fn apply(&self, s: &mut Settings, f: &mut Flags) -> anyhow::Result<()> {
+        self.detector.apply(s, f)?;
+        self.measure.apply(s, f)?;
+        f.set(&mut s.detector.iou, "detector.iou", "iou", &self.iou);
+        f.set(&mut s.detector.threads, "detector.threads", "threads", &self.threads);
+        for spec in &self.sizes {
+            let o = monorange::distance::parse_size_override(spec).map_err(|e| anyhow::anyhow!("--size {e}"))?;
+            s.distance.set_size(&o);
+        }
+        self.tracking.apply(s, f);
+        f.set_some(
+            &mut s.describe.every_s,
+            "describe.every_s",
+            "describe-every",
+            &self.describe_every,
+        );
+        self.vlm.apply(s, f)
+    }
+}
+
+/// `--fold K/N` and `--group-by`, shared by `fit` and `eval`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct FoldArgs {
+    /// Fold K of N, e.g. 0/5: `fit` leaves it out, `eval` scores only it.
+    #[arg(long, value_name = "K/N")]
+    pub fold: Option<String>,
+    /// What a fold keeps together: frame-block (blocks of 100 frame ids; leaky on
+    /// KITTI, whose ids are shuffled drive frames) or calibration (whole recording
+    /// days: leave-one-day-out, the honest figure for an unseen camera).
+    #[arg(long, value_name = "GROUP")]
+    pub group_by: Option<String>,
+}
+
+impl FoldArgs {
+    /// The fold the flags name, if any.
+    pub fn fold(&self) -> anyhow::Result<Option<Fold>> {
+        let group: FoldGroup = match &self.group_by {
+            Some(g) => g.parse().map_err(|e: String| anyhow::anyhow!("--group-by {e}"))?,
+            None => FoldGroup::default(),
+        };
+        self.fold
+            .as_deref()
+            .map(|f| Fold::parse(f, group).map_err(|e| anyhow::anyhow!("--fold {e}")))
+            .transpose()
+    }
+}
+
+/// A dataset's error, with the flag that answers a CSV without intrinsics columns.
+pub fn dataset_error(e: Error, camera_given: bool) -> anyhow::Error {
+    let no_intrinsics = matches!(&e, Error::Dataset { line: 1, column, .. } if column == "fx");
+    let e = anyhow::Error::from(e);
+    if no_intrinsics && !camera_given {
+        return e.context("cannot use this dataset (--camera FILE gives intrinsics to rows without them)");
+    }
+    e
 }

@@ -42,8 +42,8 @@ fn main() -> std::process::ExitCode {
         Command::Run(args) => commands::run::run(*args),
         Command::Eval(args) => commands::eval::eval(args),
         Command::Describe(args) => commands::describe::describe(args),
-        Command::Fit(args) => commands::fit::fit(args),
-        Command::Calibrate(args) => commands::calibrate::calibrate(args),
+        Command::Fit(args) => commands::fit::fit_command(args),
+        Command::Calibrate(args) => commands::calibrate::calibrate_command(args),
         Command::Bench(args) => commands::bench::bench(args),
         Command::Serve(args) => commands::serve::serve_command(*args),
     };

@@ -16,7 +16,7 @@ use std::time::Duration;
 
 use axum::http::StatusCode;
 use bytes::Bytes;
-use monorange::camera::CameraModel;
+use monorange::camera::CameraChoice;
 use monorange::frame::{Frame, SourceKind};
 use monorange::sink::FrameRecord;
 use monorange::source::decode_image_within;
@@ -29,13 +29,13 @@ use crate::api_error::ApiError;
 pub struct Job {
     pub image: Bytes,
     /// Another camera than the server's, for this request only.
-    pub camera: Option<CameraModel>,
+    pub camera: Option<CameraChoice>,
     pub reply: oneshot::Sender<Result<String, ApiError>>,
 }
 
 /// What a worker does with a job: the frame record as JSON text.
 pub trait Measure {
-    fn measure(&mut self, image: &[u8], camera: Option<CameraModel>) -> Result<String, ApiError>;
+    fn measure(&mut self, image: &[u8], camera: Option<CameraChoice>) -> Result<String, ApiError>;
 }
 
 /// How the workers are, for `/healthz`.
@@ -192,7 +192,7 @@ struct PipelineMeasure {
 
 impl Measure for PipelineMeasure {
     /// The frame record as JSON text, in the field order of `run --json`.
-    fn measure(&mut self, bytes: &[u8], camera: Option<CameraModel>) -> Result<String, ApiError> {
+    fn measure(&mut self, bytes: &[u8], camera: Option<CameraChoice>) -> Result<String, ApiError> {
         let image = decode_image_within(bytes, self.max_pixels)
             .map_err(|reason| ApiError::bad_request("not_an_image", format!("the body is not an image: {reason}")))?;
         let frame = Frame {
@@ -226,7 +226,7 @@ mod tests {
     }
 
     impl Measure for Fake {
-        fn measure(&mut self, image: &[u8], _: Option<CameraModel>) -> Result<String, ApiError> {
+        fn measure(&mut self, image: &[u8], _: Option<CameraChoice>) -> Result<String, ApiError> {
             match image {
                 b"panic" => panic!("a worker's bug"),
                 b"slow" => {

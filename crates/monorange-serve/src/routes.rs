@@ -15,7 +15,7 @@ use axum::response::{Html, IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::{Json, Router};
 use futures_util::Stream;
-use monorange::camera::CameraModel;
+use monorange::camera::CameraChoice;
 use monorange::settings::CameraSettings;
 use serde::Deserialize;
 use tokio::sync::{oneshot, watch, OwnedSemaphorePermit, Semaphore};
@@ -152,7 +152,7 @@ pub struct MeasureQuery {
 }
 
 /// The camera a request names: never a path, only a name in the camera folder.
-fn request_camera(state: &AppState, q: &MeasureQuery) -> Result<Option<CameraModel>, ApiError> {
+fn request_camera(state: &AppState, q: &MeasureQuery) -> Result<Option<CameraChoice>, ApiError> {
     if let Some(name) = &q.camera {
         let valid = !name.is_empty()
             && name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
@@ -181,7 +181,7 @@ fn request_camera(state: &AppState, q: &MeasureQuery) -> Result<Option<CameraMod
             file: Some(path.clone()),
             ..CameraSettings::default()
         };
-        let camera = monorange::pipeline::camera_model(&settings).map_err(|e| {
+        let camera = monorange::pipeline::camera_choice(&settings).map_err(|e| {
             // The client named the camera; where the server keeps it is not theirs.
             let reason = e.to_string().replace(&*path.to_string_lossy(), &format!("{name}.toml"));
             ApiError::bad_request("bad_camera", reason)
@@ -192,7 +192,7 @@ fn request_camera(state: &AppState, q: &MeasureQuery) -> Result<Option<CameraMod
         .map(|h| {
             let hfov_deg = monorange::camera::check_hfov_deg(h)
                 .map_err(|e| ApiError::bad_request("bad_parameter", format!("hfov_deg: {e}")))?;
-            Ok(CameraModel::FieldOfView { hfov_deg })
+            Ok(CameraChoice::FieldOfView { hfov_deg })
         })
         .transpose()
 }

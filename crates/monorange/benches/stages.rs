@@ -116,9 +116,9 @@ fn stages(c: &mut Criterion) {
 /// One online refit of camera height and pitch from a full buffer of car boxes
 /// (`run --self-calibrate`), on the frame loop's thread.
 fn self_calibration(c: &mut Criterion) {
-    use monorange::fit::mount::{estimate_mount_resampled, CarBox, CAR_BOX_HEIGHT_M};
+    use monorange::mount::{estimate_mount_resampled, CarBox, CAR_BOX_HEIGHT_M};
     let camera = Camera::from_hfov(1280, 720, 60.0).unwrap();
-    let boxes: Vec<CarBox> = (0..monorange::self_calibrate::MAX_BOXES)
+    let boxes: Vec<CarBox> = (0..monorange::mount::MAX_BOXES)
         .map(|i| {
             let z = 8.0 + (i as f64 * 7.3) % 52.0;
             let bottom = camera.cy + camera.fy * 1.4 / z;

@@ -35,7 +35,6 @@ mod macros;
 
 pub mod assets;
 pub mod backend;
-pub mod bench;
 pub mod camera;
 pub mod describe;
 pub mod detect;
@@ -48,14 +47,17 @@ pub mod frame;
 mod fuzz;
 pub mod geometry;
 pub mod latency;
+pub mod mount;
 pub mod pipeline;
-pub mod self_calibrate;
+pub mod road;
 pub mod settings;
 pub mod sink;
 pub mod source;
+pub mod stats;
+pub mod tasks;
 pub mod track;
 
-pub use camera::{Camera, CameraModel};
+pub use camera::{Camera, CameraChoice};
 pub use detect::{Detection, Detector, DetectorConfig, YoloDetector};
 pub use distance::{Distance, DistanceEstimator};
 pub use error::{Error, Result};

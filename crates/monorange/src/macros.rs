@@ -18,9 +18,13 @@ macro_rules! named_enum {
         }
 
         impl $name {
+            /// Every variant, in declaration order.
+            pub const ALL: &'static [$name] = &[$($name::$variant),+];
+
             /// Every name, in declaration order.
             pub const NAMES: &'static [&'static str] = &[$($text),+];
 
+            /// The variant's name.
             pub fn as_str(self) -> &'static str {
                 match self {
                     $( $name::$variant => $text ),+

@@ -60,9 +60,8 @@ pub struct DetectorSettings {
     /// Network input size: the long side (the short one fitted to each frame,
     /// Ultralytics' `rect`), or HEIGHTxWIDTH.
     pub imgsz: InputSize,
-    /// Inferences in flight at once (OpenVINO); 0: two for a run over recorded
-    /// inputs on the threaded schedule, else one (cameras, real-time runs, frames
-    /// given one by one).
+    /// Inferences in flight at once (OpenVINO); 0 (auto): as the run's plan
+    /// resolves it (see [`crate::pipeline::Plan`]).
     pub requests: usize,
 }
 
@@ -88,14 +87,6 @@ impl Default for DetectorSettings {
 pub const ALL_CLASSES: &str = "all";
 
 impl DetectorSettings {
-    /// Inferences in flight: `requests`, one when it is 0 (auto) and nothing said
-    /// the pipeline will run recorded inputs (see
-    /// [`crate::pipeline::PipelineBuilder::for_inputs`]): a frame given to `process`
-    /// is answered soonest by one inference with every thread on it.
-    pub fn requests_in_flight(&self) -> usize {
-        self.requests.max(1)
-    }
-
     /// The detector's thresholds and class filter.
     pub fn config(&self) -> DetectorConfig {
         DetectorConfig {

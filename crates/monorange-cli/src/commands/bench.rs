@@ -5,10 +5,10 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context;
 use clap::Args;
-use monorange::assets;
-use monorange::bench::{combos, compare_precision, run_bench, BenchPlan};
+use monorange::tasks::bench::{compare_precision, run_bench, BenchPlan};
+
+use crate::args::{settings, ConfigArgs, Flags};
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
@@ -37,8 +37,8 @@ pub struct BenchArgs {
     #[arg(long)]
     pub sequential: bool,
     /// Inference threads (0: the runtime's choice, one per core).
-    #[arg(long, default_value_t = 0)]
-    pub threads: usize,
+    #[arg(long)]
+    pub threads: Option<usize>,
     /// Detector input sizes, comma-separated (see `run --imgsz`); the pipeline runs at
     /// the first and the last.
     #[arg(long, value_name = "LIST", default_value = "640x640,640")]
@@ -46,6 +46,8 @@ pub struct BenchArgs {
     /// Detector model (ONNX). Default: the installed yolov12n.onnx.
     #[arg(long)]
     pub model: Option<PathBuf>,
+    #[command(flatten)]
+    pub config: ConfigArgs,
     /// Instead of timing: run these photos (files or folders) through OpenVINO in f32
     /// and in bf16 and report how much the detections differ.
     #[arg(long = "compare-precision", value_name = "PHOTO", num_args = 1..)]
@@ -57,8 +59,19 @@ pub struct BenchArgs {
 
 pub fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
     anyhow::ensure!(args.iterations > 0, "--iterations 0: time at least one iteration");
+    let (settings, _) = settings(args.config.config.as_deref(), |s, f| {
+        if let Some(m) = &args.model {
+            f.note("detector.model", "model", &m.display());
+            s.detector.model = Some(m.clone());
+        }
+        f.set(&mut s.detector.threads, "detector.threads", "threads", &args.threads);
+        Ok(())
+    })?;
+    if args.config.printed(&settings, &[]) {
+        return Ok(ExitCode::SUCCESS);
+    }
     if !args.compare_precision.is_empty() {
-        let r = compare_precision(&args.compare_precision, args.model.as_deref())?;
+        let r = compare_precision(&args.compare_precision, &settings.detector)?;
         if args.json {
             let mut j = serde_json::to_value(&r)?;
             // The reference run is f32, the other bf16.
@@ -77,35 +90,25 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
-    let video = match &args.video {
-        Some(v) => v.clone(),
-        None => {
-            let bundled = assets::fixtures_dir().map(|d| d.join("udacity/test_video.mp4"));
-            bundled.filter(|p| p.exists()).context("give a video to benchmark on")?
-        }
-    };
+    let mut flags = Flags::default();
+    flags.note("backend", "backend", &args.backend);
+    flags.note("precision", "precision", &args.precision);
+    flags.note("imgsz", "imgsz", &args.imgsz);
+    let plan = BenchPlan::new(
+        &settings,
+        args.video.clone(),
+        &args.backend,
+        &args.precision,
+        &args.imgsz,
+    )
+    .map_err(|e| flags.explain(e))?;
     let plan = BenchPlan {
-        video,
-        model: args.model.clone(),
-        combos: combos(&args.backend, &args.precision).map_err(|e| match e {
-            monorange::Error::Setting { key, reason } => anyhow::anyhow!("--{key} {reason}"),
-            other => other.into(),
-        })?,
         warmup: args.warmup,
         iterations: args.iterations,
         frames: args.frames,
-        threads: args.threads,
         detector_only: args.detector_only,
         sequential: args.sequential,
-        sizes: args
-            .imgsz
-            .split(',')
-            .map(|s| {
-                s.trim()
-                    .parse()
-                    .map_err(|e: String| anyhow::anyhow!("--imgsz {s}: {e}"))
-            })
-            .collect::<anyhow::Result<_>>()?,
+        ..plan
     };
     let quiet = args.json;
     let report = run_bench(&plan, &mut |line| {

@@ -5,17 +5,12 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use monorange::camera::DEFAULT_HFOV_DEG;
-use monorange::fit::calibrate::{
-    calibrate_from_photos, camera_from_lens, Extent, LensSpec, ReferencePhoto, WidthHeight,
-};
-use monorange::fit::mount::{collect_traffic, estimate_mount, CAR_BOX_HEIGHT_M, MIN_CAR_SCORE};
-use monorange::pipeline::load_detector;
-use monorange::settings::DetectorSettings;
-use monorange::Input;
-use monorange::{BBox, Camera, Detector};
+use monorange::fit::calibrate::{Extent, LensSpec, ReferencePhoto, WidthHeight};
+use monorange::mount::CAR_BOX_HEIGHT_M;
+use monorange::tasks::{calibrate, CalibrationRequest};
+use monorange::{BBox, Camera, Settings};
 
-use crate::args::Flags;
+use crate::args::{settings, ConfigArgs, DetectorArgs, Flags};
 
 #[derive(Args, Debug)]
 #[command(allow_negative_numbers = true)]
@@ -39,9 +34,11 @@ pub struct CalibrateArgs {
     /// Detector class of the reference object, when it is detected.
     #[arg(long, default_value = "car")]
     pub class: String,
-    /// Detector model (ONNX) for finding the object. Default: the installed yolov12n.onnx.
-    #[arg(long)]
-    pub model: Option<PathBuf>,
+    /// The detector that finds the object or the drive's cars.
+    #[command(flatten)]
+    pub detector: DetectorArgs,
+    #[command(flatten)]
+    pub config: ConfigArgs,
     /// Lens focal length in millimetres (with --sensor-mm and --resolution).
     #[arg(long, value_name = "MM", requires_all = ["sensor_mm", "resolution"])]
     pub focal_mm: Option<f64>,
@@ -87,56 +84,105 @@ fn dims(flag: &str, text: Option<&str>) -> anyhow::Result<WidthHeight> {
     text.parse().map_err(|e: String| anyhow::anyhow!("{flag} {e}"))
 }
 
-fn resolution(args: &CalibrateArgs) -> anyhow::Result<(u32, u32)> {
-    let r = dims("--resolution", args.resolution.as_deref())?;
-    r.pixels().map_err(|e| anyhow::anyhow!("--resolution {e}"))
+impl CalibrateArgs {
+    fn apply(&self, s: &mut Settings, f: &mut Flags) -> anyhow::Result<()> {
+        self.detector.apply(s, f)?;
+        if let Some(c) = &self.camera {
+            f.note("camera.file", "camera", &c.display());
+            s.camera.file = Some(c.clone());
+        }
+        f.set(&mut s.camera.hfov_deg, "camera.hfov_deg", "hfov", &self.hfov);
+        Ok(())
+    }
+
+    /// What the flags ask for, checked before anything is read.
+    fn request(&self) -> anyhow::Result<CalibrationRequest> {
+        if let Some(drive) = &self.video {
+            let car_height_m = self.car_height_m.unwrap_or(CAR_BOX_HEIGHT_M);
+            return Ok(CalibrationRequest::Drive {
+                drive: drive.clone(),
+                car_height_m,
+            });
+        }
+        let lens = self.focal_mm.is_some() || self.focal_35mm.is_some();
+        anyhow::ensure!(
+            !lens || self.photos.is_empty(),
+            "--photo and lens specifications are two ways to calibrate: give one of them"
+        );
+        let spec = match (self.focal_mm, self.focal_35mm) {
+            (Some(focal_mm), _) => {
+                let sensor = dims("--sensor-mm", self.sensor_mm.as_deref())?;
+                LensSpec::Sensor {
+                    focal_mm,
+                    sensor_width_mm: sensor.width,
+                    sensor_height_mm: sensor.height,
+                }
+            }
+            (None, Some(focal_mm)) => LensSpec::Equivalent35mm { focal_mm },
+            (None, None) if !self.photos.is_empty() => return self.photos_request(),
+            (None, None) => bail!("say how to calibrate: --photo IMAGE --distance-m M --object-width-m M, or --focal-mm with --sensor-mm and --resolution, or --focal-35mm with --resolution, or --video DRIVE for the camera's height and pitch"),
+        };
+        let resolution = dims("--resolution", self.resolution.as_deref())?;
+        let (width, height) = resolution.pixels().map_err(|e| anyhow::anyhow!("--resolution {e}"))?;
+        Ok(CalibrationRequest::Lens { spec, width, height })
+    }
+
+    fn photos_request(&self) -> anyhow::Result<CalibrationRequest> {
+        let (size_m, extent) = match (self.object_width_m, self.object_height_m) {
+            (Some(w), None) => (w, Extent::Width),
+            (None, Some(h)) => (h, Extent::Height),
+            _ => bail!("give the reference object's real size: --object-width-m M or --object-height-m M"),
+        };
+        let n = self.photos.len();
+        anyhow::ensure!(
+            self.distances_m.len() == n,
+            "{n} photo(s) but {} --distance-m value(s): give one distance per photo",
+            self.distances_m.len()
+        );
+        anyhow::ensure!(
+            self.boxes.is_empty() || self.boxes.len() == n,
+            "{n} photo(s) but {} --box value(s): give one box per photo, or none to detect the object",
+            self.boxes.len()
+        );
+        let boxes: Vec<BBox> = self
+            .boxes
+            .iter()
+            .map(|b| b.parse().map_err(|e: String| anyhow::anyhow!("--box {e}")))
+            .collect::<anyhow::Result<_>>()?;
+        let photos = self
+            .photos
+            .iter()
+            .zip(&self.distances_m)
+            .enumerate()
+            .map(|(i, (path, &distance_m))| ReferencePhoto {
+                path: path.clone(),
+                distance_m,
+                bbox: boxes.get(i).copied(),
+            })
+            .collect();
+        Ok(CalibrationRequest::Photos {
+            photos,
+            size_m,
+            extent,
+            class: self.class.clone(),
+        })
+    }
 }
 
-pub fn calibrate(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
-    if let Some(h) = args.mount_height_m {
-        anyhow::ensure!(
-            h.is_finite() && h > 0.0,
-            "--mount-height-m {h}: the camera's height above the road must be positive metres"
-        );
+pub fn calibrate_command(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
+    let (settings, mut flags) = settings(args.config.config.as_deref(), |s, f| args.apply(s, f))?;
+    if args.config.printed(&settings, &[]) {
+        return Ok(ExitCode::SUCCESS);
     }
-    if let Some(video) = &args.video {
-        let camera = from_traffic(&args, video)?;
-        return write_camera(&camera, args.out.as_deref());
+    let request = args.request()?;
+    flags.note("detector.classes", "class", &args.class);
+    flags.set_none("calibrate.mount_height_m", "mount-height-m", &args.mount_height_m);
+    flags.set_none("calibrate.car_height_m", "car-height-m", &args.car_height_m);
+    let c = calibrate(&settings, &request, args.mount_height_m).map_err(|e| flags.explain(e))?;
+    for line in c.summary() {
+        eprintln!("monorange: {line}");
     }
-    let lens = args.focal_mm.is_some() || args.focal_35mm.is_some();
-    anyhow::ensure!(
-        !lens || args.photos.is_empty(),
-        "--photo and lens specifications are two ways to calibrate: give one of them"
-    );
-    let mut camera = if let Some(focal_mm) = args.focal_mm {
-        let sensor = dims("--sensor-mm", args.sensor_mm.as_deref())?;
-        let (w, h) = resolution(&args)?;
-        let spec = LensSpec::Sensor {
-            focal_mm,
-            sensor_width_mm: sensor.width,
-            sensor_height_mm: sensor.height,
-        };
-        camera_from_lens(spec, w, h)?
-    } else if let Some(focal_mm) = args.focal_35mm {
-        let (w, h) = resolution(&args)?;
-        camera_from_lens(LensSpec::Equivalent35mm { focal_mm }, w, h)?
-    } else if !args.photos.is_empty() {
-        from_photos(&args)?
-    } else {
-        bail!("say how to calibrate: --photo IMAGE --distance-m M --object-width-m M, or --focal-mm with --sensor-mm and --resolution, or --focal-35mm with --resolution, or --video DRIVE for the camera's height and pitch");
-    };
-    camera.mount_height_m = args.mount_height_m.or(camera.mount_height_m);
-    eprintln!(
-        "monorange: fx = {:.1} px, fy = {:.1} px, principal point ({:.1}, {:.1}), {}x{}, horizontal field of view {:.1} degrees",
-        camera.fx,
-        camera.fy,
-        camera.cx,
-        camera.cy,
-        camera.width,
-        camera.height,
-        camera.hfov_deg()
-    );
-    write_camera(&camera, args.out.as_deref())
+    write_camera(&c.camera, args.out.as_deref())
 }
 
 fn write_camera(camera: &Camera, out: Option<&std::path::Path>) -> anyhow::Result<ExitCode> {
@@ -152,119 +198,4 @@ fn write_camera(camera: &Camera, out: Option<&std::path::Path>) -> anyhow::Resul
         None => print!("{toml}"),
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// Height above the road and pitch from the cars of a drive, on the intrinsics of
-/// a camera file or a field of view.
-fn from_traffic(args: &CalibrateArgs, video: &std::path::Path) -> anyhow::Result<Camera> {
-    // Every flag is checked before the drive is read: detection takes a while.
-    let car_height_m = args.car_height_m.unwrap_or(CAR_BOX_HEIGHT_M);
-    anyhow::ensure!(
-        car_height_m.is_finite() && car_height_m > 0.5 && car_height_m < 3.0,
-        "--car-height-m {car_height_m}: a car's box height in metres, between 0.5 and 3"
-    );
-    let hfov_deg = args.hfov.unwrap_or(DEFAULT_HFOV_DEG);
-    let camera_file = match &args.camera {
-        Some(path) => Some(Camera::from_file(path)?),
-        None => {
-            monorange::camera::check_hfov_deg(hfov_deg)?;
-            None
-        }
-    };
-    let input = Input::from_path(video)?;
-    let mut source = input.open()?;
-    let detector_settings = DetectorSettings {
-        model: args.model.clone(),
-        classes: vec!["car".into()],
-        ..DetectorSettings::default()
-    };
-    let mut detector = load_detector(&detector_settings)?;
-    let traffic = collect_traffic(&mut detector, source.as_mut(), MIN_CAR_SCORE)?;
-    anyhow::ensure!(traffic.frames_read > 0, "{}: no frames", video.display());
-    let mut camera = match camera_file {
-        Some(c) => c.for_image_size(traffic.width, traffic.height),
-        None => Camera::from_hfov(traffic.width, traffic.height, hfov_deg)?,
-    };
-    let e = estimate_mount(&traffic.boxes, &camera, car_height_m)
-        .with_context(|| format!("{}: cannot calibrate the camera's height and pitch", video.display()))?;
-    eprintln!(
-        "monorange: {} car boxes in {} of {} frames: camera {:.2} m above the road (± {:.2}), pitch {:.2} degrees down (± {:.2}), horizon at row {:.0}",
-        e.boxes_used,
-        e.frames_used,
-        traffic.frames_detected,
-        e.mount_height_m,
-        e.mount_height_sd_m,
-        e.pitch_deg,
-        e.pitch_sd_deg,
-        e.horizon_row_px
-    );
-    camera.mount_height_m = Some((e.mount_height_m * 100.0).round() / 100.0);
-    camera.pitch_deg = Some((e.pitch_deg * 100.0).round() / 100.0);
-    Ok(camera)
-}
-
-fn from_photos(args: &CalibrateArgs) -> anyhow::Result<Camera> {
-    let (size_m, extent) = match (args.object_width_m, args.object_height_m) {
-        (Some(w), None) => (w, Extent::Width),
-        (None, Some(h)) => (h, Extent::Height),
-        _ => bail!("give the reference object's real size: --object-width-m M or --object-height-m M"),
-    };
-    anyhow::ensure!(
-        args.distances_m.len() == args.photos.len(),
-        "{} photo(s) but {} --distance-m value(s): give one distance per photo",
-        args.photos.len(),
-        args.distances_m.len()
-    );
-    anyhow::ensure!(
-        args.boxes.is_empty() || args.boxes.len() == args.photos.len(),
-        "{} photo(s) but {} --box value(s): give one box per photo, or none to detect the object",
-        args.photos.len(),
-        args.boxes.len()
-    );
-    let boxes: Vec<BBox> = args
-        .boxes
-        .iter()
-        .map(|b| b.parse().map_err(|e: String| anyhow::anyhow!("--box {e}")))
-        .collect::<anyhow::Result<_>>()?;
-    let photos: Vec<ReferencePhoto> = args
-        .photos
-        .iter()
-        .zip(&args.distances_m)
-        .enumerate()
-        .map(|(i, (path, &distance_m))| ReferencePhoto {
-            path: path.clone(),
-            distance_m,
-            bbox: boxes.get(i).copied(),
-        })
-        .collect();
-    let detector_settings = DetectorSettings {
-        model: args.model.clone(),
-        classes: vec![args.class.clone()],
-        ..DetectorSettings::default()
-    };
-    let mut load = || load_detector(&detector_settings).map(|d| Box::new(d) as Box<dyn Detector>);
-    let mut flags = Flags::default();
-    flags.note("detector.classes", "class", &args.class);
-    let c = calibrate_from_photos(&photos, size_m, extent, &args.class, &mut load).map_err(|e| flags.explain(e))?;
-    for m in &c.photos {
-        let b = m.bbox;
-        eprintln!(
-            "monorange: {}: box [{:.0}, {:.0}, {:.0}, {:.0}], {:.1} px at {} m -> focal {:.1} px",
-            m.path.display(),
-            b.x1,
-            b.y1,
-            b.x2,
-            b.y2,
-            m.object.size_px,
-            m.object.distance_m,
-            m.object.focal_px()
-        );
-    }
-    if c.estimate.max_deviation > 0.1 {
-        eprintln!(
-            "monorange: warning: the photos disagree by up to {:.0}% from the median; check the distances and boxes",
-            100.0 * c.estimate.max_deviation
-        );
-    }
-    Ok(c.camera)
 }

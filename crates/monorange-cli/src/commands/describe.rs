@@ -15,7 +15,7 @@ use monorange::source::ImageFiles;
 use monorange::{FrameSource, Pipeline, Settings};
 use serde_json::json;
 
-use crate::args::{settings, ConfigArgs, DetectorArgs, Flags, MeasureArgs, VlmArgs};
+use crate::args::{known_inputs, settings, ConfigArgs, DetectorArgs, Flags, MeasureArgs, VlmArgs};
 
 #[derive(Args, Debug)]
 #[command(allow_negative_numbers = true)]
@@ -67,7 +67,7 @@ fn print_unverified(a: &Answer) {
 
 pub fn describe(args: DescribeArgs) -> anyhow::Result<ExitCode> {
     let (settings, flags) = settings(args.config.config.as_deref(), |s, f| args.apply(s, f))?;
-    if args.config.printed(&settings) {
+    if args.config.printed(&settings, &known_inputs(args.image.as_slice())) {
         return Ok(ExitCode::SUCCESS);
     }
     VlmArgs::warn_missing_key(&settings);
@@ -78,9 +78,10 @@ pub fn describe(args: DescribeArgs) -> anyhow::Result<ExitCode> {
         .next_frame()?
         .with_context(|| format!("{}: no image", image.display()))?;
     // The photo is described here, not in the pipeline's frame loop.
-    let mut measuring = settings.clone();
-    measuring.describe = Default::default();
-    let mut pipeline = Pipeline::from_settings(&measuring).map_err(|e| flags.explain(e))?;
+    let mut pipeline = Pipeline::builder(&settings)
+        .without_descriptions()
+        .build()
+        .map_err(|e| flags.explain(e))?;
     let (_, scene) = pipeline.scene(&frame)?;
     let narration = narrate(&scene);
 

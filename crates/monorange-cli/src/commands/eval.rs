@@ -6,19 +6,12 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use clap::Args;
-use monorange::distance::{DistanceEstimator, EstimatorSpec};
-use monorange::eval::dataset::Sample;
-use monorange::eval::folds::{assign, select};
-use monorange::eval::labelled_images::read_dir;
+use monorange::distance::EstimatorSpec;
 use monorange::eval::metrics::Report;
-use monorange::eval::photos::evaluate_photos;
 use monorange::eval::report::{estimator_tables, recall_table};
-use monorange::eval::score::score;
-use monorange::fit::mount::{self_calibrated, LABEL_CAR_HEIGHT_M};
-use monorange::pipeline::load_detector;
+use monorange::tasks::{evaluate, EvalRequest};
 
-use super::{load_dataset, FoldArgs};
-use crate::args::{settings, DetectorArgs};
+use crate::args::{dataset_error, settings, ConfigArgs, DetectorArgs, FoldArgs};
 
 #[derive(Args, Debug)]
 pub struct EvalArgs {
@@ -38,6 +31,8 @@ pub struct EvalArgs {
     /// The detector, for photo folders.
     #[command(flatten)]
     pub detector: DetectorArgs,
+    #[command(flatten)]
+    pub config: ConfigArgs,
     /// Minimum detection score for photo folders [default: as run].
     #[arg(long)]
     pub conf: Option<f64>,
@@ -56,78 +51,44 @@ pub struct EvalArgs {
 
 pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
     let fold = args.folds.fold()?;
-    let names = if args.estimators.is_empty() {
-        vec![EstimatorSpec::default().to_string()]
-    } else {
-        args.estimators.clone()
-    };
-    let (settings, _) = settings(None, |s, f| {
+    let (settings, flags) = settings(args.config.config.as_deref(), |s, f| {
         args.detector.apply(s, f)?;
         f.set(&mut s.detector.conf, "detector.conf", "conf", &args.conf);
         Ok(())
     })?;
-    let sizes = settings.distance.class_sizes();
-    let mut estimators: Vec<Box<dyn DistanceEstimator>> = Vec::new();
-    for name in &names {
-        let spec: EstimatorSpec = name.parse().map_err(|e: String| anyhow::anyhow!("--estimator {e}"))?;
-        estimators.push(spec.build(&sizes)?);
+    if args.config.printed(&settings, &[]) {
+        return Ok(std::process::ExitCode::SUCCESS);
     }
-
-    let (reports, recall, rows) = if args.dataset.is_dir() {
-        let photos: Vec<_> = read_dir(&args.dataset)?.into_iter().collect();
-        let photos: Vec<_> = match fold {
-            None => photos,
-            Some(f) => {
-                let folds = assign(
-                    photos.iter().map(|p| (Some(p.frame.as_str()), 0, &p.camera)),
-                    f.group,
-                    f.n,
-                );
-                photos
-                    .into_iter()
-                    .zip(folds)
-                    .filter(|(_, k)| *k == f.k)
-                    .map(|(p, _)| p)
-                    .collect()
-            }
-        };
-        anyhow::ensure!(
-            !photos.is_empty(),
-            "{}: no photos in fold {:?}",
-            args.dataset.display(),
-            args.folds.fold
-        );
-        let mut detector = load_detector(&settings.detector)?;
-        let e = evaluate_photos(&mut detector, &photos, &estimators, args.min_iou)?;
-        (e.reports, Some(e.recall), e.photos)
+    let estimators = if args.estimators.is_empty() {
+        vec![EstimatorSpec::default()]
     } else {
-        let dataset = load_dataset(&args.dataset, args.camera.as_deref())?;
-        let selected = select(&dataset.samples, fold, true);
-        anyhow::ensure!(!selected.is_empty(), "{}: no rows to score", args.dataset.display());
-        let calibrated = args.self_calibrate.then(|| {
-            let (samples, notes) = self_calibrated(&selected, LABEL_CAR_HEIGHT_M);
-            for note in notes {
-                eprintln!("monorange: {note}");
-            }
-            samples
-        });
-        let samples: Vec<&Sample> = match &calibrated {
-            Some(owned) => owned.iter().collect(),
-            None => selected,
-        };
-        let reports: Vec<Report> = estimators.iter().map(|e| score(e.as_ref(), &samples)).collect();
-        (reports, None, samples.len())
+        let parse = |n: &String| n.parse().map_err(|e: String| anyhow::anyhow!("--estimator {e}"));
+        args.estimators.iter().map(parse).collect::<anyhow::Result<_>>()?
     };
-
+    let request = EvalRequest {
+        dataset: args.dataset.clone(),
+        estimators,
+        camera: args.camera.clone(),
+        fold,
+        min_iou: args.min_iou,
+        self_calibrate: args.self_calibrate,
+    };
+    let e = evaluate(&settings, &request).map_err(|e| match e {
+        e @ monorange::Error::Setting { .. } => flags.explain(e),
+        e => dataset_error(e, args.camera.is_some()),
+    })?;
+    for note in &e.notes {
+        eprintln!("monorange: {note}");
+    }
     if args.json {
-        let by_name: BTreeMap<&String, &Report> = names.iter().zip(&reports).collect();
+        let by_name: BTreeMap<&String, &Report> = e.names.iter().zip(&e.reports).collect();
         let mut json = serde_json::json!({
             "dataset": args.dataset.display().to_string(),
             "fold": args.folds.fold,
             "group_by": fold.map(|f| f.group),
             "estimators": by_name,
         });
-        if let Some(recall) = &recall {
+        if let Some(recall) = &e.recall {
             json["detection"] =
                 serde_json::json!({ "min_iou": args.min_iou, "conf": settings.detector.conf, "by_class": recall });
         }
@@ -137,17 +98,17 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
     let fold_note = fold
         .map(|f| format!(" (fold {}/{} by {})", f.k, f.n, f.group))
         .unwrap_or_default();
-    match &recall {
-        None => println!("{}: {rows} rows scored{fold_note}", args.dataset.display()),
+    let name = args.dataset.display();
+    match &e.recall {
+        None => println!("{name}: {} rows scored{fold_note}", e.scored),
         Some(recall) => {
             println!(
-                "{}: {rows} photos{fold_note}; distances scored on detector boxes matched at IoU >= {}",
-                args.dataset.display(),
-                args.min_iou
+                "{name}: {} photos{fold_note}; distances scored on detector boxes matched at IoU >= {}",
+                e.scored, args.min_iou
             );
             print!("\n{}", recall_table(recall));
         }
     }
-    print!("{}", estimator_tables(&names, &reports));
+    print!("{}", estimator_tables(&e.names, &e.reports));
     Ok(std::process::ExitCode::SUCCESS)
 }

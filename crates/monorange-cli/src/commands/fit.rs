@@ -2,17 +2,12 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context};
 use clap::Args;
-use monorange::distance::model_file::{save, StoredModel};
-use monorange::distance::RegressionForm;
-use monorange::fit::learn::{train, LearnParams};
-use monorange::fit::regress::fit_form;
-use monorange::fit::report::{fit_table, rank_forms, ranking_table};
+use monorange::fit::learn::LearnParams;
+use monorange::fit::report::{fit_table, ranking_table};
+use monorange::tasks::{fit, FitForm, FitOutcome, FitRequest, LearnedOptions};
 
-use monorange::eval::folds::select;
-
-use super::{load_dataset, FoldArgs};
+use crate::args::{dataset_error, Flags, FoldArgs};
 
 #[derive(Args, Debug)]
 pub struct FitArgs {
@@ -57,90 +52,63 @@ pub struct FitArgs {
     pub learning_rate: f32,
 }
 
-pub fn fit(args: FitArgs) -> anyhow::Result<std::process::ExitCode> {
-    let dataset = load_dataset(&args.dataset, args.camera.as_deref())?;
-    let fold = args.folds.fold()?;
-    let samples = select(&dataset.samples, fold, false);
-    anyhow::ensure!(!samples.is_empty(), "{}: no rows to fit", args.dataset.display());
-    let classes: Vec<String> = args
-        .classes
-        .split(',')
-        .map(|s| s.trim().to_string())
-        .filter(|s| !s.is_empty())
-        .collect();
-    let trained_on = format!(
-        "{}{}",
-        args.dataset.file_name().and_then(|n| n.to_str()).unwrap_or("dataset"),
-        fold.map(|f| format!(" without fold {}/{} by {}", f.k, f.n, f.group))
-            .unwrap_or_default()
-    );
-
-    if args.form == "learned" {
-        let out = args
-            .out
-            .as_ref()
-            .context("--form learned needs --out FILE for the trained model")?;
-        let defaults = LearnParams::default();
-        let params = LearnParams {
-            iterations: args.iterations,
-            learning_rate: args.learning_rate,
-            max_depth: args.max_depth,
-            augment_copies: args.augment,
-            leave_out: if args.with_rig_position {
-                Vec::new()
-            } else {
-                defaults.leave_out.clone()
-            },
-            monotone_size: !args.with_rig_position,
-            ground_cue: !args.without_ground_cue,
-            ..defaults
-        };
-        let started = std::time::Instant::now();
-        let model = train(&samples, &params, "learned", &trained_on)?;
-        println!(
-            "trained on {} rows in {:.1} s ({trained_on})",
-            samples.len(),
-            started.elapsed().as_secs_f64()
-        );
-        for (class, s) in &model.log_sigma_by_class {
-            println!("  {class}: held-out spread of ln(true/estimate) = {s:.3}");
-        }
-        save(out, &StoredModel::Learned(model))?;
-        println!("wrote {}", out.display());
-        return Ok(std::process::ExitCode::SUCCESS);
-    }
-
-    if args.form == "all" {
-        let fits = rank_forms(&samples, &classes);
-        anyhow::ensure!(
-            !fits.is_empty(),
-            "no form could be fitted (too few rows of class {})",
-            args.classes
-        );
-        print!("{}", ranking_table(&fits, &classes));
-        return Ok(std::process::ExitCode::SUCCESS);
-    }
-
-    let Some(form) = RegressionForm::from_name(&args.form) else {
-        bail!(
-            "unknown --form '{}'; known: linear, interaction, height-power, width-power, inverse, learned, all",
-            args.form
-        );
+pub fn fit_command(args: FitArgs) -> anyhow::Result<std::process::ExitCode> {
+    let learned = LearnedOptions {
+        iterations: args.iterations,
+        learning_rate: args.learning_rate,
+        max_depth: args.max_depth,
+        augment_copies: args.augment,
+        with_rig_position: args.with_rig_position,
+        without_ground_cue: args.without_ground_cue,
     };
-    let (model, fit) = fit_form(form, &samples, &classes).with_context(|| {
-        format!(
-            "cannot fit {} (too few rows of class {}, or a degenerate design)",
-            form.name(),
-            args.classes
-        )
-    })?;
-    print!("{}", fit_table(form, &fit));
-    println!(
-        "Box sizes in pixels of a {:.1} px focal length; distance in metres.",
-        model.focal_px
-    );
-    if let Some(out) = &args.out {
-        save(out, &StoredModel::Regression(model))?;
+    let mut flags = Flags::default();
+    flags.note("form", "form", &args.form);
+    let form = FitForm::parse(&args.form, LearnParams::from(&learned)).map_err(|e| flags.explain(e))?;
+    if matches!(form, FitForm::Learned(_)) {
+        anyhow::ensure!(
+            args.out.is_some(),
+            "--form learned needs --out FILE for the trained model"
+        );
+    }
+    let request = FitRequest {
+        dataset: args.dataset.clone(),
+        camera: args.camera.clone(),
+        fold: args.folds.fold()?,
+        form,
+        classes: args
+            .classes
+            .split(',')
+            .map(|s| s.trim().to_string())
+            .filter(|s| !s.is_empty())
+            .collect(),
+        out: args.out.clone(),
+    };
+    let (outcome, notes) = fit(&request).map_err(|e| dataset_error(e, args.camera.is_some()))?;
+    for note in notes {
+        eprintln!("monorange: {note}");
+    }
+    match outcome {
+        FitOutcome::Learned {
+            rows,
+            seconds,
+            trained_on,
+            log_sigma_by_class,
+        } => {
+            println!("trained on {rows} rows in {seconds:.1} s ({trained_on})");
+            for (class, s) in &log_sigma_by_class {
+                println!("  {class}: held-out spread of ln(true/estimate) = {s:.3}");
+            }
+        }
+        FitOutcome::Ranked(fits) => print!("{}", ranking_table(&fits, &request.classes)),
+        FitOutcome::Regression { form, model, fit } => {
+            print!("{}", fit_table(form, &fit));
+            println!(
+                "Box sizes in pixels of a {:.1} px focal length; distance in metres.",
+                model.focal_px
+            );
+        }
+    }
+    if let Some(out) = request.out.as_ref().filter(|_| !matches!(request.form, FitForm::All)) {
         println!("wrote {}", out.display());
     }
     Ok(std::process::ExitCode::SUCCESS)

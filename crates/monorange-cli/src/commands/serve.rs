@@ -8,8 +8,7 @@ use clap::Args;
 use monorange::Settings;
 use monorange_serve::{serve, ServeConfig, TOKEN_ENV};
 
-use super::run::PipelineArgs;
-use crate::args::{settings, ConfigArgs, Flags};
+use crate::args::{settings, ConfigArgs, Flags, PipelineArgs};
 
 #[derive(Args, Debug)]
 #[command(allow_negative_numbers = true)]
@@ -154,7 +153,7 @@ async fn first_signal() -> std::io::Result<impl std::future::Future<Output = ()>
 
 pub fn serve_command(args: ServeArgs) -> anyhow::Result<ExitCode> {
     let (settings, flags) = settings(args.config.config.as_deref(), |s, f| args.apply(s, f))?;
-    if args.config.printed(&settings) {
+    if args.config.printed(&settings, &[]) {
         return Ok(ExitCode::SUCCESS);
     }
     let config = ServeConfig {

@@ -360,6 +360,45 @@ fn calibrate_from_a_drive_gives_a_plausible_height_and_pitch_and_refuses_a_clip_
 }
 
 #[test]
+fn calibrate_from_a_drive_takes_the_settings_file_and_the_detector_flags_like_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("rig.toml");
+    // The file's field of view and threshold; the flags' runtime and input size.
+    std::fs::write(&config, "[camera]\nhfov_deg = 60.0\n\n[detector]\nconf = 0.3\n").unwrap();
+    let drive = fixture("udacity/solidWhiteRight.mp4");
+    let cfg = config.display().to_string();
+    let flags = [
+        "calibrate",
+        "--video",
+        &drive,
+        "--backend",
+        "onnxruntime",
+        "--imgsz",
+        "1280",
+        "--config",
+        &cfg,
+    ];
+    let o = monorange(&flags);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("detector on onnxruntime, input 736x1280 for 960x540 frames"),
+        "{err}"
+    );
+    let camera: toml::Value = toml::from_str(&String::from_utf8_lossy(&o.stdout)).unwrap();
+    // 60 degrees across 960 px: fx = 480 / tan(30 degrees).
+    let fx = camera["fx"].as_float().unwrap();
+    assert!((fx - 480.0 / 30f64.to_radians().tan()).abs() < 0.01, "{fx}");
+    assert!(camera["mount_height_m"].as_float().is_some(), "{camera}");
+    // The file is read as `run` reads it: a key it does not know is refused by name.
+    std::fs::write(&config, "[detector]\nimgsize = 1280\n").unwrap();
+    assert_clear_failure(&monorange(&flags), "imgsize");
+    // And a flag's bad value is named by its flag, before the drive is read.
+    let o = monorange(&["calibrate", "--video", &drive, "--imgsz", "12x", "--hfov", "60"]);
+    assert_clear_failure(&o, "--imgsz");
+}
+
+#[test]
 fn self_calibration_finds_the_mount_during_a_run_and_measures_with_it_from_then_on() {
     let drive = fixture("udacity/solidWhiteRight.mp4");
     let lines = |o: &std::process::Output| -> Vec<Value> {

@@ -325,6 +325,51 @@ fn print_config_merges_file_and_flags() {
 }
 
 #[test]
+fn print_config_resolved_shows_what_auto_became_for_the_input_and_the_settings_keep_auto() {
+    let video = fixture("udacity/solidWhiteRight.mp4");
+    let o = monorange(&[
+        "run",
+        &video,
+        "--print-config",
+        "--resolved",
+        "--backend",
+        "onnxruntime",
+        "--imgsz",
+        "1280",
+        "--track",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    let (asked, resolved) = out
+        .split_once("# Resolved for the inputs given:")
+        .unwrap_or_else(|| panic!("{out}"));
+    // What was asked: auto stays auto, and it still reads back as settings.
+    assert!(asked.contains("requests = 0"), "{asked}");
+    let cfg: toml::Value = toml::from_str(asked).unwrap();
+    assert_eq!(cfg["detector"]["conf"].as_float(), Some(0.25));
+    // What a run over this video decides: two in flight, tracking's lower threshold,
+    // the input fitted to the video's frames.
+    for want in [
+        "# [resolved.detector]",
+        "# backend = \"onnxruntime\"",
+        "# requests = 2",
+        "# conf = 0.1",
+        "# input_size = \"736x1280 for 960x540 frames\"",
+    ] {
+        assert!(resolved.lines().any(|l| l == want), "{want} in\n{resolved}");
+    }
+    // With --realtime a recorded input runs like a camera: one in flight.
+    let o = monorange(&["run", &video, "--print-config", "--resolved", "--realtime"]);
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("# requests = 1"),
+        "{}",
+        stderr(&o)
+    );
+    let o = monorange(&["run", &video, "--resolved"]);
+    assert!(!o.status.success() && stderr(&o).contains("--print-config"), "{}", stderr(&o));
+}
+
+#[test]
 fn print_config_without_an_input_shows_every_default_and_reads_back() {
     let o = monorange(&["run", "--print-config"]);
     assert!(o.status.success(), "{}", stderr(&o));

@@ -104,7 +104,7 @@ impl Scene {
                         .track
                         .as_ref()
                         .map(|t| t.in_path)
-                        .or_else(|| distance_m.map(|m| camera.in_lane(&d.bbox, m, lane_width_m))),
+                        .or_else(|| distance_m.map(|m| crate::road::in_lane(camera, &d.bbox, m, lane_width_m))),
                     closing_speed_mps: o.track.as_ref().and_then(|t| t.closing_speed_mps),
                     ttc_s: o.track.as_ref().and_then(|t| t.ttc_s),
                     bbox: d.bbox.as_array(),

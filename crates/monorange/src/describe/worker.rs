@@ -74,7 +74,7 @@ impl DescribeStage {
             jobs,
             replies,
             ego_speed_mps: None,
-            lane_width_m: crate::camera::DEFAULT_LANE_WIDTH_M,
+            lane_width_m: crate::road::DEFAULT_LANE_WIDTH_M,
             failures: Vec::new(),
         }
     }

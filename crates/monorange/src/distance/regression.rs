@@ -12,46 +12,24 @@ use super::{Distance, DistanceEstimator};
 use crate::camera::Camera;
 use crate::frame::{Detection, DistanceMethod};
 
-/// The functional forms `monorange fit` knows. `h` and `w` are box height and width
-/// in the model's pixels.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum RegressionForm {
-    /// d = b0 + b1 h + b2 w  (Table I, models 1 to 3)
-    Linear,
-    /// d = b0 + b1 h + b2 w + b3 h w  (equation 2; Table I, models 4 to 6)
-    Interaction,
-    /// ln d = b0 + b1 ln h, i.e. d = e^b0 h^b1  (the paper's height approach)
-    HeightPower,
-    /// ln d = b0 + b1 ln w  (the paper's width approach)
-    WidthPower,
-    /// d = b0 + b1 / h + b2 / w  (triangle similarity on both sizes, constants fitted)
-    Inverse,
+named_enum! {
+    /// The functional forms `monorange fit` knows. `h` and `w` are box height and
+    /// width in the model's pixels.
+    pub enum RegressionForm("regression form") {
+        /// d = b0 + b1 h + b2 w  (Table I, models 1 to 3)
+        Linear = "linear",
+        /// d = b0 + b1 h + b2 w + b3 h w  (equation 2; Table I, models 4 to 6)
+        Interaction = "interaction",
+        /// ln d = b0 + b1 ln h, i.e. d = e^b0 h^b1  (the paper's height approach)
+        HeightPower = "height-power",
+        /// ln d = b0 + b1 ln w  (the paper's width approach)
+        WidthPower = "width-power",
+        /// d = b0 + b1 / h + b2 / w  (triangle similarity on both sizes, constants fitted)
+        Inverse = "inverse",
+    }
 }
 
 impl RegressionForm {
-    pub const ALL: [RegressionForm; 5] = [
-        RegressionForm::Linear,
-        RegressionForm::Interaction,
-        RegressionForm::HeightPower,
-        RegressionForm::WidthPower,
-        RegressionForm::Inverse,
-    ];
-
-    pub fn name(&self) -> &'static str {
-        match self {
-            RegressionForm::Linear => "linear",
-            RegressionForm::Interaction => "interaction",
-            RegressionForm::HeightPower => "height-power",
-            RegressionForm::WidthPower => "width-power",
-            RegressionForm::Inverse => "inverse",
-        }
-    }
-
-    pub fn from_name(name: &str) -> Option<RegressionForm> {
-        Self::ALL.into_iter().find(|f| f.name() == name)
-    }
-
     /// The equation, for tables.
     pub fn equation(&self) -> &'static str {
         match self {

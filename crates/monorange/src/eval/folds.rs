@@ -7,6 +7,7 @@
 use std::collections::BTreeSet;
 
 use super::dataset::{fold_of, Sample};
+use super::labelled_images::LabelledImage;
 use crate::camera::Camera;
 
 named_enum! {
@@ -86,17 +87,32 @@ pub fn assign<'a>(
     }
 }
 
-/// The samples in (`inside = true`) or outside the fold; all of them without one.
-pub fn select(samples: &[Sample], fold: Option<Fold>, inside: bool) -> Vec<&Sample> {
+/// What a fold needs to know of an item: its frame id (or line), and its camera.
+pub trait FoldItem {
+    /// The frame id when known, the item's line (or position) otherwise, and the camera.
+    fn fold_key(&self) -> (Option<&str>, usize, &Camera);
+}
+
+impl FoldItem for Sample {
+    fn fold_key(&self) -> (Option<&str>, usize, &Camera) {
+        (self.frame.as_deref(), self.line, &self.camera)
+    }
+}
+
+impl FoldItem for LabelledImage {
+    fn fold_key(&self) -> (Option<&str>, usize, &Camera) {
+        (Some(self.frame.as_str()), 0, &self.camera)
+    }
+}
+
+/// The items in (`inside = true`) or outside the fold; all of them without one: the
+/// one rule for labelled rows and labelled photos alike.
+pub fn select<T: FoldItem>(items: &[T], fold: Option<Fold>, inside: bool) -> Vec<&T> {
     let Some(fold) = fold else {
-        return samples.iter().collect();
+        return items.iter().collect();
     };
-    let folds = assign(
-        samples.iter().map(|s| (s.frame.as_deref(), s.line, &s.camera)),
-        fold.group,
-        fold.n,
-    );
-    samples
+    let folds = assign(items.iter().map(FoldItem::fold_key), fold.group, fold.n);
+    items
         .iter()
         .zip(folds)
         .filter(|(_, f)| (*f == fold.k) == inside)

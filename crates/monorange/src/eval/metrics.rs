@@ -1,5 +1,6 @@
 //! The standard monocular-distance metrics, and reports grouped by class and range.
 
+use crate::stats::median;
 use std::collections::BTreeMap;
 
 use serde::Serialize;
@@ -68,18 +69,6 @@ impl Metrics {
         m.mae /= n;
         m.median_rel = median(&mut pairs.iter().map(|&(t, e)| (e - t).abs() / t).collect::<Vec<_>>());
         Some(m)
-    }
-}
-
-/// The middle value (the mean of the two middle ones for an even count), sorting
-/// `values` in place; `values` must not be empty.
-pub fn median(values: &mut [f64]) -> f64 {
-    values.sort_by(f64::total_cmp);
-    let mid = values.len() / 2;
-    if values.len() % 2 == 1 {
-        values[mid]
-    } else {
-        (values[mid - 1] + values[mid]) / 2.0
     }
 }
 

@@ -46,7 +46,7 @@ pub struct PhotoEvaluation {
 /// every estimator on the matched detections.
 pub fn evaluate_photos(
     detector: &mut dyn Detector,
-    photos: &[LabelledImage],
+    photos: &[&LabelledImage],
     estimators: &[Box<dyn DistanceEstimator>],
     min_iou: f32,
 ) -> Result<PhotoEvaluation> {

@@ -70,7 +70,7 @@ pub fn focal_from_known_objects(objects: &[KnownObject]) -> Result<FocalEstimate
         }
     }
     let per_photo_px: Vec<f64> = objects.iter().map(KnownObject::focal_px).collect();
-    let focal_px = crate::eval::metrics::median(&mut per_photo_px.clone());
+    let focal_px = crate::stats::median(&mut per_photo_px.clone());
     let max_deviation = per_photo_px
         .iter()
         .map(|f| (f / focal_px - 1.0).abs())

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use forust_ml::objective::ObjectiveType;
 use forust_ml::{GradientBooster, Matrix};
 
-use super::augment::{Jitter, Rng};
+use super::augment::Jitter;
 use crate::distance::learned::{
     anchor_sizes, features, leave_out, sigma_band, touches_a_border, FeatureRow, LearnedModel, SliceSigmas,
     FEATURE_NAMES, N_FEATURES, RIG_SPECIFIC_FEATURES,
@@ -14,6 +14,7 @@ use crate::distance::trees::{CompactTree, TreeEnsemble, LEAF};
 use crate::error::{Error, Result};
 use crate::eval::dataset::{fold_of, Sample};
 use crate::eval::folds::calibration_key;
+use crate::stats::Rng;
 
 /// Booster settings. 50 trees of depth 5 at rate 0.3 score as well as the earlier 300
 /// of depth 6 at 0.08 held out by recording day (Car AbsRel 0.075 / 0.071 / 0.099
@@ -50,6 +51,17 @@ impl Default for LearnParams {
             monotone_size: true,
             ground_cue: true,
         }
+    }
+}
+
+impl LearnParams {
+    /// The trainer as before the transfer work: with the boxes' vertical positions
+    /// (which encode one rig's pitch and height) and without the monotonic size
+    /// constraint.
+    pub fn with_rig_position(mut self) -> Self {
+        self.leave_out.clear();
+        self.monotone_size = false;
+        self
     }
 }
 

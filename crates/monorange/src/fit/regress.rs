@@ -35,7 +35,7 @@ pub fn fit_form(form: RegressionForm, samples: &[&Sample], classes: &[String]) -
     }
     let fit = ols(form.regressor_names(), &columns, &y)?;
     let model = RegressionModel {
-        name: format!("fit-{}", form.name()),
+        name: format!("fit-{}", form.as_str()),
         form,
         coefficients: fit.estimates(),
         focal_px,

@@ -80,7 +80,8 @@ pub fn fit_table(form: RegressionForm, fit: &OlsFit) -> String {
 /// Every regression form that can be fitted, best adjusted R² first.
 pub fn rank_forms(samples: &[&Sample], classes: &[String]) -> Vec<(RegressionForm, OlsFit)> {
     let mut fits: Vec<(RegressionForm, OlsFit)> = RegressionForm::ALL
-        .into_iter()
+        .iter()
+        .copied()
         .filter_map(|form| fit_form(form, samples, classes).map(|(_, f)| (form, f)))
         .collect();
     fits.sort_by(|a, b| b.1.adj_r2.total_cmp(&a.1.adj_r2));
@@ -102,7 +103,7 @@ pub fn ranking_table(fits: &[(RegressionForm, OlsFit)], classes: &[String]) -> S
         let _ = writeln!(
             out,
             "{:<14} {:<32} {:>8.4} {:>8.4} {:>10.4} {:>9}",
-            form.name(),
+            form.as_str(),
             form.equation(),
             f.r2,
             f.adj_r2,

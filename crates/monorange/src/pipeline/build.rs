@@ -5,35 +5,35 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use super::plan::{DetectorPlan, Plan};
 use super::{Measure, Pipeline};
 use crate::backend::{self, LoadOptions, SizedBackend};
-use crate::camera::{Camera, CameraModel};
+use crate::camera::{Camera, CameraChoice};
 use crate::describe::prompt::DEFAULT_TEMPLATE;
 use crate::describe::worker::DescribeStage;
 use crate::describe::{VlmClient, VlmConfig};
 use crate::detect::{Detector, YoloDetector};
 use crate::distance::{EstimatorName, EstimatorSpec};
 use crate::error::{Error, Result};
-use crate::self_calibrate::SelfCalibration;
-use crate::settings::{
-    CameraSettings, DescribeSettings, DetectorSettings, OutputSettings, Schedule, Settings, TrackingSettings,
-};
-use crate::sink::{AnnotatedDir, JsonLines, Outputs, Sink, Unopened, VideoEncoder};
+use crate::mount::SelfCalibration;
+use crate::settings::{CameraSettings, DescribeSettings, DetectorSettings, OutputSettings, Settings, TrackingSettings};
+use crate::sink::{AnnotatedDir, JsonLines, Outputs, Sink, VideoEncoder};
 use crate::source::Input;
 use crate::track::{ByteTracker, EgoSpeed, TrackerConfig, TrackingStage, WarningConfig};
 
 const VIDEO_EXTENSIONS: &[&str] = &["mp4", "mkv", "mov", "avi", "webm", "m4v"];
 
 /// Loads the detector the settings name: the model (the installed default unless
-/// given) on its runtime, with its thresholds, class filter and input size, one
-/// inference in flight unless `requests` says more.
-pub fn load_detector(settings: &DetectorSettings) -> Result<YoloDetector<SizedBackend>> {
-    load_detector_cached(settings, crate::assets::cache_dir())
+/// given) with its class filter and input size, on the runtime, with the threshold
+/// and the inferences in flight, that the plan resolved.
+pub fn load_detector(settings: &DetectorSettings, plan: &DetectorPlan) -> Result<YoloDetector<SizedBackend>> {
+    load_detector_cached(settings, plan, crate::assets::cache_dir())
 }
 
 /// The same, with compiled and rewritten models kept in `cache_dir`.
-pub fn load_detector_cached(
+pub(crate) fn load_detector_cached(
     settings: &DetectorSettings,
+    plan: &DetectorPlan,
     cache_dir: Option<PathBuf>,
 ) -> Result<YoloDetector<SizedBackend>> {
     let model = match &settings.model {
@@ -41,34 +41,49 @@ pub fn load_detector_cached(
         None => crate::assets::default_model()?,
     };
     let options = LoadOptions {
-        choice: settings.backend,
+        choice: plan.backend,
         precision: settings.precision,
         threads: settings.threads,
-        requests: settings.requests_in_flight(),
+        requests: plan.requests,
         cache_dir,
     };
     let backend = backend::load(&model, &options)?;
-    YoloDetector::new(backend, settings.config(), &model.display().to_string())
+    let mut config = settings.config();
+    config.conf = plan.conf;
+    YoloDetector::new(backend, config, &model.display().to_string())
 }
 
 /// A pipeline from settings, with optional parts of the caller's own.
 pub struct PipelineBuilder {
     settings: Settings,
+    plan: Plan,
     detector: Option<Box<dyn Detector>>,
     sinks: Vec<Box<dyn Sink + Send>>,
+    describe_in_loop: bool,
 }
 
 impl PipelineBuilder {
+    /// A builder for frames given one at a time (see [`PipelineBuilder::for_inputs`]).
     pub fn new(settings: &Settings) -> Self {
         PipelineBuilder {
             settings: settings.clone(),
+            plan: Plan::resolve(settings, &[]),
             detector: None,
             sinks: Vec::new(),
+            describe_in_loop: true,
         }
     }
 
+    /// Builds no description stage: the caller describes frames itself (one photo,
+    /// with the model of the description settings), so those settings need no
+    /// interval of the frame loop.
+    pub fn without_descriptions(mut self) -> Self {
+        self.describe_in_loop = false;
+        self
+    }
+
     /// Uses this detector instead of loading the one the settings name. It should
-    /// keep boxes down to the score [`PipelineBuilder::detector_conf`] says.
+    /// keep boxes down to the score the plan's `detector.conf` says.
     pub fn with_detector(mut self, detector: Box<dyn Detector>) -> Self {
         self.detector = Some(detector);
         self
@@ -80,38 +95,23 @@ impl PipelineBuilder {
         self
     }
 
-    /// The score the detector must keep boxes down to: tracking's second pass takes
-    /// low-score boxes, and the tracking stage drops the untracked ones again.
-    pub fn detector_conf(settings: &Settings) -> f64 {
-        if settings.tracking.enabled {
-            settings
-                .detector
-                .conf
-                .min(f64::from(TrackerConfig::default().low_score))
-        } else {
-            settings.detector.conf
-        }
+    /// Plans for a run over these inputs (see [`Plan::resolve`]); the settings keep
+    /// what was asked.
+    pub fn for_inputs(mut self, inputs: &[Input]) -> Self {
+        self.plan = Plan::resolve(&self.settings, inputs);
+        self
     }
 
-    /// Tunes `auto` settings for a run over these inputs: two inferences in flight
-    /// where frames queue up for the detector (recorded inputs on the threaded
-    /// schedule: 28 % more frames per second at 384x640 on two cores), one for
-    /// cameras and real-time runs, where a second request would hold each frame's
-    /// result back until the next frame arrives.
-    pub fn for_inputs(mut self, inputs: &[Input]) -> Self {
-        let s = &mut self.settings;
-        let recorded = !inputs.iter().any(|i| matches!(i, Input::Camera(_)));
-        if s.detector.requests == 0 && recorded && s.run.schedule == Schedule::Threaded && !s.run.realtime {
-            s.detector.requests = 2;
-        }
-        self
+    /// What the builder decided.
+    pub fn plan(&self) -> &Plan {
+        &self.plan
     }
 
     pub fn build(self) -> Result<Pipeline> {
         let s = &self.settings;
         s.validate()?;
-        let camera = camera_model(&s.camera)?;
-        let mount_height_known = matches!(&camera, CameraModel::Calibrated(c) if c.mount_height_m.is_some());
+        let camera = camera_choice(&s.camera)?;
+        let mount_height_known = matches!(&camera, CameraChoice::Calibrated(c) if c.mount_height_m.is_some());
         if s.distance.estimator == EstimatorSpec::Named(EstimatorName::Ground) && !mount_height_known {
             return Err(Error::setting(
                 "distance.estimator",
@@ -124,18 +124,17 @@ impl PipelineBuilder {
             .enabled
             .then(|| tracking_stage(&s.tracking, s.detector.conf))
             .transpose()?;
-        let describing = describe_stage(&s.describe, &s.tracking)?;
+        let describing = match self.describe_in_loop {
+            true => describe_stage(&s.describe, &s.tracking)?,
+            false => None,
+        };
         let mut outputs = output_sinks(&s.output)?;
         for sink in self.sinks {
             outputs.push(sink);
         }
         let detector = match self.detector {
             Some(d) => d,
-            None => {
-                let mut detector_settings = s.detector.clone();
-                detector_settings.conf = Self::detector_conf(s);
-                Box::new(load_detector(&detector_settings)?)
-            }
+            None => Box::new(load_detector(&s.detector, &self.plan.detector)?),
         };
         let letterboxer = detector.preprocessor();
         Ok(Pipeline {
@@ -150,6 +149,7 @@ impl PipelineBuilder {
             letterboxer,
             outputs,
             settings: self.settings,
+            plan: self.plan,
             stop: Default::default(),
             process_latencies: Default::default(),
         })
@@ -157,12 +157,12 @@ impl PipelineBuilder {
 }
 
 /// The camera the settings name: a file, or a field of view.
-pub fn camera_model(s: &CameraSettings) -> Result<CameraModel> {
+pub fn camera_choice(s: &CameraSettings) -> Result<CameraChoice> {
     Ok(match &s.file {
-        Some(path) => CameraModel::Calibrated(Camera::from_file(path)?),
+        Some(path) => CameraChoice::Calibrated(Camera::from_file(path)?),
         None => {
             // Check the field of view now rather than on the first frame.
-            CameraModel::FieldOfView {
+            CameraChoice::FieldOfView {
                 hfov_deg: crate::camera::check_hfov_deg(s.hfov_deg)?,
             }
         }
@@ -233,7 +233,7 @@ fn is_video_path(path: &Path) -> bool {
 /// first frame comes, and the others go on; when none of them can be opened, the run
 /// would write nothing, so that is an error now.
 fn output_sinks(s: &OutputSettings) -> Result<Outputs> {
-    let mut opened: Vec<Result<Box<dyn Sink + Send>>> = Vec::new();
+    let mut opened: Vec<(PathBuf, Result<Box<dyn Sink + Send>>)> = Vec::new();
     if let Some(out) = &s.out {
         // Any image file name, and a GIF, which sources do not read but people name.
         let gif = out.extension().is_some_and(|e| e.eq_ignore_ascii_case("gif"));
@@ -243,24 +243,28 @@ fn output_sinks(s: &OutputSettings) -> Result<Outputs> {
                 reason: "an annotated output is a folder (one image or video per input) or a video file such as out.mp4, not an image file".into(),
             });
         }
-        opened.push(if is_video_path(out) {
-            Ok(Box::new(VideoEncoder::to_file(out)))
+        let sink = if is_video_path(out) {
+            Ok(Box::new(VideoEncoder::to_file(out)) as Box<dyn Sink + Send>)
         } else {
             AnnotatedDir::new(out).map(|d| Box::new(d) as Box<dyn Sink + Send>)
-        });
+        };
+        opened.push((out.clone(), sink));
     }
     if let Some(json) = &s.json {
-        opened.push(JsonLines::create(json).map(|j| Box::new(j) as Box<dyn Sink + Send>));
+        opened.push((
+            json.clone(),
+            JsonLines::create(json).map(|j| Box::new(j) as Box<dyn Sink + Send>),
+        ));
     }
-    if !opened.is_empty() && opened.iter().all(|o| o.is_err()) {
-        if let Some(Err(e)) = opened.into_iter().next() {
+    if !opened.is_empty() && opened.iter().all(|(_, o)| o.is_err()) {
+        if let Some((_, Err(e))) = opened.into_iter().next() {
             return Err(e);
         }
         return Ok(Outputs::default());
     }
     let mut outputs = Outputs::default();
-    for o in opened {
-        outputs.push(o.unwrap_or_else(|e| Box::new(Unopened::new(e))));
+    for (path, o) in opened {
+        outputs.push_file(path, o);
     }
     Ok(outputs)
 }

@@ -27,6 +27,7 @@
 //! ```
 
 mod build;
+mod plan;
 mod schedule;
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -35,9 +36,11 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-pub use build::{camera_model, load_detector, load_detector_cached, prompt_template, vlm_client, PipelineBuilder};
+pub(crate) use build::load_detector_cached;
+pub use build::{camera_choice, load_detector, prompt_template, vlm_client, PipelineBuilder};
+pub use plan::{DetectorPlan, Plan};
 
-use crate::camera::{Camera, CameraModel};
+use crate::camera::{Camera, CameraChoice};
 use crate::describe::worker::DescribeStage;
 use crate::describe::Scene;
 use crate::detect::{Detector, LetterboxTransform, Letterboxer};
@@ -45,9 +48,9 @@ use crate::distance::DistanceEstimator;
 use crate::error::{Error, Result};
 use crate::frame::{Detection, Frame, FrameResult, MeasuredObject};
 use crate::latency::{LatencyHistogram, LatencySummary};
-use crate::self_calibrate::SelfCalibration;
+use crate::mount::SelfCalibration;
 use crate::settings::{Schedule, Settings};
-use crate::sink::Outputs;
+use crate::sink::{OutputFate, Outputs};
 use crate::source::{FrameSource, Input};
 use crate::track::TrackingStage;
 
@@ -114,6 +117,9 @@ pub struct RunStats {
     pub dropped_frames: u64,
     /// Outputs that failed during the run.
     pub output_errors: u64,
+    /// What became of each output, in the order of the settings (the annotated
+    /// output, then the JSON), then the caller's own sinks.
+    pub outputs: Vec<OutputFate>,
     /// Requests to the vision-language model that failed.
     pub model_errors: u64,
     pub stages: StageLatencies,
@@ -168,7 +174,7 @@ pub fn measure(detections: Vec<Detection>, estimator: &dyn DistanceEstimator, ca
 pub(crate) struct Measure {
     detector: Box<dyn Detector>,
     estimator: Box<dyn DistanceEstimator>,
-    camera: CameraModel,
+    camera: CameraChoice,
     self_calibration: Option<SelfCalibration>,
     tracking: Option<TrackingStage>,
     describing: Option<DescribeStage>,
@@ -247,6 +253,7 @@ impl Measure {
 /// and the sinks, run by one frame loop.
 pub struct Pipeline {
     settings: Settings,
+    plan: Plan,
     measure: Measure,
     letterboxer: Letterboxer,
     outputs: Outputs,
@@ -279,6 +286,11 @@ impl Pipeline {
         &self.settings
     }
 
+    /// What the builder decided for this pipeline (the settings keep what was asked).
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
     /// What the user should know about how the stages run (a model that runs at its
     /// own input size only, and why).
     pub fn notes(&self) -> Vec<String> {
@@ -288,7 +300,7 @@ impl Pipeline {
     /// Uses another camera from now on (for a request that names its own); the
     /// camera it replaces comes back. Self-calibration starts afresh: the mount it
     /// found belongs to the other camera.
-    pub fn set_camera(&mut self, camera: CameraModel) -> CameraModel {
+    pub fn set_camera(&mut self, camera: CameraChoice) -> CameraChoice {
         if let Some(c) = self.measure.self_calibration.as_mut() {
             c.reset();
         }
@@ -407,10 +419,12 @@ impl Pipeline {
             }
         }
         stats.stopped = self.stop.load(Ordering::SeqCst);
-        for e in self.outputs.finish() {
+        let (failed, fates) = self.outputs.finish();
+        for e in failed {
             stats.output_errors += 1;
             on_event(Event::OutputError(&e));
         }
+        stats.outputs = fates;
         stats.wall = started.elapsed();
         outcome.map(|_| stats)
     }

@@ -352,7 +352,7 @@ impl Detector for Traffic {
         let z = 8.0 + (self.next as f64 * 7.3) % 52.0;
         self.next += 1;
         let bottom = camera.cy + camera.fy * 1.4 / z;
-        let h = camera.fy * crate::fit::mount::CAR_BOX_HEIGHT_M / z;
+        let h = camera.fy * crate::mount::CAR_BOX_HEIGHT_M / z;
         let x = camera.cx - h / 2.0;
         let mut det = car(0.9);
         det.bbox = BBox::new(x as f32, (bottom - h) as f32, (x + 1.1 * h) as f32, bottom as f32);
@@ -383,6 +383,6 @@ fn self_calibration_reaches_the_results_and_starts_afresh_for_another_camera() {
     let found = mounts[39].expect("no mount after 40 cars");
     assert!((found.height_m - 1.4).abs() < 0.05, "{found:?}");
     // A request with its own camera: what was found does not carry over to it.
-    pipeline.set_camera(CameraModel::FieldOfView { hfov_deg: 60.0 });
+    pipeline.set_camera(CameraChoice::FieldOfView { hfov_deg: 60.0 });
     assert_eq!(pipeline.process(&frame(40)).unwrap().camera_mount, None);
 }

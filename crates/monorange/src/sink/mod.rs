@@ -12,7 +12,7 @@ mod yuv;
 pub use annotate::{draw_frame, label_text};
 pub use images::AnnotatedImages;
 pub use json::{FrameRecord, JsonLines, ObjectRecord};
-pub use outputs::{Outputs, Unopened};
+pub use outputs::{OutputFate, Outputs, Unopened};
 pub use routed::AnnotatedDir;
 pub use video::{VideoEncoder, IMAGE_SEQUENCE_FPS};
 

@@ -6,10 +6,10 @@ use std::sync::Arc;
 
 use super::*;
 use crate::distance::{DistanceEstimator, PinholeEstimator, SizeCue};
-use crate::fit::augment::Rng;
 use crate::frame::Detection;
 use crate::frame::MeasuredObject;
 use crate::geometry::BBox;
+use crate::stats::Rng;
 
 const FPS: f64 = 25.0;
 const CAR_HEIGHT_M: f64 = 1.50;

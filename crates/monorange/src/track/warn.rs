@@ -20,7 +20,7 @@ pub struct WarningConfig {
 impl Default for WarningConfig {
     fn default() -> Self {
         WarningConfig {
-            lane_width_m: crate::camera::DEFAULT_LANE_WIDTH_M,
+            lane_width_m: crate::road::DEFAULT_LANE_WIDTH_M,
             fcw_ttc_s: 2.5,
             min_headway_s: 2.0,
         }
@@ -29,7 +29,7 @@ impl Default for WarningConfig {
 
 impl WarningConfig {
     pub fn in_path(&self, bbox: &BBox, camera: &Camera, distance_m: f64) -> bool {
-        camera.in_lane(bbox, distance_m, self.lane_width_m)
+        crate::road::in_lane(camera, bbox, distance_m, self.lane_width_m)
     }
 
     /// The warnings for the nearest in-path object. `ego_speed_mps` enables the

@@ -1,16 +1,16 @@
 //! Camera height and horizon refined online from the traffic a run sees
 //! (`monorange run --self-calibrate`): the cars of sampled frames are kept and the
-//! line of `fit::mount` is fitted again as they accumulate, and the distance stage
+//! line of [`crate::mount`] is fitted again as they accumulate, and the distance stage
 //! measures with the latest estimate from then on. Before the first estimate the
 //! camera's own mount height (if any) is used.
 
 use std::collections::VecDeque;
 
-use crate::camera::Camera;
-use crate::fit::mount::{
+use super::{
     car_boxes, estimate_mount_resampled, CarBox, FrameSampler, MountEstimate, CAR_BOX_HEIGHT_M, MIN_BOXES,
     MIN_CAR_SCORE,
 };
+use crate::camera::Camera;
 use crate::frame::Detection;
 
 /// Car boxes kept: about seven minutes of one car per sampled frame. The oldest go
@@ -49,7 +49,7 @@ impl SelfCalibration {
         self.estimate.as_ref()
     }
 
-    /// Takes the cars of a frame (at most [`SAMPLES_PER_S`](crate::fit::mount::SAMPLES_PER_S) frames a second count:
+    /// Takes the cars of a frame (at most [`SAMPLES_PER_S`](super::SAMPLES_PER_S) frames a second count:
     /// consecutive frames show the same cars) and refits when enough new ones came.
     /// Returns whether the estimate changed.
     pub fn observe(&mut self, frame_index: u64, ts_ms: f64, detections: &[Detection], camera: &Camera) -> bool {

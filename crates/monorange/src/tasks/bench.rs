@@ -3,7 +3,7 @@
 //! --out VIDEO --json FILE` under each schedule.
 
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use serde::Serialize;
 
@@ -15,23 +15,27 @@ use crate::error::{Error, Result};
 use crate::eval::precision::{compare_detections, PrecisionReport};
 use crate::frame::Detection;
 use crate::latency::LatencySummary;
-use crate::pipeline::{load_detector, load_detector_cached, Event, Pipeline, StageSummary};
+use crate::pipeline::{load_detector, load_detector_cached, DetectorPlan, Event, Pipeline, Plan, StageSummary};
 use crate::settings::{DetectorSettings, Schedule, Settings};
 use crate::source::{FrameSource, Input, VideoSource};
 
 /// What to measure.
 #[derive(Debug, Clone)]
 pub struct BenchPlan {
+    /// The video of the pipeline runs; its first frame feeds the detector runs.
     pub video: PathBuf,
-    /// The installed model when unset.
-    pub model: Option<PathBuf>,
+    /// The detector every run starts from (model, threads, classes, thresholds);
+    /// each run sets its runtime, precision, input size and requests.
+    pub detector: DetectorSettings,
     /// Runtimes and precisions, in order.
     pub combos: Vec<(BackendChoice, Precision)>,
+    /// Untimed detector iterations first.
     pub warmup: usize,
+    /// Timed detector iterations.
     pub iterations: usize,
     /// Pipeline: at most this many frames of the video (0: all).
     pub frames: u64,
-    pub threads: usize,
+    /// Skip the pipeline runs.
     pub detector_only: bool,
     /// Also the sequential schedule, the baseline of the threaded one.
     pub sequential: bool,
@@ -89,6 +93,47 @@ pub struct BenchReport {
     pub startup: Vec<StartupResult>,
     pub detector: Vec<DetectorResult>,
     pub pipeline: Vec<PipelineResult>,
+}
+
+impl BenchPlan {
+    /// The plan for `settings`' detector on `video` (the bundled dashcam clip when
+    /// none), over the runtimes `backend` and precisions `precision` name (`all`, or
+    /// one) at the comma-separated input `sizes`; one warm-up and one timed
+    /// iteration until the caller says more.
+    pub fn new(
+        settings: &Settings,
+        video: Option<PathBuf>,
+        backend: &str,
+        precision: &str,
+        sizes: &str,
+    ) -> Result<BenchPlan> {
+        let video = match video {
+            Some(v) => v,
+            None => crate::assets::fixtures_dir()
+                .map(|d| d.join("udacity/test_video.mp4"))
+                .filter(|p| p.exists())
+                .ok_or_else(|| Error::InvalidArgument("give a video to benchmark on".into()))?,
+        };
+        let sizes = sizes
+            .split(',')
+            .map(|s| {
+                s.trim()
+                    .parse()
+                    .map_err(|e: String| Error::setting("imgsz", format!("{}: {e}", s.trim())))
+            })
+            .collect::<Result<_>>()?;
+        Ok(BenchPlan {
+            video,
+            detector: settings.detector.clone(),
+            combos: combos(backend, precision)?,
+            warmup: 1,
+            iterations: 1,
+            frames: 0,
+            detector_only: false,
+            sequential: false,
+            sizes,
+        })
+    }
 }
 
 /// Resident memory of this process (`VmRSS`) or its peak (`VmHWM`), MiB.
@@ -163,11 +208,9 @@ pub fn run_bench(plan: &BenchPlan, progress: &mut dyn FnMut(String)) -> Result<B
     };
     for &(backend, precision) in &plan.combos {
         let base = DetectorSettings {
-            model: plan.model.clone(),
             backend,
             precision,
-            threads: plan.threads,
-            ..DetectorSettings::default()
+            ..plan.detector.clone()
         };
         let fitted = DetectorSettings {
             imgsz: plan.sizes.last().copied().unwrap_or_default(),
@@ -182,7 +225,12 @@ pub fn run_bench(plan: &BenchPlan, progress: &mut dyn FnMut(String)) -> Result<B
         for &imgsz in &plan.sizes {
             let detector = DetectorSettings { imgsz, ..base.clone() };
             let (w, h) = imgsz.for_frame(frame.width(), frame.height());
-            let timing = time_detector(&mut load_detector(&detector)?, &frame, plan.warmup, plan.iterations)?;
+            let timing = time_detector(
+                &mut load_detector(&detector, &frame_by_frame(&detector))?,
+                &frame,
+                plan.warmup,
+                plan.iterations,
+            )?;
             progress(format!(
                 "detector {backend}/{precision} at {h}x{w}: {:.1} ms median",
                 timing.total.median_ms
@@ -243,7 +291,7 @@ fn time_startup(detector: &DetectorSettings, frame: &crate::frame::Frame) -> Res
     let cache = ScratchDir::new("cache")?;
     let once = || -> Result<f64> {
         let t0 = std::time::Instant::now();
-        let mut d = load_detector_cached(detector, Some(cache.0.clone()))?;
+        let mut d = load_detector_cached(detector, &frame_by_frame(detector), Some(cache.0.clone()))?;
         d.detect(frame)?;
         Ok(t0.elapsed().as_secs_f64() * 1000.0)
     };
@@ -271,9 +319,10 @@ fn run_pipeline(plan: &BenchPlan, detector: &DetectorSettings, schedule: Schedul
     settings.run.max_frames = plan.frames;
     settings.output.out = Some(out.0.join("bench.mp4"));
     settings.output.json = Some(out.0.join("bench.jsonl"));
-    let mut pipeline = Pipeline::from_settings(&settings)?;
+    let inputs = [Input::Video(plan.video.clone())];
+    let mut pipeline = Pipeline::builder(&settings).for_inputs(&inputs).build()?;
     let (mut frames, mut rss_300) = (0u64, None);
-    let stats = pipeline.run(&[Input::Video(plan.video.clone())], &mut |e| {
+    let stats = pipeline.run(&inputs, &mut |e| {
         if let Event::Frame { .. } = e {
             frames += 1;
             if frames == 300 {
@@ -288,7 +337,7 @@ fn run_pipeline(plan: &BenchPlan, detector: &DetectorSettings, schedule: Schedul
         precision: detector.precision.to_string(),
         mode: if threaded { "pipelined" } else { "sequential" },
         imgsz: detector.imgsz.to_string(),
-        requests: detector.requests_in_flight(),
+        requests: pipeline.plan().detector.requests,
         frames: stats.frames,
         wall_s,
         frames_per_s: stats.frames as f64 / wall_s.max(1e-9),
@@ -296,6 +345,15 @@ fn run_pipeline(plan: &BenchPlan, detector: &DetectorSettings, schedule: Schedul
         rss_mb_after_300_frames: rss_300.filter(|_| threaded),
         peak_rss_mb: memory_mb("VmHWM:").filter(|_| threaded),
     })
+}
+
+/// The plan of a detector run frame by frame, outside the frame loop.
+fn frame_by_frame(detector: &DetectorSettings) -> DetectorPlan {
+    let settings = Settings {
+        detector: detector.clone(),
+        ..Settings::default()
+    };
+    Plan::for_detector(&settings).detector
 }
 
 /// A folder for the benchmark's outputs, removed afterwards.
@@ -318,14 +376,14 @@ impl Drop for ScratchDir {
 
 /// Runs the photos (files or folders) through OpenVINO in f32 and in bf16 and
 /// reports how much the detections differ.
-pub fn compare_precision(photos: &[PathBuf], model: Option<&Path>) -> Result<PrecisionReport> {
+pub fn compare_precision(photos: &[PathBuf], detector: &DetectorSettings) -> Result<PrecisionReport> {
     let detect_all = |precision: Precision| -> Result<Vec<Vec<Detection>>> {
-        let mut detector = load_detector(&DetectorSettings {
-            model: model.map(Path::to_path_buf),
+        let settings = DetectorSettings {
             backend: BackendChoice::OpenVino,
             precision,
-            ..DetectorSettings::default()
-        })?;
+            ..detector.clone()
+        };
+        let mut detector = load_detector(&settings, &frame_by_frame(&settings))?;
         let mut out = Vec::new();
         for p in photos {
             let mut source = Input::from_path(p)?.open()?;

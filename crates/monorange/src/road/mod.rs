@@ -1,0 +1,5 @@
+//! The road in metres: where objects stand on it and which lane they are in.
+
+mod lane;
+
+pub use lane::{in_lane, DEFAULT_LANE_WIDTH_M};

@@ -1,0 +1,235 @@
+//! A camera file from what the user has: photos of an object of known size, the
+//! lens's specifications, or a drive with traffic (for the mount height and pitch).
+
+use std::path::PathBuf;
+
+use crate::camera::Camera;
+use crate::detect::Detector;
+use crate::error::{Error, Result};
+use crate::fit::calibrate::{
+    calibrate_from_photos, camera_from_lens, Extent, FocalEstimate, LensSpec, MeasuredPhoto, ReferencePhoto,
+};
+use crate::mount::{estimate_mount, MountEstimate, CAR_BOX_HEIGHT_M, MIN_CAR_SCORE};
+use crate::pipeline::{camera_choice, load_detector, DetectorPlan, Plan};
+use crate::settings::Settings;
+use crate::source::Input;
+
+/// How to calibrate.
+#[derive(Debug, Clone)]
+pub enum CalibrationRequest {
+    /// Photos of one object of known size at known distances: the focal length.
+    Photos {
+        /// The photos, each with its distance and, optionally, the object's box.
+        photos: Vec<ReferencePhoto>,
+        /// The object's real width or height, metres.
+        size_m: f64,
+        /// Which of the two `size_m` is.
+        extent: Extent,
+        /// The detector class that finds the object where no box is given.
+        class: String,
+    },
+    /// A lens and sensor, or a 35 mm-equivalent focal length, at an image size.
+    Lens {
+        /// The lens.
+        spec: LensSpec,
+        /// Image width, pixels.
+        width: u32,
+        /// Image height, pixels.
+        height: u32,
+    },
+    /// A drive with traffic: the camera's height above the road and its pitch, on
+    /// the intrinsics of the settings' camera (a file, or a field of view).
+    Drive {
+        /// A video, or a folder of its frames.
+        drive: PathBuf,
+        /// The height of a typical car's detector box, metres.
+        car_height_m: f64,
+    },
+}
+
+impl CalibrationRequest {
+    /// A drive with the default car height.
+    pub fn drive(drive: PathBuf) -> Self {
+        CalibrationRequest::Drive {
+            drive,
+            car_height_m: CAR_BOX_HEIGHT_M,
+        }
+    }
+}
+
+/// What the calibration measured on the way to its camera.
+#[derive(Debug, Clone)]
+pub enum Found {
+    /// The object in each photo, and the focal length they agree on.
+    Photos {
+        /// Each photo's box and focal length.
+        photos: Vec<MeasuredPhoto>,
+        /// The focal length and how far the photos disagree.
+        estimate: FocalEstimate,
+    },
+    /// Nothing beyond the lens's own figures.
+    Lens,
+    /// The mount line of the drive's cars.
+    Drive {
+        /// Height, pitch and their spreads, unrounded.
+        estimate: MountEstimate,
+        /// Frames the detector ran on.
+        frames_detected: u64,
+        /// The detector as it ran: runtime, threshold, network input.
+        detector: DetectorPlan,
+    },
+}
+
+/// A calibrated camera and what it came from.
+#[derive(Debug, Clone)]
+pub struct Calibration {
+    /// The camera, ready to be written as a camera file.
+    pub camera: Camera,
+    /// What was measured.
+    pub found: Found,
+}
+
+impl Calibration {
+    /// What was found, in lines for a person: each photo's box and focal length, the
+    /// drive's cars and mount, the intrinsics, and a warning where photos disagree.
+    pub fn summary(&self) -> Vec<String> {
+        let mut lines = Vec::new();
+        match &self.found {
+            Found::Photos { photos, estimate } => {
+                for m in photos {
+                    let b = m.bbox;
+                    lines.push(format!(
+                        "{}: box [{:.0}, {:.0}, {:.0}, {:.0}], {:.1} px at {} m -> focal {:.1} px",
+                        m.path.display(),
+                        b.x1,
+                        b.y1,
+                        b.x2,
+                        b.y2,
+                        m.object.size_px,
+                        m.object.distance_m,
+                        m.object.focal_px()
+                    ));
+                }
+                if estimate.max_deviation > 0.1 {
+                    lines.push(format!(
+                        "warning: the photos disagree by up to {:.0}% from the median; check the distances and boxes",
+                        100.0 * estimate.max_deviation
+                    ));
+                }
+            }
+            Found::Lens => {}
+            Found::Drive {
+                estimate: e,
+                frames_detected,
+                detector,
+            } => {
+                lines.push(format!(
+                    "detector on {}, input {}",
+                    detector.backend,
+                    detector.input_size.as_deref().unwrap_or("as the model declares")
+                ));
+                lines.push(format!(
+                    "{} car boxes in {} of {frames_detected} frames: camera {:.2} m above the road (± {:.2}), pitch {:.2} degrees down (± {:.2}), horizon at row {:.0}",
+                    e.boxes_used, e.frames_used, e.mount_height_m, e.mount_height_sd_m, e.pitch_deg, e.pitch_sd_deg, e.horizon_row_px
+                ));
+                return lines;
+            }
+        }
+        let c = &self.camera;
+        lines.push(format!(
+            "fx = {:.1} px, fy = {:.1} px, principal point ({:.1}, {:.1}), {}x{}, horizontal field of view {:.1} degrees",
+            c.fx,
+            c.fy,
+            c.cx,
+            c.cy,
+            c.width,
+            c.height,
+            c.hfov_deg()
+        ));
+        lines
+    }
+}
+
+/// Calibrates as `request` says, with the detector of `settings` (its model,
+/// runtime, input size and precision) where objects are detected, and the camera of
+/// `settings` for a drive. A given `mount_height_m` is kept on photo and lens
+/// calibrations. Every argument is checked before a detector loads.
+pub fn calibrate(
+    settings: &Settings,
+    request: &CalibrationRequest,
+    mount_height_m: Option<f64>,
+) -> Result<Calibration> {
+    if let Some(h) = mount_height_m {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(Error::setting(
+                "calibrate.mount_height_m",
+                format!("{h}: the camera's height above the road must be positive metres"),
+            ));
+        }
+    }
+    let mut calibration = match request {
+        CalibrationRequest::Photos {
+            photos,
+            size_m,
+            extent,
+            class,
+        } => {
+            let mut load = || detector(settings, class);
+            let c = calibrate_from_photos(photos, *size_m, *extent, class, &mut load)?;
+            Calibration {
+                camera: c.camera,
+                found: Found::Photos {
+                    photos: c.photos,
+                    estimate: c.estimate,
+                },
+            }
+        }
+        CalibrationRequest::Lens { spec, width, height } => Calibration {
+            camera: camera_from_lens(*spec, *width, *height)?,
+            found: Found::Lens,
+        },
+        CalibrationRequest::Drive { drive, car_height_m } => return from_drive(settings, drive, *car_height_m),
+    };
+    calibration.camera.mount_height_m = mount_height_m.or(calibration.camera.mount_height_m);
+    Ok(calibration)
+}
+
+/// The settings' detector, finding `class` alone.
+fn detector(settings: &Settings, class: &str) -> Result<Box<dyn Detector>> {
+    let mut d = settings.detector.clone();
+    d.classes = vec![class.to_string()];
+    Ok(Box::new(load_detector(&d, &Plan::for_detector(settings).detector)?))
+}
+
+fn from_drive(settings: &Settings, drive: &std::path::Path, car_height_m: f64) -> Result<Calibration> {
+    if !(car_height_m.is_finite() && car_height_m > 0.5 && car_height_m < 3.0) {
+        return Err(Error::setting(
+            "calibrate.car_height_m",
+            format!("{car_height_m}: a car's box height in metres, between 0.5 and 3"),
+        ));
+    }
+    let choice = camera_choice(&settings.camera)?;
+    let mut source = Input::from_path(drive)?.open()?;
+    let plan = Plan::for_detector(settings);
+    let mut detector = detector(settings, "car")?;
+    let traffic = super::collect_traffic(detector.as_mut(), source.as_mut(), MIN_CAR_SCORE)?;
+    if traffic.frames_read == 0 {
+        return Err(Error::InvalidArgument(format!("{}: no frames", drive.display())));
+    }
+    let mut camera = choice.for_frame(traffic.width, traffic.height)?;
+    let estimate = estimate_mount(&traffic.boxes, &camera, car_height_m).map_err(|e| {
+        Error::InvalidArgument(format!(
+            "{}: cannot calibrate the camera's height and pitch: {e}",
+            drive.display()
+        ))
+    })?;
+    estimate.for_camera_file().apply(&mut camera);
+    Ok(Calibration {
+        camera,
+        found: Found::Drive {
+            estimate,
+            frames_detected: traffic.frames_detected,
+            detector: plan.with_frame_size(settings, traffic.width, traffic.height).detector,
+        },
+    })
+}

@@ -1,0 +1,33 @@
+//! What a front end asks of the library besides running the pipeline: calibrate a
+//! camera, score and fit distance models, benchmark the runtimes. Each is one function
+//! over [`Settings`](crate::Settings) and a request, and owns its assembly (which
+//! detector, which camera, which rows), so the command line, the server and the
+//! bindings parse, call and print.
+//!
+//! Tasks sit above the pipeline: they load detectors through it and read inputs
+//! through the sources. No stage imports them.
+
+pub mod bench;
+pub mod calibrate;
+pub mod eval;
+pub mod fit;
+mod traffic;
+
+pub use bench::{run_bench, BenchPlan, BenchReport};
+pub use calibrate::{calibrate, Calibration, CalibrationRequest, Found};
+pub use eval::{evaluate, EvalRequest, Evaluation};
+pub use fit::{fit, FitForm, FitOutcome, FitRequest, LearnedOptions};
+pub use traffic::{collect_traffic, Traffic};
+
+use std::path::Path;
+
+use crate::camera::Camera;
+use crate::error::Result;
+use crate::eval::dataset::Dataset;
+
+/// A labelled CSV, with `camera` (a camera or KITTI calibration file) for rows
+/// without intrinsics columns.
+pub fn load_dataset(path: &Path, camera: Option<&Path>) -> Result<Dataset> {
+    let camera = camera.map(Camera::from_file).transpose()?;
+    Dataset::from_csv(path, camera.as_ref())
+}
