@@ -2,13 +2,36 @@
 //! file's values. Defaults live in the library alone (`--print-config` shows them);
 //! a bad value is reported under the flag that gave it.
 
+/// `flag!(f.set, s.section.key, "flag-name", &value)`: a [`Flags`] call whose
+/// settings key is the path it sets, written once; without a flag name, the flag is
+/// the key's name with dashes (`s.serve.max_pixels` is `--max-pixels`).
+macro_rules! flag {
+    ($f:ident . $how:ident, $s:ident . $sec:ident . $key:ident, $flag:literal, $value:expr) => {
+        $f.$how(
+            &mut $s.$sec.$key,
+            concat!(stringify!($sec), ".", stringify!($key)),
+            $flag,
+            $value,
+        )
+    };
+    ($f:ident . $how:ident, $s:ident . $sec:ident . $key:ident, $value:expr) => {
+        $f.$how(
+            &mut $s.$sec.$key,
+            concat!(stringify!($sec), ".", stringify!($key)),
+            &stringify!($key).replace('_', "-"),
+            $value,
+        )
+    };
+}
+
 use std::fmt::Display;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use clap::Args;
-use monorange::eval::folds::{Fold, FoldGroup};
+use monorange::eval::{Fold, FoldGroup};
 use monorange::pipeline::Plan;
+use monorange::settings::class_list;
 use monorange::{Error, Input, Settings};
 
 /// Which keys the flags set, so that a setting's error names the flag.
@@ -21,6 +44,11 @@ impl Flags {
     /// Records that `--flag value` set `key`.
     pub fn note(&mut self, key: &'static str, flag: &str, value: &dyn Display) {
         self.given.push((key, format!("--{flag} {value}")));
+    }
+
+    /// Names the flag of a key the library checks itself, given or not.
+    pub fn name(&mut self, key: &'static str, flag: &str) {
+        self.given.push((key, format!("--{flag}")));
     }
 
     /// Records a flag's value, when given, for a key the library checks itself.
@@ -48,6 +76,14 @@ impl Flags {
     ) {
         if let Some(v) = value {
             self.note(key, flag, v);
+            *slot = Some(v.clone());
+        }
+    }
+
+    /// Sets a path setting from a flag's value, when given.
+    pub fn set_path(&mut self, slot: &mut Option<PathBuf>, key: &'static str, flag: &str, value: &Option<PathBuf>) {
+        if let Some(v) = value {
+            self.note(key, flag, &v.display());
             *slot = Some(v.clone());
         }
     }
@@ -125,15 +161,11 @@ pub struct DetectorArgs {
 
 impl DetectorArgs {
     pub fn apply(&self, s: &mut Settings, f: &mut Flags) -> anyhow::Result<()> {
-        let d = &mut s.detector;
-        if let Some(m) = &self.model {
-            f.note("detector.model", "model", &m.display());
-            d.model = Some(m.clone());
-        }
-        f.parse(&mut d.backend, "detector.backend", "backend", &self.backend)?;
-        f.parse(&mut d.imgsz, "detector.imgsz", "imgsz", &self.imgsz)?;
-        f.set(&mut d.requests, "detector.requests", "requests", &self.requests);
-        f.parse(&mut d.precision, "detector.precision", "precision", &self.precision)
+        flag!(f.set_path, s.detector.model, &self.model);
+        flag!(f.parse, s.detector.backend, &self.backend)?;
+        flag!(f.parse, s.detector.imgsz, &self.imgsz)?;
+        flag!(f.set, s.detector.requests, &self.requests);
+        flag!(f.parse, s.detector.precision, &self.precision)
     }
 }
 
@@ -164,26 +196,14 @@ pub struct MeasureArgs {
 
 impl MeasureArgs {
     pub fn apply(&self, s: &mut Settings, f: &mut Flags) -> anyhow::Result<()> {
-        if let Some(c) = &self.camera {
-            f.note("camera.file", "camera", &c.display());
-            s.camera.file = Some(c.clone());
-        }
-        f.set(&mut s.camera.hfov_deg, "camera.hfov_deg", "hfov", &self.hfov);
-        f.parse(
-            &mut s.distance.estimator,
-            "distance.estimator",
-            "estimator",
-            &self.estimator,
-        )?;
+        flag!(f.set_path, s.camera.file, "camera", &self.camera);
+        flag!(f.set, s.camera.hfov_deg, "hfov", &self.hfov);
+        flag!(f.parse, s.distance.estimator, &self.estimator)?;
         if let Some(list) = &self.classes {
             f.note("detector.classes", "classes", list);
-            s.detector.classes = list
-                .split(',')
-                .map(|c| c.trim().to_string())
-                .filter(|c| !c.is_empty())
-                .collect();
+            s.detector.classes = class_list(list);
         }
-        f.set(&mut s.detector.conf, "detector.conf", "conf", &self.conf);
+        flag!(f.set, s.detector.conf, &self.conf);
         if self.self_calibrate {
             f.note("camera.self_calibrate", "self-calibrate", &true);
             s.camera.self_calibrate = true;
@@ -220,44 +240,13 @@ pub struct VlmArgs {
 
 impl VlmArgs {
     pub fn apply(&self, s: &mut Settings, f: &mut Flags) -> anyhow::Result<()> {
-        let d = &mut s.describe;
-        f.set_some(&mut d.vlm, "describe.vlm", "vlm", &self.vlm);
-        f.parse(&mut d.vlm_api, "describe.vlm_api", "vlm-api", &self.vlm_api)?;
-        f.set(&mut d.vlm_model, "describe.vlm_model", "vlm-model", &self.vlm_model);
-        f.set(
-            &mut d.vlm_timeout_s,
-            "describe.vlm_timeout_s",
-            "vlm-timeout-s",
-            &self.vlm_timeout_s,
-        );
-        f.set(
-            &mut d.vlm_retries,
-            "describe.vlm_retries",
-            "vlm-retries",
-            &self.vlm_retries,
-        );
-        if let Some(p) = &self.prompt {
-            f.note("describe.prompt", "prompt", &p.display());
-            d.prompt = Some(p.clone());
-        }
+        flag!(f.set_some, s.describe.vlm, &self.vlm);
+        flag!(f.parse, s.describe.vlm_api, &self.vlm_api)?;
+        flag!(f.set, s.describe.vlm_model, &self.vlm_model);
+        flag!(f.set, s.describe.vlm_timeout_s, &self.vlm_timeout_s);
+        flag!(f.set, s.describe.vlm_retries, &self.vlm_retries);
+        flag!(f.set_path, s.describe.prompt, &self.prompt);
         Ok(())
-    }
-
-    /// A note when a hosted service will likely refuse the request.
-    pub fn warn_missing_key(settings: &Settings) {
-        let d = &settings.describe;
-        let Some(url) = &d.vlm else { return };
-        let key = std::env::var(monorange::describe::vlm::API_KEY_ENV).unwrap_or_default();
-        if key.is_empty()
-            && d.vlm_api == monorange::describe::WireFormat::OpenAi
-            && !url.contains("localhost")
-            && !url.contains("127.0.0.1")
-        {
-            eprintln!(
-                "monorange: note: no {} set; a hosted service will refuse the request",
-                monorange::describe::vlm::API_KEY_ENV
-            );
-        }
     }
 }
 
@@ -364,33 +353,18 @@ impl TrackingArgs {
     pub fn apply(&self, s: &mut Settings, f: &mut Flags) {
         let t = &mut s.tracking;
         t.enabled |= self.track;
-        f.set(&mut t.max_age_s, "tracking.max_age_s", "max-age-s", &self.max_age_s);
-        f.set(
-            &mut t.lane_width_m,
-            "tracking.lane_width_m",
-            "lane-width-m",
-            &self.lane_width_m,
-        );
-        f.set(&mut t.fcw_ttc_s, "tracking.fcw_ttc_s", "fcw-ttc-s", &self.fcw_ttc_s);
-        f.set(
-            &mut t.min_headway_s,
-            "tracking.min_headway_s",
-            "min-headway-s",
-            &self.min_headway_s,
-        );
         if self.ego_speed_kmh.is_some() {
             t.ego_speed_csv = None;
         }
-        f.set_some(
-            &mut t.ego_speed_kmh,
-            "tracking.ego_speed_kmh",
-            "ego-speed-kmh",
-            &self.ego_speed_kmh,
-        );
-        if let Some(csv) = &self.ego_speed_csv {
-            t.ego_speed_kmh = None;
-            t.ego_speed_csv = Some(csv.clone());
+        flag!(f.set, s.tracking.max_age_s, &self.max_age_s);
+        flag!(f.set, s.tracking.lane_width_m, &self.lane_width_m);
+        flag!(f.set, s.tracking.fcw_ttc_s, &self.fcw_ttc_s);
+        flag!(f.set, s.tracking.min_headway_s, &self.min_headway_s);
+        flag!(f.set_some, s.tracking.ego_speed_kmh, &self.ego_speed_kmh);
+        if self.ego_speed_csv.is_some() {
+            s.tracking.ego_speed_kmh = None;
         }
+        flag!(f.set_path, s.tracking.ego_speed_csv, &self.ego_speed_csv);
     }
 }
 
@@ -399,19 +373,14 @@ impl PipelineArgs {
     pub fn apply(&self, s: &mut Settings, f: &mut Flags) -> anyhow::Result<()> {
         self.detector.apply(s, f)?;
         self.measure.apply(s, f)?;
-        f.set(&mut s.detector.iou, "detector.iou", "iou", &self.iou);
-        f.set(&mut s.detector.threads, "detector.threads", "threads", &self.threads);
+        flag!(f.set, s.detector.iou, &self.iou);
+        flag!(f.set, s.detector.threads, &self.threads);
         for spec in &self.sizes {
             let o = monorange::distance::parse_size_override(spec).map_err(|e| anyhow::anyhow!("--size {e}"))?;
             s.distance.set_size(&o);
         }
         self.tracking.apply(s, f);
-        f.set_some(
-            &mut s.describe.every_s,
-            "describe.every_s",
-            "describe-every",
-            &self.describe_every,
-        );
+        flag!(f.set_some, s.describe.every_s, "describe-every", &self.describe_every);
         self.vlm.apply(s, f)
     }
 }
@@ -451,4 +420,11 @@ pub fn dataset_error(e: Error, camera_given: bool) -> anyhow::Error {
         return e.context("cannot use this dataset (--camera FILE gives intrinsics to rows without them)");
     }
     e
+}
+
+/// Says when a hosted model will likely refuse the request (no API key set).
+pub fn note_missing_key(settings: &Settings) {
+    if let Some(note) = settings.describe.missing_key_note() {
+        eprintln!("monorange: note: {note}");
+    }
 }

@@ -1,5 +1,6 @@
 //! `monorange`: distances to road users from one camera.
 
+#[macro_use]
 mod args;
 mod commands;
 mod progress;

@@ -19,6 +19,7 @@ pub mod listen;
 pub mod live;
 pub mod pool;
 pub mod routes;
+mod signals;
 pub mod supervise;
 
 use std::net::SocketAddr;
@@ -27,6 +28,8 @@ use std::time::Duration;
 
 use monorange::{Input, Settings};
 use tokio::sync::{watch, Semaphore};
+
+pub use signals::{first_signal, serve_until_signalled};
 
 /// The environment variable that holds the access token.
 pub const TOKEN_ENV: &str = "MONORANGE_TOKEN";
@@ -96,7 +99,10 @@ pub async fn serve(
         pool: Arc::new(pool),
         live: live.clone(),
         camera_dir: s.camera_dir.clone(),
-        backend: config.settings.detector.backend.resolve().to_string(),
+        backend: monorange::pipeline::Plan::resolve(&config.settings, &[])
+            .detector
+            .backend
+            .to_string(),
         max_body_bytes,
         event_clients: Arc::new(Semaphore::new(s.max_stream_clients)),
         video_clients: Arc::new(Semaphore::new(s.max_stream_clients)),

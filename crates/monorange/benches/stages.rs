@@ -6,12 +6,12 @@
 use std::sync::Arc;
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use monorange::detect::decode::decode;
-use monorange::detect::letterbox::Letterboxer;
-use monorange::detect::nms::nms;
+use monorange::detect::decode;
+use monorange::detect::nms;
+use monorange::detect::Letterboxer;
 use monorange::detect::OutputLayout;
-use monorange::distance::fusion::{fuse, ground_cue, Cue};
 use monorange::distance::{embedded_learned, GroundPlaneEstimator, PinholeEstimator, SizeCue};
+use monorange::distance::{fuse, ground_cue, Cue};
 use monorange::{BBox, Camera, Detection, DistanceEstimator};
 
 /// A 720p frame with some structure (a gradient), not a flat colour.

@@ -15,14 +15,20 @@ pub type RgbImage = image::RgbImage;
 /// Where a frame came from, so sinks can write a video back as a video.
 #[derive(Debug, Clone, PartialEq)]
 pub enum SourceKind {
+    /// A still image.
     Image,
-    Video { fps: f64 },
+    /// A video file or camera.
+    Video {
+        /// Its frame rate.
+        fps: f64,
+    },
 }
 
 /// One frame: its pixels, its index within its source and its timestamp from the
 /// source itself (never the wall clock, so tests can drive time).
 #[derive(Debug, Clone)]
 pub struct Frame {
+    /// The decoded image, RGB.
     pub image: RgbImage,
     /// Path or device the frame came from.
     pub source: String,
@@ -30,13 +36,16 @@ pub struct Frame {
     pub index: u64,
     /// Presentation time within the source, milliseconds.
     pub ts_ms: f64,
+    /// What kind of source it came from.
     pub kind: SourceKind,
 }
 
 impl Frame {
+    /// Image width, pixels.
     pub fn width(&self) -> u32 {
         self.image.width()
     }
+    /// Image height, pixels.
     pub fn height(&self) -> u32 {
         self.image.height()
     }
@@ -45,9 +54,13 @@ impl Frame {
 /// One detected object, its box in original-frame pixels.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Detection {
+    /// The box in the original frame, pixels.
     pub bbox: BBox,
+    /// The detector's score, 0 to 1.
     pub score: f32,
+    /// The model's class id.
     pub class_id: usize,
+    /// The class name (from the model's metadata when present).
     pub class_name: Arc<str>,
 }
 
@@ -67,14 +80,20 @@ impl Detection {
 /// How a distance was obtained; its name is the JSON `method`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum DistanceMethod {
+    /// The learned estimator (trees, with the ground cue where fused).
     Learned,
+    /// A regression form.
     Regression,
+    /// Ground-plane geometry.
     Ground,
+    /// Triangle similarity on the box's height.
     PinholeHeight,
+    /// Triangle similarity on the box's width.
     PinholeWidth,
 }
 
 impl DistanceMethod {
+    /// The method's name in JSON.
     pub fn as_str(self) -> &'static str {
         match self {
             DistanceMethod::Learned => "learned",
@@ -101,9 +120,11 @@ impl Serialize for DistanceMethod {
 /// A distance with its one-sigma uncertainty and the method that produced it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Distance {
+    /// Distance along the camera's axis, metres.
     pub meters: f64,
     /// One-sigma uncertainty, metres, where the method can tell.
     pub sigma_m: Option<f64>,
+    /// Which method measured it.
     pub method: DistanceMethod,
 }
 
@@ -114,6 +135,7 @@ pub struct TrackId(pub u64);
 /// What tracking adds to a measured object.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TrackInfo {
+    /// The track's id.
     pub id: TrackId,
     /// Positive while the gap closes, m/s.
     pub closing_speed_mps: Option<f64>,
@@ -128,7 +150,9 @@ pub struct TrackInfo {
 /// One detected object with what was measured about it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MeasuredObject {
+    /// What the detector found.
     pub detection: Detection,
+    /// How far, when the estimator could say.
     pub distance: Option<Distance>,
     /// Set when tracking is on and the object belongs to a track.
     pub track: Option<TrackInfo>,
@@ -138,20 +162,28 @@ pub struct MeasuredObject {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum WarningKind {
+    /// Time to collision below the threshold.
     ForwardCollision,
+    /// Time headway below the threshold.
     FollowingDistance,
 }
 
 /// A warning in the JSON `warnings` array.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Warning {
+    /// What the warning is about.
     pub kind: WarningKind,
+    /// The track it concerns.
     pub track_id: TrackId,
+    /// Its distance, metres.
     pub distance_m: f64,
+    /// Time to collision, seconds, for collision warnings.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ttc_s: Option<f64>,
+    /// Time headway, seconds, for following-distance warnings.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub headway_s: Option<f64>,
+    /// The warning in words.
     pub message: String,
 }
 
@@ -168,7 +200,9 @@ pub enum DescriptionSource {
 /// A scene description attached to a frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrameDescription {
+    /// The description.
     pub text: String,
+    /// Who wrote it.
     pub source: DescriptionSource,
     /// The frame it describes (a model's reply arrives some frames later).
     pub of_frame: u64,
@@ -182,9 +216,13 @@ pub struct FrameDescription {
 /// the JSON `camera_mount`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct CameraMount {
+    /// Camera height above the road, metres.
     pub height_m: f64,
+    /// One standard deviation of the height, metres.
     pub height_sd_m: f64,
+    /// Downward pitch, degrees.
     pub pitch_deg: f64,
+    /// One standard deviation of the pitch, degrees.
     pub pitch_sd_deg: f64,
     /// Car boxes the estimate came from.
     pub boxes: usize,
@@ -193,8 +231,11 @@ pub struct CameraMount {
 /// Everything a frame yields.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FrameResult {
+    /// The measured objects.
     pub objects: Vec<MeasuredObject>,
+    /// Warnings raised on this frame.
     pub warnings: Vec<Warning>,
+    /// The scene description attached to this frame, if any.
     pub description: Option<FrameDescription>,
     /// With self-calibration, the mount the distances were measured with.
     pub camera_mount: Option<CameraMount>,

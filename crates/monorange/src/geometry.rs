@@ -5,13 +5,18 @@ use serde::{Deserialize, Serialize};
 /// A box in pixels of some image, left-top-right-bottom.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BBox {
+    /// Left edge, pixels.
     pub x1: f32,
+    /// Top edge, pixels.
     pub y1: f32,
+    /// Right edge, pixels.
     pub x2: f32,
+    /// Bottom edge, pixels.
     pub y2: f32,
 }
 
 impl BBox {
+    /// A box from its edges.
     pub fn new(x1: f32, y1: f32, x2: f32, y2: f32) -> Self {
         BBox { x1, y1, x2, y2 }
     }
@@ -21,18 +26,22 @@ impl BBox {
         BBox::new(cx - w / 2.0, cy - h / 2.0, cx + w / 2.0, cy + h / 2.0)
     }
 
+    /// Width, pixels.
     pub fn width_px(&self) -> f32 {
         (self.x2 - self.x1).max(0.0)
     }
 
+    /// Height, pixels.
     pub fn height_px(&self) -> f32 {
         (self.y2 - self.y1).max(0.0)
     }
 
+    /// Area, square pixels.
     pub fn area_px(&self) -> f32 {
         self.width_px() * self.height_px()
     }
 
+    /// Horizontal centre, pixels.
     pub fn center_x(&self) -> f32 {
         (self.x1 + self.x2) / 2.0
     }
@@ -61,6 +70,7 @@ impl BBox {
         }
     }
 
+    /// `[x1, y1, x2, y2]`.
     pub fn as_array(&self) -> [f32; 4] {
         [self.x1, self.y1, self.x2, self.y2]
     }
@@ -70,9 +80,13 @@ impl BBox {
 /// under-states the object's size, so size-based distances are biased far.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct BorderContact {
+    /// Touches the left edge.
     pub left: bool,
+    /// Touches the top edge.
     pub top: bool,
+    /// Touches the right edge.
     pub right: bool,
+    /// Touches the bottom edge.
     pub bottom: bool,
 }
 

@@ -8,6 +8,7 @@ const MIN_MS: f64 = 0.001;
 const GROWTH: f64 = 1.02;
 const BINS: usize = 940;
 
+/// Latencies in fixed buckets, for percentiles without keeping every sample.
 #[derive(Debug, Clone)]
 pub struct LatencyHistogram {
     counts: Vec<u64>,
@@ -30,15 +31,22 @@ impl Default for LatencyHistogram {
 /// Summary figures of one stage, milliseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct LatencySummary {
+    /// Samples.
     pub count: u64,
+    /// Mean, milliseconds.
     pub mean_ms: f64,
+    /// Median, milliseconds.
     pub median_ms: f64,
+    /// 90th percentile, milliseconds.
     pub p90_ms: f64,
+    /// 99th percentile, milliseconds.
     pub p99_ms: f64,
+    /// Largest, milliseconds.
     pub max_ms: f64,
 }
 
 impl LatencyHistogram {
+    /// Records one latency, milliseconds.
     pub fn record_ms(&mut self, ms: f64) {
         let bin = if ms <= MIN_MS {
             0
@@ -51,10 +59,12 @@ impl LatencyHistogram {
         self.max_ms = self.max_ms.max(ms);
     }
 
+    /// Records one latency.
     pub fn record(&mut self, elapsed: std::time::Duration) {
         self.record_ms(elapsed.as_secs_f64() * 1e3);
     }
 
+    /// Adds another histogram's samples.
     pub fn merge(&mut self, other: &LatencyHistogram) {
         for (a, b) in self.counts.iter_mut().zip(&other.counts) {
             *a += b;
@@ -80,6 +90,7 @@ impl LatencyHistogram {
         self.max_ms
     }
 
+    /// Count, mean and percentiles.
     pub fn summary(&self) -> LatencySummary {
         LatencySummary {
             count: self.total,

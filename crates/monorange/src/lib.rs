@@ -30,10 +30,12 @@
 //! - Library functions never panic on bad input; they return [`Error`], which names
 //!   the input and what to do.
 
+#![warn(missing_docs)]
+
 #[macro_use]
 mod macros;
 
-pub mod assets;
+pub(crate) mod assets;
 pub mod backend;
 pub mod camera;
 pub mod describe;
@@ -53,9 +55,10 @@ pub mod road;
 pub mod settings;
 pub mod sink;
 pub mod source;
-pub mod stats;
+pub(crate) mod stats;
 pub mod tasks;
 pub mod track;
+pub mod units;
 
 pub use camera::{Camera, CameraChoice};
 pub use detect::{Detection, Detector, DetectorConfig, YoloDetector};

@@ -26,16 +26,25 @@ use crate::track::{TrackerConfig, WarningConfig};
 mod serve;
 pub use serve::ServeSettings;
 
+/// Every knob of the library, with the command line's defaults; one TOML file.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Settings {
+    /// The detector: model, runtime, thresholds, classes.
     pub detector: DetectorSettings,
+    /// The camera: a file or a field of view.
     pub camera: CameraSettings,
+    /// The distance estimator and class sizes.
     pub distance: DistanceSettings,
+    /// Tracking, time to collision and warnings.
     pub tracking: TrackingSettings,
+    /// Scene descriptions.
     pub describe: DescribeSettings,
+    /// How the frame loop runs.
     pub run: RunSettings,
+    /// Where results are written.
     pub output: OutputSettings,
+    /// The HTTP server.
     pub serve: ServeSettings,
 }
 
@@ -45,6 +54,7 @@ pub struct Settings {
 pub struct DetectorSettings {
     /// ONNX model; unset: the model installed by scripts/setup.
     pub model: Option<PathBuf>,
+    /// Inference runtime.
     pub backend: BackendChoice,
     /// OpenVINO inference precision.
     pub precision: Precision,
@@ -56,6 +66,7 @@ pub struct DetectorSettings {
     pub iou: f64,
     /// Class names to keep; `["all"]` keeps every class the model knows.
     pub classes: Vec<String>,
+    /// Boxes kept per frame after NMS.
     pub max_detections: usize,
     /// Network input size: the long side (the short one fitted to each frame,
     /// Ultralytics' `rect`), or HEIGHTxWIDTH.
@@ -77,7 +88,7 @@ impl Default for DetectorSettings {
             iou: d.iou,
             classes: d.classes.unwrap_or_else(|| vec![ALL_CLASSES.to_string()]),
             max_detections: d.max_detections,
-            imgsz: d.input_size,
+            imgsz: d.imgsz,
             requests: 0,
         }
     }
@@ -85,6 +96,34 @@ impl Default for DetectorSettings {
 
 /// The class list entry that keeps every class.
 pub const ALL_CLASSES: &str = "all";
+
+/// A comma-separated list of class names, as `--classes` gives it (blanks dropped).
+pub fn class_list(text: &str) -> Vec<String> {
+    text.split(',')
+        .map(|c| c.trim().to_string())
+        .filter(|c| !c.is_empty())
+        .collect()
+}
+
+impl TrackingSettings {
+    /// Our own constant speed, metres per second, when one is given.
+    pub fn ego_speed_mps(&self) -> Option<f64> {
+        self.ego_speed_kmh.map(crate::units::kmh_to_mps)
+    }
+}
+
+impl DescribeSettings {
+    /// A note when a hosted service will likely refuse the request: an OpenAI-style
+    /// server off this machine and no key in the environment.
+    pub fn missing_key_note(&self) -> Option<String> {
+        let url = self.vlm.as_ref()?;
+        let env = crate::describe::vlm::API_KEY_ENV;
+        let key = std::env::var(env).unwrap_or_default();
+        let local = url.contains("localhost") || url.contains("127.0.0.1");
+        (key.is_empty() && self.vlm_api == crate::describe::WireFormat::OpenAi && !local)
+            .then(|| format!("no {env} set; a hosted service will refuse the request"))
+    }
+}
 
 impl DetectorSettings {
     /// The detector's thresholds and class filter.
@@ -94,7 +133,7 @@ impl DetectorSettings {
             iou: self.iou,
             classes: (!self.classes.iter().any(|c| c == ALL_CLASSES)).then(|| self.classes.clone()),
             max_detections: self.max_detections,
-            input_size: self.imgsz,
+            imgsz: self.imgsz,
         }
     }
 }
@@ -126,7 +165,9 @@ impl Default for CameraSettings {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SizeSetting {
+    /// Height, metres.
     pub height_m: f64,
+    /// Width, metres.
     pub width_m: f64,
 }
 
@@ -189,6 +230,7 @@ impl DistanceSettings {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrackingSettings {
+    /// Track objects across frames.
     pub enabled: bool,
     /// A track without a detection for this long is dropped, seconds of source time.
     pub max_age_s: f64,
@@ -228,8 +270,11 @@ pub struct DescribeSettings {
     pub every_s: Option<f64>,
     /// Base URL of a vision-language model server; unset: the template narrator only.
     pub vlm: Option<String>,
+    /// Wire format of the model server.
     pub vlm_api: WireFormat,
+    /// Model name on the server.
     pub vlm_model: String,
+    /// Give up on one request after this many seconds.
     pub vlm_timeout_s: f64,
     /// Extra attempts after a connection failure, timeout or server error.
     pub vlm_retries: u32,
@@ -270,6 +315,7 @@ named_enum! {
 pub struct RunSettings {
     /// Play video files at their own frame rate, like a camera (frames dropped when behind).
     pub realtime: bool,
+    /// How the frame loop is laid on threads.
     pub schedule: Schedule,
     /// Frames in flight between two threaded stages.
     pub queue_depth: usize,
@@ -560,6 +606,12 @@ fn toml_reason(text: &str, e: &toml::de::Error) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_class_list_drops_blanks_and_spaces() {
+        assert_eq!(class_list(" car, truck,,person "), ["car", "truck", "person"]);
+        assert!(class_list(" , ").is_empty());
+    }
 
     proptest::proptest! {
         #[test]

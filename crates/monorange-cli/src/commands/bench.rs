@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use monorange::tasks::bench::{compare_precision, run_bench, BenchPlan};
+use monorange::tasks::{compare_precision, precision_json, precision_text, run_bench, BenchPlan};
 
 use crate::args::{settings, ConfigArgs, Flags};
 
@@ -60,11 +60,8 @@ pub struct BenchArgs {
 pub fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
     anyhow::ensure!(args.iterations > 0, "--iterations 0: time at least one iteration");
     let (settings, _) = settings(args.config.config.as_deref(), |s, f| {
-        if let Some(m) = &args.model {
-            f.note("detector.model", "model", &m.display());
-            s.detector.model = Some(m.clone());
-        }
-        f.set(&mut s.detector.threads, "detector.threads", "threads", &args.threads);
+        flag!(f.set_path, s.detector.model, &args.model);
+        flag!(f.set, s.detector.threads, &args.threads);
         Ok(())
     })?;
     if args.config.printed(&settings, &[]) {
@@ -72,21 +69,9 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
     }
     if !args.compare_precision.is_empty() {
         let r = compare_precision(&args.compare_precision, &settings.detector)?;
-        if args.json {
-            let mut j = serde_json::to_value(&r)?;
-            // The reference run is f32, the other bf16.
-            j["f32_detections"] = r.reference_detections.into();
-            j["bf16_detections"] = r.other_detections.into();
-            println!("{}", serde_json::to_string_pretty(&j)?);
-        } else {
-            println!(
-                "{} photos: f32 {} detections, bf16 {}; {} matched (IoU >= 0.5, same class), {} changed class",
-                r.photos, r.reference_detections, r.other_detections, r.matched, r.class_changed
-            );
-            println!(
-                "score |delta|: mean {:.4}, max {:.4};  box IoU: mean {:.4}, min {:.4};  largest edge move: mean {:.2} px, max {:.2} px",
-                r.mean_abs_score_delta, r.max_abs_score_delta, r.mean_iou, r.min_iou, r.mean_edge_delta_px, r.max_edge_delta_px
-            );
+        match args.json {
+            true => println!("{}", serde_json::to_string_pretty(&precision_json(&r))?),
+            false => print!("{}", precision_text(&r)),
         }
         return Ok(ExitCode::SUCCESS);
     }

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use monorange::fit::calibrate::{Extent, LensSpec, ReferencePhoto, WidthHeight};
+use monorange::fit::{LensSpec, WidthHeight};
 use monorange::mount::CAR_BOX_HEIGHT_M;
 use monorange::tasks::{calibrate, CalibrationRequest};
 use monorange::{BBox, Camera, Settings};
@@ -87,11 +87,8 @@ fn dims(flag: &str, text: Option<&str>) -> anyhow::Result<WidthHeight> {
 impl CalibrateArgs {
     fn apply(&self, s: &mut Settings, f: &mut Flags) -> anyhow::Result<()> {
         self.detector.apply(s, f)?;
-        if let Some(c) = &self.camera {
-            f.note("camera.file", "camera", &c.display());
-            s.camera.file = Some(c.clone());
-        }
-        f.set(&mut s.camera.hfov_deg, "camera.hfov_deg", "hfov", &self.hfov);
+        flag!(f.set_path, s.camera.file, "camera", &self.camera);
+        flag!(f.set, s.camera.hfov_deg, "hfov", &self.hfov);
         Ok(())
     }
 
@@ -128,44 +125,18 @@ impl CalibrateArgs {
     }
 
     fn photos_request(&self) -> anyhow::Result<CalibrationRequest> {
-        let (size_m, extent) = match (self.object_width_m, self.object_height_m) {
-            (Some(w), None) => (w, Extent::Width),
-            (None, Some(h)) => (h, Extent::Height),
-            _ => bail!("give the reference object's real size: --object-width-m M or --object-height-m M"),
-        };
-        let n = self.photos.len();
-        anyhow::ensure!(
-            self.distances_m.len() == n,
-            "{n} photo(s) but {} --distance-m value(s): give one distance per photo",
-            self.distances_m.len()
-        );
-        anyhow::ensure!(
-            self.boxes.is_empty() || self.boxes.len() == n,
-            "{n} photo(s) but {} --box value(s): give one box per photo, or none to detect the object",
-            self.boxes.len()
-        );
         let boxes: Vec<BBox> = self
             .boxes
             .iter()
             .map(|b| b.parse().map_err(|e: String| anyhow::anyhow!("--box {e}")))
             .collect::<anyhow::Result<_>>()?;
-        let photos = self
-            .photos
-            .iter()
-            .zip(&self.distances_m)
-            .enumerate()
-            .map(|(i, (path, &distance_m))| ReferencePhoto {
-                path: path.clone(),
-                distance_m,
-                bbox: boxes.get(i).copied(),
-            })
-            .collect();
-        Ok(CalibrationRequest::Photos {
-            photos,
-            size_m,
-            extent,
-            class: self.class.clone(),
-        })
+        let size = (self.object_width_m, self.object_height_m);
+        let request = CalibrationRequest::photos(&self.photos, &self.distances_m, &boxes, size, &self.class);
+        let mut flags = Flags::default();
+        flags.name("calibrate.object_size_m", "object-width-m or --object-height-m");
+        flags.name("calibrate.distances_m", "distance-m");
+        flags.name("calibrate.boxes", "box");
+        request.map_err(|e| flags.explain(e))
     }
 }
 

@@ -8,14 +8,12 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::Args;
-use monorange::describe::prompt::{render, PLAIN_TEMPLATE};
-use monorange::describe::{ask, jpeg, narrate, Answer};
-use monorange::pipeline::{prompt_template, vlm_client};
-use monorange::source::ImageFiles;
-use monorange::{FrameSource, Pipeline, Settings};
+use monorange::describe::Answer;
+use monorange::tasks::Photo;
+use monorange::Settings;
 use serde_json::json;
 
-use crate::args::{known_inputs, settings, ConfigArgs, DetectorArgs, Flags, MeasureArgs, VlmArgs};
+use crate::args::{known_inputs, note_missing_key, settings, ConfigArgs, DetectorArgs, Flags, MeasureArgs, VlmArgs};
 
 #[derive(Args, Debug)]
 #[command(allow_negative_numbers = true)]
@@ -70,49 +68,35 @@ pub fn describe(args: DescribeArgs) -> anyhow::Result<ExitCode> {
     if args.config.printed(&settings, &known_inputs(args.image.as_slice())) {
         return Ok(ExitCode::SUCCESS);
     }
-    VlmArgs::warn_missing_key(&settings);
-    let client = vlm_client(&settings.describe).map_err(|e| flags.explain(e))?;
-    let template = prompt_template(&settings.describe)?;
+    note_missing_key(&settings);
     let image = args.image.clone().context("give the photo to describe")?;
-    let frame = ImageFiles::new(vec![image.clone()])
-        .next_frame()?
-        .with_context(|| format!("{}: no image", image.display()))?;
-    // The photo is described here, not in the pipeline's frame loop.
-    let mut pipeline = Pipeline::builder(&settings)
-        .without_descriptions()
-        .build()
-        .map_err(|e| flags.explain(e))?;
-    let (_, scene) = pipeline.scene(&frame)?;
-    let narration = narrate(&scene);
-
-    let Some(client) = client else {
+    let photo = Photo::measure(&settings, &image).map_err(|e| flags.explain(e))?;
+    let (scene, narration) = (&photo.scene, &photo.narration);
+    if !photo.has_model() {
         if args.json {
-            println!(
-                "{}",
-                serde_json::to_string_pretty(&json!({"scene": scene, "description": narration, "source": "template"}))?
-            );
+            let out = json!({"scene": scene, "description": narration, "source": "template"});
+            println!("{}", serde_json::to_string_pretty(&out)?);
         } else {
             println!("{narration}");
         }
         return Ok(ExitCode::SUCCESS);
-    };
-    let image = jpeg(&frame.image, 85)?;
+    }
     let stream = !args.json && (args.stream || std::io::stdout().is_terminal());
-    let ask = |prompt: String| -> anyhow::Result<Answer> {
+    let ask = |with_distances: bool| -> anyhow::Result<Answer> {
         let mut out = std::io::stdout();
         let mut print = |piece: &str| {
             let _ = out.write_all(piece.as_bytes());
             let _ = out.flush();
         };
-        let a = ask(
-            &client,
-            prompt,
-            &image,
-            &scene,
-            stream.then_some(&mut print as &mut dyn FnMut(&str)),
-        )?;
+        let a = photo.ask(with_distances, stream.then_some(&mut print as &mut dyn FnMut(&str)))?;
         if stream {
             println!();
+        }
+        if !args.json && !stream {
+            println!("{}", a.reply);
+        }
+        if !args.json {
+            print_unverified(&a);
         }
         Ok(a)
     };
@@ -121,19 +105,15 @@ pub fn describe(args: DescribeArgs) -> anyhow::Result<ExitCode> {
             if !args.json {
                 println!("Without the distances:");
             }
-            let a = ask(PLAIN_TEMPLATE.to_string())?;
+            let a = ask(false)?;
             if !args.json {
-                if !stream {
-                    println!("{}", a.reply);
-                }
-                print_unverified(&a);
                 println!("\nWith the measured distances:");
             }
             Some(a)
         } else {
             None
         };
-        Ok((plain, ask(render(&template, &scene))?))
+        Ok((plain, ask(true)?))
     })();
     let (plain, with) = match asked {
         Ok(answers) => answers,
@@ -152,11 +132,6 @@ pub fn describe(args: DescribeArgs) -> anyhow::Result<ExitCode> {
             out["vlm_without_distances"] = serde_json::to_value(p)?;
         }
         println!("{}", serde_json::to_string_pretty(&out)?);
-    } else {
-        if !stream {
-            println!("{}", with.reply);
-        }
-        print_unverified(&with);
     }
     Ok(ExitCode::SUCCESS)
 }

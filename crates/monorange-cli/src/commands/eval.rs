@@ -2,13 +2,10 @@
 //! end on labelled photos (a KITTI-layout folder): detect, match detections to the
 //! labels, and score the distances of the detector's own boxes.
 
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use clap::Args;
 use monorange::distance::EstimatorSpec;
-use monorange::eval::metrics::Report;
-use monorange::eval::report::{estimator_tables, recall_table};
 use monorange::tasks::{evaluate, EvalRequest};
 
 use crate::args::{dataset_error, settings, ConfigArgs, DetectorArgs, FoldArgs};
@@ -53,7 +50,7 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
     let fold = args.folds.fold()?;
     let (settings, flags) = settings(args.config.config.as_deref(), |s, f| {
         args.detector.apply(s, f)?;
-        f.set(&mut s.detector.conf, "detector.conf", "conf", &args.conf);
+        flag!(f.set, s.detector.conf, &args.conf);
         Ok(())
     })?;
     if args.config.printed(&settings, &[]) {
@@ -81,34 +78,12 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
         eprintln!("monorange: {note}");
     }
     if args.json {
-        let by_name: BTreeMap<&String, &Report> = e.names.iter().zip(&e.reports).collect();
-        let mut json = serde_json::json!({
-            "dataset": args.dataset.display().to_string(),
-            "fold": args.folds.fold,
-            "group_by": fold.map(|f| f.group),
-            "estimators": by_name,
-        });
-        if let Some(recall) = &e.recall {
-            json["detection"] =
-                serde_json::json!({ "min_iou": args.min_iou, "conf": settings.detector.conf, "by_class": recall });
-        }
-        println!("{}", serde_json::to_string_pretty(&json)?);
-        return Ok(std::process::ExitCode::SUCCESS);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&e.to_json(&request, settings.detector.conf))?
+        );
+    } else {
+        print!("{}", e.to_text(&request));
     }
-    let fold_note = fold
-        .map(|f| format!(" (fold {}/{} by {})", f.k, f.n, f.group))
-        .unwrap_or_default();
-    let name = args.dataset.display();
-    match &e.recall {
-        None => println!("{name}: {} rows scored{fold_note}", e.scored),
-        Some(recall) => {
-            println!(
-                "{name}: {} photos{fold_note}; distances scored on detector boxes matched at IoU >= {}",
-                e.scored, args.min_iou
-            );
-            print!("\n{}", recall_table(recall));
-        }
-    }
-    print!("{}", estimator_tables(&e.names, &e.reports));
     Ok(std::process::ExitCode::SUCCESS)
 }

@@ -3,9 +3,9 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use monorange::fit::learn::LearnParams;
-use monorange::fit::report::{fit_table, ranking_table};
-use monorange::tasks::{fit, FitForm, FitOutcome, FitRequest, LearnedOptions};
+use monorange::fit::LearnParams;
+use monorange::settings::class_list;
+use monorange::tasks::{fit, FitForm, FitRequest, LearnedOptions};
 
 use crate::args::{dataset_error, Flags, FoldArgs};
 
@@ -75,39 +75,14 @@ pub fn fit_command(args: FitArgs) -> anyhow::Result<std::process::ExitCode> {
         camera: args.camera.clone(),
         fold: args.folds.fold()?,
         form,
-        classes: args
-            .classes
-            .split(',')
-            .map(|s| s.trim().to_string())
-            .filter(|s| !s.is_empty())
-            .collect(),
+        classes: class_list(&args.classes),
         out: args.out.clone(),
     };
     let (outcome, notes) = fit(&request).map_err(|e| dataset_error(e, args.camera.is_some()))?;
     for note in notes {
         eprintln!("monorange: {note}");
     }
-    match outcome {
-        FitOutcome::Learned {
-            rows,
-            seconds,
-            trained_on,
-            log_sigma_by_class,
-        } => {
-            println!("trained on {rows} rows in {seconds:.1} s ({trained_on})");
-            for (class, s) in &log_sigma_by_class {
-                println!("  {class}: held-out spread of ln(true/estimate) = {s:.3}");
-            }
-        }
-        FitOutcome::Ranked(fits) => print!("{}", ranking_table(&fits, &request.classes)),
-        FitOutcome::Regression { form, model, fit } => {
-            print!("{}", fit_table(form, &fit));
-            println!(
-                "Box sizes in pixels of a {:.1} px focal length; distance in metres.",
-                model.focal_px
-            );
-        }
-    }
+    print!("{}", outcome.to_text(&request.classes));
     if let Some(out) = request.out.as_ref().filter(|_| !matches!(request.form, FitForm::All)) {
         println!("wrote {}", out.display());
     }

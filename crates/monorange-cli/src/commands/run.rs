@@ -5,9 +5,10 @@ use std::process::ExitCode;
 
 use clap::Args;
 use monorange::pipeline::Event;
-use monorange::{Input, Pipeline, Settings};
+use monorange::source::scan_inputs;
+use monorange::{Pipeline, Settings};
 
-use crate::args::{known_inputs, settings, ConfigArgs, Flags, PipelineArgs, VlmArgs};
+use crate::args::{known_inputs, note_missing_key, settings, ConfigArgs, Flags, PipelineArgs};
 use crate::progress::frame_bar;
 
 #[derive(Args, Debug)]
@@ -55,34 +56,18 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     if args.config.printed(&settings, &known_inputs(&args.inputs)) {
         return Ok(ExitCode::SUCCESS);
     }
-    // Classify every input before loading the model, so typos fail fast.
-    let mut failures = 0u64;
-    let mut inputs = Vec::new();
-    for path in &args.inputs {
-        match Input::scan(path) {
-            Ok((input, skipped)) => {
-                if !skipped.is_empty() {
-                    let names: Vec<String> = skipped.iter().map(|p| p.display().to_string()).collect();
-                    eprintln!(
-                        "monorange: note: {}: {} entr{} that are not images left out (give videos and folders as inputs of their own): {}",
-                        path.display(),
-                        skipped.len(),
-                        if skipped.len() == 1 { "y" } else { "ies" },
-                        names.join(", ")
-                    );
-                }
-                inputs.push(input);
-            }
-            Err(e) => {
-                eprintln!("monorange: error: {e}");
-                failures += 1;
-            }
-        }
+    let scanned = scan_inputs(&args.inputs);
+    for note in &scanned.notes {
+        eprintln!("monorange: note: {note}");
     }
+    for e in &scanned.errors {
+        eprintln!("monorange: error: {e}");
+    }
+    let (inputs, mut failures) = (scanned.inputs, scanned.errors.len() as u64);
     if inputs.is_empty() {
         return Ok(ExitCode::FAILURE);
     }
-    VlmArgs::warn_missing_key(&settings);
+    note_missing_key(&settings);
     let mut pipeline = Pipeline::builder(&settings)
         .for_inputs(&inputs)
         .build()
@@ -123,31 +108,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     }
 
     if !args.quiet {
-        let secs = stats.wall.as_secs_f64();
-        eprintln!(
-            "monorange: {} frame(s), {} object(s), {} with a distance, in {:.1} s ({:.1} frames/s)",
-            stats.frames,
-            stats.objects,
-            stats.objects_with_distance,
-            secs,
-            stats.frames as f64 / secs.max(1e-9)
-        );
-        if let Some(n) = &stats.nearest {
-            eprintln!(
-                "monorange: nearest: {} at {:.1} m in {}",
-                n.class, n.distance_m, n.source
-            );
-        }
-        let outputs: Vec<String> = stats
-            .outputs
-            .iter()
-            .filter(|o| o.written)
-            .filter_map(|o| o.path.as_ref())
-            .filter(|p| p.as_os_str() != "-")
-            .map(|p| p.display().to_string())
-            .collect();
-        if !outputs.is_empty() {
-            eprintln!("monorange: wrote {}", outputs.join(", "));
+        for line in stats.summary() {
+            eprintln!("monorange: {line}");
         }
     }
     if let Some(code) = signal.received() {

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use clap::Args;
 use monorange::Settings;
-use monorange_serve::{serve, ServeConfig, TOKEN_ENV};
+use monorange_serve::{serve_until_signalled, ServeConfig, TOKEN_ENV};
 
 use crate::args::{settings, ConfigArgs, Flags, PipelineArgs};
 
@@ -68,87 +68,25 @@ pub struct ServeArgs {
 impl ServeArgs {
     fn apply(&self, s: &mut Settings, f: &mut Flags) -> anyhow::Result<()> {
         self.pipeline.apply(s, f)?;
-        let v = &mut s.serve;
-        if let Some(source) = &self.source {
-            f.note("serve.source", "source", &source.display());
-            v.source = Some(source.clone());
-        }
-        if self.loop_source {
-            v.loop_source = true;
-        }
-        f.set(&mut v.bind, "serve.bind", "bind", &self.bind);
-        f.set(
-            &mut v.max_body_mb,
-            "serve.max_body_mb",
-            "max-body-mb",
-            &self.max_body_mb,
-        );
-        f.set(&mut v.max_pixels, "serve.max_pixels", "max-pixels", &self.max_pixels);
-        f.set(&mut v.workers, "serve.workers", "workers", &self.workers);
-        f.set(&mut v.queue, "serve.queue", "queue", &self.queue);
-        if let Some(dir) = &self.camera_dir {
-            f.note("serve.camera_dir", "camera-dir", &dir.display());
-            v.camera_dir = Some(dir.clone());
-        }
+        flag!(f.set_path, s.serve.source, &self.source);
+        s.serve.loop_source |= self.loop_source;
+        flag!(f.set, s.serve.bind, &self.bind);
+        flag!(f.set, s.serve.max_body_mb, &self.max_body_mb);
+        flag!(f.set, s.serve.max_pixels, &self.max_pixels);
+        flag!(f.set, s.serve.workers, &self.workers);
+        flag!(f.set, s.serve.queue, &self.queue);
+        flag!(f.set_path, s.serve.camera_dir, &self.camera_dir);
         for host in &self.allow_hosts {
             f.note("serve.allow_hosts", "allow-host", host);
-            v.allow_hosts.push(host.clone());
+            s.serve.allow_hosts.push(host.clone());
         }
-        f.set(
-            &mut v.header_timeout_s,
-            "serve.header_timeout_s",
-            "header-timeout-s",
-            &self.header_timeout_s,
-        );
-        f.set(
-            &mut v.body_timeout_s,
-            "serve.body_timeout_s",
-            "body-timeout-s",
-            &self.body_timeout_s,
-        );
-        f.set(
-            &mut v.max_connections,
-            "serve.max_connections",
-            "max-connections",
-            &self.max_connections,
-        );
-        f.set(
-            &mut v.max_stream_clients,
-            "serve.max_stream_clients",
-            "max-stream-clients",
-            &self.max_stream_clients,
-        );
-        f.set(
-            &mut v.shutdown_grace_s,
-            "serve.shutdown_grace_s",
-            "shutdown-grace-s",
-            &self.shutdown_grace_s,
-        );
+        flag!(f.set, s.serve.header_timeout_s, &self.header_timeout_s);
+        flag!(f.set, s.serve.body_timeout_s, &self.body_timeout_s);
+        flag!(f.set, s.serve.max_connections, &self.max_connections);
+        flag!(f.set, s.serve.max_stream_clients, &self.max_stream_clients);
+        flag!(f.set, s.serve.shutdown_grace_s, &self.shutdown_grace_s);
         Ok(())
     }
-}
-
-/// The first SIGTERM or SIGINT stops the server the orderly way; a second one ends
-/// the process at once (128 + its number).
-async fn first_signal() -> std::io::Result<impl std::future::Future<Output = ()>> {
-    use tokio::signal::unix::{signal, SignalKind};
-    let mut term = signal(SignalKind::terminate())?;
-    let mut int = signal(SignalKind::interrupt())?;
-    Ok(async move {
-        let name = tokio::select! {
-            _ = term.recv() => "SIGTERM",
-            _ = int.recv() => "SIGINT",
-        };
-        eprintln!("monorange: {name}: stopping: no new connections, requests in flight finish (a second signal stops at once)");
-        tokio::spawn(async move {
-            let code = tokio::select! {
-                _ = term.recv() => 143,
-                _ = int.recv() => 130,
-            };
-            eprintln!("monorange: a second signal: stopped at once");
-            std::process::exit(code);
-        });
-    })
 }
 
 pub fn serve_command(args: ServeArgs) -> anyhow::Result<ExitCode> {
@@ -160,20 +98,10 @@ pub fn serve_command(args: ServeArgs) -> anyhow::Result<ExitCode> {
         settings,
         token: std::env::var(TOKEN_ENV).ok().filter(|t| !t.is_empty()),
     };
-    let runtime = tokio::runtime::Runtime::new()?;
-    runtime
-        .block_on(async {
-            let stop = first_signal().await?;
-            serve(
-                config,
-                |addr| {
-                    eprintln!("monorange: serving on http://{addr}/ (the dashboard), POST /v1/measure, GET /v1/events, GET /v1/video.mjpg");
-                },
-                stop,
-            )
-            .await
-        })
-        .map_err(|e| match e {
+    serve_until_signalled(config, |addr| {
+        eprintln!("monorange: serving on http://{addr}/ (the dashboard), POST /v1/measure, GET /v1/events, GET /v1/video.mjpg");
+    })
+    .map_err(|e| match e {
             monorange_serve::ServeError::Pipeline(e) => flags.explain(e),
             other => other.into(),
         })?;

@@ -354,7 +354,7 @@ fn print_config_resolved_shows_what_auto_became_for_the_input_and_the_settings_k
         "# backend = \"onnxruntime\"",
         "# requests = 2",
         "# conf = 0.1",
-        "# input_size = \"736x1280 for 960x540 frames\"",
+        "# network_input = \"736x1280 for 960x540 frames\"",
     ] {
         assert!(resolved.lines().any(|l| l == want), "{want} in\n{resolved}");
     }
@@ -366,7 +366,11 @@ fn print_config_resolved_shows_what_auto_became_for_the_input_and_the_settings_k
         stderr(&o)
     );
     let o = monorange(&["run", &video, "--resolved"]);
-    assert!(!o.status.success() && stderr(&o).contains("--print-config"), "{}", stderr(&o));
+    assert!(
+        !o.status.success() && stderr(&o).contains("--print-config"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

@@ -5,7 +5,9 @@ mod onnx_meta;
 mod onnxruntime;
 mod openvino;
 mod proto;
-pub mod resize;
+pub(crate) mod resize;
+#[cfg(test)]
+mod resize_parity;
 mod sized;
 
 use std::collections::HashMap;
@@ -24,7 +26,9 @@ named_enum! {
         /// CPUs), else ONNX Runtime.
         #[default]
         Auto = "auto",
+        /// OpenVINO on the CPU.
         OpenVino = "openvino" | "ov",
+        /// ONNX Runtime on the CPU.
         OnnxRuntime = "onnxruntime" | "ort",
         /// ONNX Runtime with its CUDA execution provider (GPU builds only).
         Cuda = "cuda",
@@ -59,7 +63,9 @@ impl BackendChoice {
 /// How to load a model.
 #[derive(Debug, Clone, Default)]
 pub struct LoadOptions {
+    /// Which runtime: `auto` resolves to OpenVINO when installed, else ONNX Runtime.
     pub choice: BackendChoice,
+    /// Inference precision on OpenVINO.
     pub precision: Precision,
     /// Inference threads; 0 lets the runtime choose.
     pub threads: usize,
@@ -114,7 +120,9 @@ fn load_one(model: &std::path::Path, choice: BackendChoice, o: &LoadOptions) -> 
 /// A dense f32 tensor: its shape and row-major data.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Tensor {
+    /// Dimensions, outermost first.
     pub shape: Vec<usize>,
+    /// Values, row-major.
     pub data: Vec<f32>,
 }
 
@@ -175,6 +183,7 @@ pub trait Backend: Send {
     /// Short name for logs and reports, such as `onnxruntime`.
     fn name(&self) -> &str;
 
+    /// The model's declared input and output shapes and metadata.
     fn model_info(&self) -> &ModelInfo;
 
     /// Runs the model on `input` (NCHW, the shape of `model_info().input_shape`)

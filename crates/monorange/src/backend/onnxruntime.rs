@@ -36,6 +36,7 @@ fn environment(library: &Path) -> Result<&'static Environment> {
 /// Where ONNX Runtime runs the model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum OrtProvider {
+    /// The CPU.
     #[default]
     Cpu,
     /// NVIDIA GPU through CUDA; needs the GPU build of ONNX Runtime
@@ -51,9 +52,11 @@ pub enum OrtProvider {
 pub struct OrtOptions {
     /// Threads for one inference; 0 lets ONNX Runtime choose (one per core).
     pub intra_threads: usize,
+    /// Where the session runs.
     pub provider: OrtProvider,
 }
 
+/// A model on ONNX Runtime.
 pub struct OrtBackend {
     session: Session,
     input_name: String,

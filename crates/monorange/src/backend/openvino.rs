@@ -17,7 +17,9 @@ named_enum! {
         /// The runtime's choice: bf16 where the CPU has it, else f32.
         #[default]
         Auto = "auto",
+        /// 32-bit floats throughout.
         F32 = "f32",
+        /// bfloat16 where the CPU has it (AMX, AVX-512 BF16): about twice as fast.
         Bf16 = "bf16",
     }
 }
@@ -25,6 +27,7 @@ named_enum! {
 /// Session settings.
 #[derive(Debug, Clone, Default)]
 pub struct OvOptions {
+    /// Inference precision.
     pub precision: Precision,
     /// Threads for all inferences together; 0 lets OpenVINO choose.
     pub threads: usize,
@@ -36,6 +39,7 @@ pub struct OvOptions {
     pub cache_dir: Option<std::path::PathBuf>,
 }
 
+/// A model compiled by OpenVINO for the CPU.
 pub struct OvBackend {
     // Field order is drop order: the requests before the model before the core.
     requests: Vec<InferRequest>,

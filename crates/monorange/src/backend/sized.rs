@@ -29,6 +29,7 @@ enum Sizes {
     Own,
 }
 
+/// A backend per network input size: the model rewritten for each size a frame asks for, loaded once.
 pub struct SizedBackend {
     info: ModelInfo,
     model: PathBuf,

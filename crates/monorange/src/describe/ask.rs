@@ -11,8 +11,11 @@ use crate::error::Result;
 /// The prompt, the reply, and the distances the reply states.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Answer {
+    /// The prompt sent, with the measured objects filled in.
     pub prompt: String,
+    /// The model's reply.
     pub reply: String,
+    /// Every distance the reply states, checked against the measurements.
     pub stated_distances: Vec<StatedDistance>,
     /// Stated distances that no detected object has.
     pub unverified_distances: Vec<String>,

@@ -9,10 +9,12 @@ use super::scene::Scene;
 /// A stated distance is accepted within this share of a measured one (or 0.5 m).
 const TOLERANCE: f64 = 0.05;
 
+/// A distance a reply states.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StatedDistance {
     /// As written, such as `38.7 m` or `12 metres`.
     pub text: String,
+    /// The distance, metres.
     pub meters: f64,
     /// Whether a measured object is at that distance.
     pub matches_measurement: bool,

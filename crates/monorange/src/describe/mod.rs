@@ -3,19 +3,20 @@
 //! LLaVA, through Ollama or an OpenAI-compatible server), with a check that the
 //! model's distances are ones that were measured.
 
-pub mod ask;
-pub mod check;
-pub mod narrator;
-pub mod prompt;
-pub mod scene;
-pub mod vlm;
-pub mod worker;
+pub(crate) mod ask;
+pub(crate) mod check;
+pub(crate) mod narrator;
+pub(crate) mod prompt;
+pub(crate) mod scene;
+pub(crate) mod vlm;
+pub(crate) mod worker;
 
 pub use ask::{ask, Answer};
 pub use check::{check_distances, StatedDistance};
 pub use narrator::narrate;
+pub use prompt::{render, DEFAULT_TEMPLATE, PLAIN_TEMPLATE};
 pub use scene::{RangeBand, Scene, SceneObject, Side};
-pub use vlm::{VlmClient, VlmConfig, WireFormat};
+pub use vlm::{VlmClient, VlmConfig, WireFormat, API_KEY_ENV};
 
 use crate::error::{Error, Result};
 use crate::frame::RgbImage;

@@ -100,10 +100,13 @@ pub fn narrate(scene: &Scene) -> String {
                 if headway < SAFE_HEADWAY_S {
                     format!(
                         "At {:.0} km/h that is {headway:.1} s behind: drop back to at least {safe:.0} m.",
-                        v * 3.6
+                        crate::units::mps_to_kmh(v)
                     )
                 } else {
-                    format!("At {:.0} km/h that is {headway:.1} s behind: a safe gap.", v * 3.6)
+                    format!(
+                        "At {:.0} km/h that is {headway:.1} s behind: a safe gap.",
+                        crate::units::mps_to_kmh(v)
+                    )
                 }
             }
             None => "Keep at least two seconds behind the vehicle ahead.".to_string(),

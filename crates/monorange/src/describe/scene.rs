@@ -15,8 +15,11 @@ const FAR_M: f64 = 30.0;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Side {
+    /// Left of the image's middle third.
     Left,
+    /// In the image's middle third.
     Centre,
+    /// Right of the image's middle third.
     Right,
 }
 
@@ -36,6 +39,7 @@ impl std::fmt::Display for Side {
 pub enum RangeBand {
     /// Under 10 m.
     Near,
+    /// Between near and far.
     Mid,
     /// Over 30 m.
     Far,
@@ -43,24 +47,38 @@ pub enum RangeBand {
     Unknown,
 }
 
+/// One measured object as a description speaks of it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SceneObject {
+    /// Detector class.
     pub class: String,
+    /// Track id, when tracked.
     pub track_id: Option<u64>,
+    /// Where it is across the image.
     pub side: Side,
+    /// How far, in words.
     pub range: RangeBand,
+    /// Distance, metres.
     pub distance_m: Option<f64>,
+    /// One standard deviation of the distance, metres.
     pub sigma_m: Option<f64>,
+    /// Whether it is in our lane.
     pub in_path: Option<bool>,
+    /// Closing speed, metres per second (positive: closing in).
     pub closing_speed_mps: Option<f64>,
+    /// Time to collision, seconds.
     pub ttc_s: Option<f64>,
+    /// Its box, `[x1, y1, x2, y2]` pixels.
     #[serde(rename = "box")]
     pub bbox: [f32; 4],
 }
 
+/// What a frame shows, measured: the input of narrators and prompts.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct Scene {
+    /// Image width, pixels.
     pub width: u32,
+    /// Image height, pixels.
     pub height: u32,
     /// Nearest first; objects without a distance last.
     pub objects: Vec<SceneObject>,

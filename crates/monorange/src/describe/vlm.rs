@@ -44,20 +44,25 @@ named_enum! {
     }
 }
 
+/// Where and how to reach a vision-language model.
 #[derive(Debug, Clone)]
 pub struct VlmConfig {
     /// Server base URL, such as `http://localhost:11434`.
     pub base_url: String,
+    /// The wire format.
     pub api: WireFormat,
+    /// The model's name on the server.
     pub model: String,
     /// Whole-request limit, including the model's thinking time.
     pub timeout: Duration,
     /// Extra attempts after a connection failure, timeout or 5xx answer.
     pub retries: u32,
+    /// Sent as `Authorization: Bearer`, when set (never logged).
     pub api_key: Option<String>,
 }
 
 impl VlmConfig {
+    /// A configuration with the default timeout and retries, and the API key from the environment.
     pub fn new(base_url: &str, api: WireFormat, model: &str) -> Self {
         VlmConfig {
             base_url: base_url.trim_end_matches('/').to_string(),
@@ -124,6 +129,7 @@ fn transient(e: &ureq::Error) -> bool {
 }
 
 impl VlmClient {
+    /// A client for this configuration; a URL it cannot use is an error now.
     pub fn new(config: VlmConfig) -> Result<Self> {
         if !(config.base_url.starts_with("http://") || config.base_url.starts_with("https://")) {
             return Err(Error::InvalidArgument(format!(
@@ -144,6 +150,7 @@ impl VlmClient {
         Ok(VlmClient { config, agent })
     }
 
+    /// The configuration.
     pub fn config(&self) -> &VlmConfig {
         &self.config
     }

@@ -12,9 +12,17 @@ pub const STRIDE_PX: u32 = 32;
 pub enum InputSize {
     /// The long side in pixels; the short side is the smallest stride multiple that
     /// holds the frame at that scale (384x640 for 16:9, 224x640 for KITTI's 1242x375).
-    Fit { long_side_px: u32 },
+    Fit {
+        /// The long side, pixels.
+        long_side_px: u32,
+    },
     /// Exactly this height and width, the frame letterboxed into it.
-    Exact { height_px: u32, width_px: u32 },
+    Exact {
+        /// Height, pixels.
+        height_px: u32,
+        /// Width, pixels.
+        width_px: u32,
+    },
 }
 
 impl Default for InputSize {

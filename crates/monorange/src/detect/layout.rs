@@ -4,11 +4,20 @@
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum OutputLayout {
     /// YOLOv8 / v11 / v12: `[1, 4 + C, N]`, rows `cx, cy, w, h, score_0 .. score_C-1`.
-    ChannelsFirst { num_classes: usize },
+    ChannelsFirst {
+        /// Classes the model scores.
+        num_classes: usize,
+    },
     /// The same values transposed: `[1, N, 4 + C]`.
-    ChannelsLast { num_classes: usize },
+    ChannelsLast {
+        /// Classes the model scores.
+        num_classes: usize,
+    },
     /// YOLOv5 / v7: `[1, N, 5 + C]`, `cx, cy, w, h, objectness, class scores`.
-    WithObjectness { num_classes: usize },
+    WithObjectness {
+        /// Classes the model scores.
+        num_classes: usize,
+    },
     /// End-to-end exports with NMS inside (YOLOv10, `nms=True`): `[1, K, 6]`,
     /// `x1, y1, x2, y2, score, class_id`.
     EndToEnd,

@@ -17,12 +17,17 @@ const PAD_VALUE: f32 = 114.0 / 255.0;
 pub struct LetterboxTransform {
     /// Network pixels per original pixel.
     pub scale: f32,
+    /// Left padding, network pixels.
     pub pad_x: f32,
+    /// Top padding, network pixels.
     pub pad_y: f32,
+    /// The frame's width, pixels.
     pub src_width: u32,
+    /// The frame's height, pixels.
     pub src_height: u32,
     /// The network input this transform fills, in pixels.
     pub dst_width: u32,
+    /// The network input's height, pixels.
     pub dst_height: u32,
 }
 
@@ -84,7 +89,7 @@ impl LetterboxTransform {
 /// Reusable letterbox buffers: one per detector, so the frame loop does not allocate
 /// (until the frame size, and with it a fitted input size, changes).
 pub struct Letterboxer {
-    size: InputSize,
+    imgsz: InputSize,
     dst_width: u32,
     dst_height: u32,
     resizer: Resizer,
@@ -96,18 +101,18 @@ pub struct Letterboxer {
 impl Letterboxer {
     /// Into an input of exactly this size.
     pub fn new(dst_width: u32, dst_height: u32) -> Self {
-        Self::sized(InputSize::Exact {
+        Self::from_imgsz(InputSize::Exact {
             height_px: dst_height,
             width_px: dst_width,
         })
     }
 
-    /// Into an input sized by the rule, frame by frame.
-    pub fn sized(size: InputSize) -> Self {
+    /// Into an input sized by the `imgsz` rule, frame by frame.
+    pub fn from_imgsz(imgsz: InputSize) -> Self {
         // Before the first frame: the size of a 16:9 one.
-        let (dst_width, dst_height) = size.for_frame(1920, 1080);
+        let (dst_width, dst_height) = imgsz.for_frame(1920, 1080);
         Letterboxer {
-            size,
+            imgsz,
             dst_width,
             dst_height,
             resizer: Resizer::new(),
@@ -121,14 +126,14 @@ impl Letterboxer {
         (self.dst_width, self.dst_height)
     }
 
-    /// The rule that sizes the input.
-    pub fn input_size(&self) -> InputSize {
-        self.size
+    /// The `imgsz` rule that sizes the input.
+    pub fn imgsz(&self) -> InputSize {
+        self.imgsz
     }
 
     /// Fills `self.tensor` from `image` and returns the transform.
     pub fn apply(&mut self, image: &RgbImage) -> Result<LetterboxTransform> {
-        let (w, h) = self.size.for_frame(image.width(), image.height());
+        let (w, h) = self.imgsz.for_frame(image.width(), image.height());
         if (w, h) != (self.dst_width, self.dst_height) {
             (self.dst_width, self.dst_height) = (w, h);
             self.tensor.resize(3 * w as usize * h as usize, PAD_VALUE);
@@ -233,7 +238,7 @@ mod tests {
 
     #[test]
     fn a_fitted_input_follows_each_frame_and_maps_boxes_back() {
-        let mut lb = Letterboxer::sized(InputSize::Fit { long_side_px: 640 });
+        let mut lb = Letterboxer::from_imgsz(InputSize::Fit { long_side_px: 640 });
         let t = lb.apply(&RgbImage::new(1242, 375)).unwrap();
         assert_eq!((t.dst_width, t.dst_height, t.input_hw()), (640, 224, (224, 640)));
         assert_eq!(lb.tensor.len(), 3 * 224 * 640);

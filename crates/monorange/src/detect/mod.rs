@@ -3,13 +3,13 @@
 //! The YOLO detector is three pure steps around one inference: letterbox (with its
 //! own inverse transform), `decode` for the model's output layout, class-aware NMS.
 
-pub mod classes;
-pub mod decode;
-pub mod input_size;
-pub mod layout;
-pub mod letterbox;
-pub mod nms;
-pub mod timing;
+pub(crate) mod classes;
+pub(crate) mod decode;
+pub(crate) mod input_size;
+pub(crate) mod layout;
+pub(crate) mod letterbox;
+pub(crate) mod nms;
+pub(crate) mod timing;
 
 use std::sync::Arc;
 
@@ -17,9 +17,12 @@ use crate::backend::{Backend, Tensor};
 use crate::error::{Error, Result};
 pub use crate::frame::Detection;
 use crate::frame::Frame;
+pub use decode::decode;
 pub use input_size::InputSize;
 pub use layout::OutputLayout;
 pub use letterbox::{LetterboxTransform, Letterboxer};
+pub use nms::nms;
+pub use timing::DetectorTiming;
 
 /// Finds objects in a frame. A detector is split at its pre-processing, so that a
 /// threaded schedule can letterbox the next frame on another thread while this one
@@ -74,7 +77,7 @@ pub struct DetectorConfig {
     /// At most this many boxes per frame.
     pub max_detections: usize,
     /// The network input size, for models that run at more than one.
-    pub input_size: InputSize,
+    pub imgsz: InputSize,
 }
 
 impl Default for DetectorConfig {
@@ -84,7 +87,7 @@ impl Default for DetectorConfig {
             iou: 0.45,
             classes: Some(classes::DEFAULT_ROAD_USERS.iter().map(|s| s.to_string()).collect()),
             max_detections: 300,
-            input_size: InputSize::default(),
+            imgsz: InputSize::default(),
         }
     }
 }
@@ -145,7 +148,7 @@ impl<B: Backend> YoloDetector<B> {
             .collect();
         let (h, w) = info.input_hw();
         let letterboxer = if backend.resizable() {
-            Letterboxer::sized(config.input_size)
+            Letterboxer::from_imgsz(config.imgsz)
         } else {
             Letterboxer::new(w as u32, h as u32)
         };
@@ -176,14 +179,17 @@ impl<B: Backend> YoloDetector<B> {
         Ok(())
     }
 
+    /// The output layout the model was found to have.
     pub fn layout(&self) -> OutputLayout {
         self.layout
     }
 
+    /// Class names by id.
     pub fn class_names(&self) -> &[Arc<str>] {
         &self.names
     }
 
+    /// The runtime backend.
     pub fn backend(&self) -> &B {
         &self.backend
     }
@@ -237,7 +243,7 @@ impl<B: Backend> YoloDetector<B> {
 
 impl<B: Backend> Detector for YoloDetector<B> {
     fn preprocessor(&self) -> Letterboxer {
-        Letterboxer::sized(self.letterboxer.input_size())
+        Letterboxer::from_imgsz(self.letterboxer.imgsz())
     }
 
     fn detect_prepared(&mut self, input: &[f32], transform: &LetterboxTransform) -> Result<Vec<Detection>> {

@@ -14,9 +14,13 @@ use crate::latency::{LatencyHistogram, LatencySummary};
 /// Latency of each step over the timed iterations.
 #[derive(Debug, Clone, Serialize)]
 pub struct DetectorTiming {
+    /// Letterbox and normalisation.
     pub preprocess: LatencySummary,
+    /// The runtime's inference.
     pub inference: LatencySummary,
+    /// Decode and NMS.
     pub postprocess: LatencySummary,
+    /// All three.
     pub total: LatencySummary,
     /// From the mean total.
     pub frames_per_s: f64,

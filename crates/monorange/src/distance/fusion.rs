@@ -4,17 +4,21 @@
 //! car, whose box height may be cut off) and the other where that one is blunt (the
 //! same contact 40 m away, where a pixel is metres).
 
+use super::ground::{contact_sd_m, road_contact, FUSED_CUE_NOISE};
 use crate::camera::Camera;
-use crate::geometry::{BBox, BorderContact};
+use crate::geometry::BBox;
 
 /// One estimate of `ln(distance in metres)`, with its one-sigma spread.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Cue {
+    /// ln(distance in metres).
     pub ln_m: f64,
+    /// Its one-sigma spread.
     pub ln_sd: f64,
 }
 
 impl Cue {
+    /// The distance, metres.
     pub fn meters(&self) -> f64 {
         self.ln_m.exp()
     }
@@ -37,12 +41,6 @@ pub fn fuse(cues: &[Cue]) -> Option<Cue> {
     })
 }
 
-/// Uncertainty of a box's bottom edge, pixels (box jitter and the contact's blur).
-const BOTTOM_EDGE_SD_PX: f64 = 2.5;
-/// Road slope, pitch changes from braking and the error of a horizon found from
-/// traffic, radians (0.86 degrees). Held out by recording day, 0.009 let a tilted day's
-/// contact outweigh the trees and 0.025 gave away most of the near gain.
-const PITCH_SD_RAD: f64 = 0.015;
 /// Relative uncertainty of a mount height, calibrated or stated.
 const MOUNT_SD_REL: f64 = 0.05;
 
@@ -73,33 +71,17 @@ fn depth_offset_m(class_name: &str) -> Option<(f64, f64)> {
     Some((along_sight / 2.0, along_sight / 6.0))
 }
 
-/// Distance to where the box's bottom edge meets the road, metres, and that edge's
-/// angle below the horizon: `None` without a mount height, for a box cut at the
-/// bottom (its bottom edge is not on the road) and near or above the horizon.
-pub fn road_contact(bbox: &BBox, camera: &Camera) -> Option<(f64, f64)> {
-    let mount_m = camera.mount_height_m?;
-    if BorderContact::detected(bbox, camera.width, camera.height).bottom {
-        return None;
-    }
-    let pitch = camera.pitch_deg.unwrap_or(0.0).to_radians();
-    let angle = ((f64::from(bbox.y2) - camera.cy) / camera.fy).atan() + pitch;
-    // Near or above the horizon the distance is unbounded.
-    (angle > 0.005).then(|| (mount_m / angle.tan(), angle))
-}
-
 /// The ground-contact cue: the camera's height and pitch and the box's bottom row
 /// fix the distance to the object's nearest road contact, to which half its depth
 /// extent is added. `None` without a mount height, for a box cut at the bottom (its
 /// bottom edge is not on the road) and near or above the horizon.
 pub fn ground_cue(bbox: &BBox, class_name: &str, camera: &Camera) -> Option<Cue> {
-    let (contact_m, angle) = road_contact(bbox, camera)?;
+    let contact = road_contact(bbox, camera)?;
     let mount_m = camera.mount_height_m?;
     let (offset_m, offset_sd_m) = depth_offset_m(class_name)?;
-    let meters = contact_m + offset_m;
-    // d(contact)/d(angle) = -h / sin²(angle)
-    let angle_sd = (BOTTOM_EDGE_SD_PX / camera.fy).hypot(PITCH_SD_RAD);
-    let contact_sd_m = mount_m / angle.sin().powi(2) * angle_sd;
-    let sd_m = contact_sd_m.hypot(offset_sd_m).hypot(contact_m * MOUNT_SD_REL);
+    let meters = contact.z_m + offset_m;
+    let contact_sd = contact_sd_m(&contact, mount_m, camera.fy, FUSED_CUE_NOISE);
+    let sd_m = contact_sd.hypot(offset_sd_m).hypot(contact.z_m * MOUNT_SD_REL);
     Some(Cue {
         ln_m: meters.ln(),
         ln_sd: sd_m / meters,

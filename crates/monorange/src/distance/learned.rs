@@ -105,15 +105,19 @@ pub fn features(bbox: &BBox, class_name: &str, camera: &Camera, anchors: &ClassS
     let mount = camera.mount_height_m.unwrap_or(DEFAULT_MOUNT_HEIGHT_M);
     let contact = BorderContact::detected(bbox, camera.width, camera.height);
     let flag = |b: bool| b as u8 as f64;
+    // The box's corners and centre as rays: what one camera's pixels say in any other's.
+    let top_left = camera.normalized(f64::from(bbox.x1), f64::from(bbox.y1));
+    let bottom_right = camera.normalized(f64::from(bbox.x2), f64::from(bbox.y2));
+    let centre_x = camera.normalized(f64::from(bbox.center_x()), camera.cy).x;
     Some([
         (size.height_m * camera.fy / h).ln(),
         h / camera.fy,
         w / camera.fx,
-        (bbox.y2 as f64 - camera.cy) / camera.fy * DEFAULT_MOUNT_HEIGHT_M / mount,
-        (bbox.y1 as f64 - camera.cy) / camera.fy,
-        (bbox.center_x() as f64 - camera.cx) / camera.fx,
-        (bbox.x1 as f64 - camera.cx) / camera.fx,
-        (bbox.x2 as f64 - camera.cx) / camera.fx,
+        bottom_right.y * DEFAULT_MOUNT_HEIGHT_M / mount,
+        top_left.y,
+        centre_x,
+        top_left.x,
+        bottom_right.x,
         flag(contact.left),
         flag(contact.top),
         flag(contact.right),
@@ -126,7 +130,9 @@ pub fn features(bbox: &BBox, class_name: &str, camera: &Camera, anchors: &ClassS
 /// A trained booster with what it needs to make its features.
 #[derive(Serialize, Deserialize)]
 pub struct LearnedModel {
+    /// The model's name in reports.
     pub name: String,
+    /// The features it was trained on, in order.
     pub feature_names: Vec<String>,
     /// Spread of ln(true / estimated) on held-out data, per class: the relative
     /// one-sigma uncertainty of an estimate.
@@ -146,6 +152,7 @@ pub struct LearnedModel {
     /// camera's mount height is known (`monorange fit --without-ground-cue` turns it off).
     #[serde(default = "yes", skip_serializing_if = "is_yes")]
     pub ground_cue: bool,
+    /// The boosted trees.
     pub trees: TreeEnsemble,
 }
 
@@ -238,6 +245,7 @@ pub struct LearnedEstimator {
 }
 
 impl LearnedEstimator {
+    /// The estimator of a trained model.
     pub fn new(model: LearnedModel) -> Self {
         LearnedEstimator {
             model,
@@ -251,6 +259,7 @@ impl LearnedEstimator {
         self
     }
 
+    /// The trained model.
     pub fn model(&self) -> &LearnedModel {
         &self.model
     }

@@ -2,18 +2,20 @@
 //! camera's forward axis (depth, z), the longitudinal distance driver-assistance
 //! functions use. The trait is here; [`EstimatorSpec`] builds one by name or file.
 
-pub mod fusion;
-pub mod ground;
-pub mod learned;
-pub mod model_file;
+pub(crate) mod fusion;
+pub(crate) mod ground;
+pub(crate) mod learned;
+pub(crate) mod model_file;
 mod pinhole;
-pub mod regression;
+pub(crate) mod regression;
 mod sizes;
 mod spec;
-pub mod trees;
+pub(crate) mod trees;
 
-pub use ground::GroundPlaneEstimator;
+pub use fusion::{fuse, ground_cue, Cue};
+pub use ground::{ContactNoise, GroundPlaneEstimator};
 pub use learned::{LearnedEstimator, LearnedModel};
+pub use model_file::StoredModel;
 pub use pinhole::{PinholeEstimator, SizeCue};
 pub use regression::{RegressionForm, RegressionModel, PAPER_FOCAL_PX};
 pub use sizes::{parse_size_override, ClassSizes, ObjectSize, SizeOverride};

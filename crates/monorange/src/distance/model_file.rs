@@ -16,11 +16,14 @@ pub const MODEL_VERSION: u32 = 1;
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum StoredModel {
+    /// A regression form with its coefficients.
     Regression(RegressionModel),
+    /// The learned form.
     Learned(LearnedModel),
 }
 
 impl StoredModel {
+    /// The model as an estimator.
     pub fn into_estimator(self) -> Box<dyn DistanceEstimator> {
         match self {
             StoredModel::Regression(m) => Box::new(m),

@@ -12,7 +12,9 @@ pub enum SizeCue {
     /// Height, which does not change with the object's yaw; width only when the box
     /// is cut off at the top or bottom of the frame and not at the sides.
     Auto,
+    /// The box's height.
     Height,
+    /// The box's width.
     Width,
 }
 
@@ -24,6 +26,7 @@ const BORDER_MARGIN_PX: f32 = 2.0;
 /// Smaller boxes carry too little information.
 const MIN_SIZE_PX: f64 = 4.0;
 
+/// Triangle similarity: a class's real size times the focal length over the box's size in pixels.
 #[derive(Debug, Clone)]
 pub struct PinholeEstimator {
     cue: SizeCue,
@@ -31,6 +34,7 @@ pub struct PinholeEstimator {
 }
 
 impl PinholeEstimator {
+    /// Measures with `cue` and the class sizes `sizes`.
     pub fn new(cue: SizeCue, sizes: ClassSizes) -> Self {
         PinholeEstimator { cue, sizes }
     }

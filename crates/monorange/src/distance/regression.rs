@@ -87,7 +87,9 @@ impl RegressionForm {
 /// A fitted (or printed) regression model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RegressionModel {
+    /// The model's name in reports.
     pub name: String,
+    /// The functional form.
     pub form: RegressionForm,
     /// Intercept first, then one per regressor.
     pub coefficients: Vec<f64>,

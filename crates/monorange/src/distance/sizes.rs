@@ -13,7 +13,9 @@ use std::collections::HashMap;
 /// Real size of a class, metres, with the spread between individuals.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObjectSize {
+    /// Typical height, metres.
     pub height_m: f64,
+    /// Typical width, metres.
     pub width_m: f64,
     /// One-sigma spread of the height over individuals, metres.
     pub height_sd_m: f64,
@@ -22,6 +24,7 @@ pub struct ObjectSize {
 }
 
 impl ObjectSize {
+    /// A size with its spreads, metres.
     pub const fn new(height_m: f64, width_m: f64, height_sd_m: f64, width_sd_m: f64) -> Self {
         ObjectSize {
             height_m,
@@ -55,6 +58,7 @@ impl Default for ClassSizes {
 }
 
 impl ClassSizes {
+    /// The size of a class, when known.
     pub fn get(&self, class_name: &str) -> Option<&ObjectSize> {
         self.sizes.get(class_name)
     }
@@ -106,7 +110,9 @@ impl ClassSizes {
 /// A size given as text: `car=1.50x1.80` (height x width, metres) or `person=1.70`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SizeOverride {
+    /// The class it sets.
     pub class: String,
+    /// Height, metres.
     pub height_m: f64,
     /// Unset: the class keeps its width.
     pub width_m: Option<f64>,

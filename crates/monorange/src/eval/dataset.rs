@@ -32,16 +32,21 @@ pub fn detector_class(dataset_class: &str) -> Option<Option<&'static str>> {
 pub struct Sample {
     /// 1-based line in the source file.
     pub line: usize,
+    /// The frame id, when the dataset has one.
     pub frame: Option<String>,
     /// The dataset's own class name, such as `Car` or `Van`.
     pub dataset_class: String,
     /// Detector class it maps to; `None` for classes that are reported but not scored.
     pub class: Option<&'static str>,
+    /// The labelled box, pixels.
     pub bbox: BBox,
     /// True depth along the camera axis, metres.
     pub distance_m: f64,
+    /// KITTI truncation, 0 (whole) to 1.
     pub truncated: Option<f64>,
+    /// KITTI occlusion: 0 visible, 1 partly, 2 largely, 3 unknown.
     pub occluded: Option<u8>,
+    /// The camera the box was seen by.
     pub camera: Camera,
 }
 
@@ -60,10 +65,14 @@ pub struct Skipped {
     pub reason: String,
 }
 
+/// A labelled CSV: its usable rows and what was left out.
 #[derive(Debug, Clone)]
 pub struct Dataset {
+    /// The file.
     pub path: PathBuf,
+    /// The usable rows.
     pub samples: Vec<Sample>,
+    /// The rows left out, with why.
     pub skipped: Vec<Skipped>,
 }
 
@@ -80,6 +89,7 @@ impl Dataset {
         Self::from_reader(path, file, camera)
     }
 
+    /// Reads CSV text from `reader`; `path` names it in errors.
     pub fn from_reader(path: &Path, reader: impl std::io::Read, camera: Option<&Camera>) -> Result<Dataset> {
         let bad = |line: usize, column: &str, reason: String| Error::Dataset {
             path: path.to_path_buf(),

@@ -25,8 +25,11 @@ named_enum! {
 /// Fold K of N, by what it keeps together.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Fold {
+    /// Which fold, from 0.
     pub k: u32,
+    /// How many folds.
     pub n: u32,
+    /// What a fold keeps together.
     pub group: FoldGroup,
 }
 
@@ -120,18 +123,18 @@ pub fn select<T: FoldItem>(items: &[T], fold: Option<Fold>, inside: bool) -> Vec
         .collect()
 }
 
-/// How many distinct calibrations the samples have.
-pub fn calibrations(samples: &[Sample]) -> usize {
-    samples
-        .iter()
-        .map(|s| calibration_key(&s.camera))
-        .collect::<BTreeSet<_>>()
-        .len()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// How many distinct calibrations the samples have.
+    fn calibrations(samples: &[Sample]) -> usize {
+        samples
+            .iter()
+            .map(|s| calibration_key(&s.camera))
+            .collect::<BTreeSet<_>>()
+            .len()
+    }
     use crate::geometry::BBox;
 
     fn sample(frame: &str, fx: f64) -> Sample {

@@ -16,11 +16,14 @@ use crate::geometry::BBox;
 /// One photo with its labelled objects.
 #[derive(Debug, Clone)]
 pub struct LabelledImage {
+    /// The frame id (the file stem).
     pub frame: String,
+    /// The image file.
     pub image: PathBuf,
     /// Intrinsics from the calibration file, for the calibrated (uncropped) image
     /// size; call [`LabelledImage::camera_for`] with the decoded image's size.
     pub camera: Camera,
+    /// The labelled objects.
     pub labels: Vec<Sample>,
 }
 

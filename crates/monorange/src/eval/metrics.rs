@@ -133,17 +133,22 @@ impl Breakdown {
 /// The full report of one estimator.
 #[derive(Debug, Clone, Serialize)]
 pub struct Report {
+    /// Over every row.
     pub overall: Option<Metrics>,
+    /// By class.
     pub by_class: BTreeMap<String, Metrics>,
+    /// By band of true distance.
     pub by_range: BTreeMap<String, Metrics>,
     /// The same over non-truncated, fully visible objects.
     pub clean: Breakdown,
     /// Objects scored, and how many of them got an estimate.
     pub scored: usize,
+    /// Rows the estimator gave a distance for.
     pub estimated: usize,
 }
 
 impl Report {
+    /// The report of these scored rows.
     pub fn of(items: &[Scored]) -> Report {
         let all = Breakdown::of(items.iter());
         Report {

@@ -1,10 +1,17 @@
 //! Datasets of boxes with true distances, and the metrics to score estimators on them.
 
-pub mod dataset;
-pub mod folds;
-pub mod labelled_images;
-pub mod metrics;
-pub mod photos;
-pub mod precision;
-pub mod report;
-pub mod score;
+pub(crate) mod dataset;
+pub(crate) mod folds;
+pub(crate) mod labelled_images;
+pub(crate) mod metrics;
+pub(crate) mod photos;
+pub(crate) mod precision;
+pub(crate) mod report;
+pub(crate) mod score;
+
+pub use dataset::{Dataset, Sample};
+pub use folds::{select, Fold, FoldGroup, FoldItem};
+pub use labelled_images::LabelledImage;
+pub use metrics::Report;
+pub use photos::Recall;
+pub use precision::PrecisionReport;

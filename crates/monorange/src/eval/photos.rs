@@ -18,10 +18,13 @@ use crate::source::{FrameSource, ImageFiles};
 /// How many labelled objects of a class the detector found.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq, Serialize)]
 pub struct Recall {
+    /// Labels of the class.
     pub labelled: usize,
+    /// Labels matched by a detection.
     pub matched: usize,
     /// Labels that are not truncated, not occluded and at least 25 px tall.
     pub clear_labelled: usize,
+    /// Clear labels matched by a detection.
     pub clear_matched: usize,
 }
 

@@ -9,19 +9,27 @@ use crate::geometry::match_boxes;
 /// Two runs of detections over the same frames, compared.
 #[derive(Debug, Default, Clone, PartialEq, Serialize)]
 pub struct PrecisionReport {
+    /// Photos compared.
     pub photos: usize,
+    /// Detections of the reference run.
     pub reference_detections: usize,
+    /// Detections of the other run.
     pub other_detections: usize,
     /// Pairs with IoU ≥ 0.5 and the same class.
     pub matched: usize,
     /// Matched pairs whose class differs (counted in neither matched nor the deltas).
     pub class_changed: usize,
+    /// Mean score difference of matched pairs.
     pub mean_abs_score_delta: f64,
+    /// Largest score difference of matched pairs.
     pub max_abs_score_delta: f64,
+    /// Mean IoU of matched pairs.
     pub mean_iou: f64,
+    /// Smallest IoU of matched pairs.
     pub min_iou: f64,
     /// Largest move of any box edge, pixels.
     pub mean_edge_delta_px: f64,
+    /// Largest edge move, pixels.
     pub max_edge_delta_px: f64,
 }
 

@@ -18,7 +18,9 @@ use crate::source::{FrameSource, ImageFiles};
 /// Which extent of the object was measured.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Extent {
+    /// The object's width.
     Width,
+    /// The object's height.
     Height,
 }
 
@@ -34,6 +36,7 @@ pub struct KnownObject {
 }
 
 impl KnownObject {
+    /// The focal length this object implies, pixels.
     pub fn focal_px(&self) -> f64 {
         self.size_px * self.distance_m / self.size_m
     }
@@ -101,14 +104,20 @@ pub fn camera_with_focal(width: u32, height: u32, focal_px: f64) -> Result<Camer
 pub enum LensSpec {
     /// True focal length and the sensor's active area, millimetres.
     Sensor {
+        /// Focal length, millimetres.
         focal_mm: f64,
+        /// Sensor width, millimetres.
         sensor_width_mm: f64,
+        /// Sensor height, millimetres.
         sensor_height_mm: f64,
     },
     /// 35 mm-equivalent focal length: the lens that gives the same diagonal field
     /// of view on a 36 x 24 mm frame (diagonal 43.27 mm), as in EXIF's
     /// FocalLengthIn35mmFilm.
-    Equivalent35mm { focal_mm: f64 },
+    Equivalent35mm {
+        /// The 35 mm-equivalent focal length, millimetres.
+        focal_mm: f64,
+    },
 }
 
 /// Diagonal of the 36 x 24 mm frame, millimetres.
@@ -149,7 +158,9 @@ pub fn camera_from_lens(spec: LensSpec, width: u32, height: u32) -> Result<Camer
 /// Two sizes written `WIDTHxHEIGHT`, such as a sensor's `5.6x4.2` millimetres.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WidthHeight {
+    /// Width.
     pub width: f64,
+    /// Height.
     pub height: f64,
 }
 
@@ -217,16 +228,22 @@ pub fn calibrate_from_photos(
 /// box when known (else it is detected).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReferencePhoto {
+    /// The photo.
     pub path: PathBuf,
+    /// Distance from the camera to the object, metres.
     pub distance_m: f64,
+    /// The object's box, pixels; detected when absent.
     pub bbox: Option<BBox>,
 }
 
 /// A reference photo with the object's box and what it says about the focal length.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MeasuredPhoto {
+    /// The photo.
     pub path: PathBuf,
+    /// The object's box, pixels.
     pub bbox: BBox,
+    /// The object's size and distance.
     pub object: KnownObject,
 }
 

@@ -22,12 +22,17 @@ use crate::stats::Rng;
 /// the cost: under 1 µs a box.
 #[derive(Debug, Clone)]
 pub struct LearnParams {
+    /// Boosting rounds.
     pub iterations: usize,
+    /// Learning rate.
     pub learning_rate: f32,
+    /// Tree depth.
     pub max_depth: usize,
+    /// Seed of the jitter and the held-out split.
     pub seed: u64,
     /// Detector-like jittered copies added per labelled box (0: label boxes only).
     pub augment_copies: usize,
+    /// How the jittered copies move the edges.
     pub jitter: Jitter,
     /// Features to train without (default: `RIG_SPECIFIC_FEATURES`).
     pub leave_out: Vec<String>,

@@ -28,21 +28,31 @@ pub struct BreuschPagan {
     pub p: f64,
 }
 
+/// An ordinary least-squares fit with its statistics.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct OlsFit {
+    /// Intercept first, then one per regressor.
     pub coefficients: Vec<Coefficient>,
+    /// Observations.
     pub n: usize,
+    /// R².
     pub r2: f64,
+    /// Adjusted R².
     pub adj_r2: f64,
+    /// Residual standard error.
     pub residual_se: f64,
+    /// F statistic.
     pub f: f64,
+    /// P-value of the F statistic.
     pub f_p: f64,
+    /// Breusch–Pagan test for heteroscedasticity, when it can be computed.
     pub breusch_pagan: Option<BreuschPagan>,
     /// Variance inflation factor per regressor (not the intercept), in column order.
     pub vif: Vec<(String, f64)>,
 }
 
 impl OlsFit {
+    /// The coefficients' estimates, intercept first.
     pub fn estimates(&self) -> Vec<f64> {
         self.coefficients.iter().map(|c| c.estimate).collect()
     }

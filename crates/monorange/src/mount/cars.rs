@@ -11,6 +11,7 @@ pub const MIN_BOX_HEIGHT_PX: f32 = 12.0;
 pub struct CarBox {
     /// The frame's index in its source: boxes of nearby frames are resampled together.
     pub frame: u64,
+    /// The car's box, pixels.
     pub bbox: BBox,
 }
 

@@ -43,15 +43,19 @@ const BOOTSTRAP_ROUNDS: usize = 100;
 /// What the traffic says about the camera's mounting.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct MountEstimate {
+    /// Camera height above the road, metres.
     pub mount_height_m: f64,
     /// One standard deviation, from resampling stretches of the drive.
     pub mount_height_sd_m: f64,
     /// Downward tilt of the optical axis, degrees (the camera file's convention).
     pub pitch_deg: f64,
+    /// One standard deviation of the pitch, degrees.
     pub pitch_sd_deg: f64,
     /// Image row of the horizon, pixels.
     pub horizon_row_px: f64,
+    /// Car boxes the line was fitted to.
     pub boxes_used: usize,
+    /// Frames they came from.
     pub frames_used: usize,
 }
 
@@ -228,8 +232,7 @@ mod tests {
                 let (px, py, pz) = (x + dx, h - dy, z + dz);
                 // Pitch down: rotate about the x axis.
                 let (cy_, cz) = (py * cos - pz * sin, py * sin + pz * cos);
-                let u = camera.cx + camera.fx * px / cz;
-                let v = camera.cy + camera.fy * cy_ / cz;
+                let [u, v] = camera.project([px, cy_, cz]).unwrap();
                 u_min = u_min.min(u);
                 u_max = u_max.max(u);
                 v_min = v_min.min(v);

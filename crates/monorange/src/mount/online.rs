@@ -35,6 +35,7 @@ pub struct SelfCalibration {
 }
 
 impl SelfCalibration {
+    /// No boxes yet.
     pub fn new() -> Self {
         Self::default()
     }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use super::plan::{DetectorPlan, Plan};
-use super::{Measure, Pipeline};
+use super::{Pipeline, Stages};
 use crate::backend::{self, LoadOptions, SizedBackend};
 use crate::camera::{Camera, CameraChoice};
 use crate::describe::prompt::DEFAULT_TEMPLATE;
@@ -20,6 +20,7 @@ use crate::settings::{CameraSettings, DescribeSettings, DetectorSettings, Output
 use crate::sink::{AnnotatedDir, JsonLines, Outputs, Sink, VideoEncoder};
 use crate::source::Input;
 use crate::track::{ByteTracker, EgoSpeed, TrackerConfig, TrackingStage, WarningConfig};
+use crate::units::kmh_to_mps;
 
 const VIDEO_EXTENSIONS: &[&str] = &["mp4", "mkv", "mov", "avi", "webm", "m4v"];
 
@@ -107,6 +108,7 @@ impl PipelineBuilder {
         &self.plan
     }
 
+    /// Assembles the pipeline; a setting that cannot be used is an error naming its key.
     pub fn build(self) -> Result<Pipeline> {
         let s = &self.settings;
         s.validate()?;
@@ -138,7 +140,7 @@ impl PipelineBuilder {
         };
         let letterboxer = detector.preprocessor();
         Ok(Pipeline {
-            measure: Measure {
+            stages: Stages {
                 detector,
                 estimator,
                 camera,
@@ -172,7 +174,7 @@ pub fn camera_choice(s: &CameraSettings) -> Result<CameraChoice> {
 fn ego_speed(s: &TrackingSettings) -> Result<EgoSpeed> {
     Ok(match (&s.ego_speed_csv, s.ego_speed_kmh) {
         (Some(csv), _) => EgoSpeed::from_csv(csv)?,
-        (None, Some(kmh)) => EgoSpeed::Constant { mps: kmh / 3.6 },
+        (None, Some(kmh)) => EgoSpeed::Constant { mps: kmh_to_mps(kmh) },
         (None, None) => EgoSpeed::Unknown,
     })
 }
@@ -191,7 +193,7 @@ fn tracking_stage(s: &TrackingSettings, shown_conf: f64) -> Result<TrackingStage
 }
 
 /// The client of the model the settings name, if any.
-pub fn vlm_client(s: &DescribeSettings) -> Result<Option<VlmClient>> {
+pub(crate) fn vlm_client(s: &DescribeSettings) -> Result<Option<VlmClient>> {
     let Some(url) = &s.vlm else { return Ok(None) };
     let mut config = VlmConfig::new(url, s.vlm_api, &s.vlm_model);
     config.timeout = Duration::from_secs_f64(s.vlm_timeout_s);
@@ -200,7 +202,7 @@ pub fn vlm_client(s: &DescribeSettings) -> Result<Option<VlmClient>> {
 }
 
 /// The prompt template the settings name, or the built-in one.
-pub fn prompt_template(s: &DescribeSettings) -> Result<String> {
+pub(crate) fn prompt_template(s: &DescribeSettings) -> Result<String> {
     match &s.prompt {
         Some(p) => std::fs::read_to_string(p).map_err(|e| Error::io(p, e)),
         None => Ok(DEFAULT_TEMPLATE.to_string()),
@@ -218,7 +220,7 @@ fn describe_stage(s: &DescribeSettings, tracking: &TrackingSettings) -> Result<O
         return Ok(None);
     };
     let stage = DescribeStage::new(every_s, vlm_client(s)?, prompt_template(s)?)
-        .with_ego_speed(tracking.ego_speed_kmh.map(|k| k / 3.6))
+        .with_ego_speed(tracking.ego_speed_mps())
         .with_lane_width(tracking.lane_width_m);
     Ok(Some(stage))
 }

@@ -36,8 +36,8 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-pub(crate) use build::load_detector_cached;
-pub use build::{camera_choice, load_detector, prompt_template, vlm_client, PipelineBuilder};
+pub use build::{camera_choice, load_detector, PipelineBuilder};
+pub(crate) use build::{load_detector_cached, prompt_template, vlm_client};
 pub use plan::{DetectorPlan, Plan};
 
 use crate::camera::{Camera, CameraChoice};
@@ -57,9 +57,17 @@ use crate::track::TrackingStage;
 /// What happened in a run, in order.
 pub enum Event<'a> {
     /// An input was opened; its frames follow.
-    SourceStarted { len_hint: Option<u64> },
+    SourceStarted {
+        /// Frames expected, when known.
+        len_hint: Option<u64>,
+    },
     /// A frame was processed; it goes to every sink.
-    Frame { frame: &'a Frame, result: &'a FrameResult },
+    Frame {
+        /// The frame.
+        frame: &'a Frame,
+        /// What was found in it.
+        result: &'a FrameResult,
+    },
     /// An input that could not be opened, or one item of it that could not be read;
     /// the loop went on.
     SourceError(&'a Error),
@@ -70,30 +78,44 @@ pub enum Event<'a> {
     /// description and a note instead).
     ModelError(&'a Error),
     /// An input is done.
-    SourceFinished { dropped_frames: u64 },
+    SourceFinished {
+        /// Frames of a live source dropped to keep up.
+        dropped_frames: u64,
+    },
 }
 
 /// Latency of each stage, per frame.
 #[derive(Debug, Clone, Default)]
 pub struct StageLatencies {
+    /// Frame decoding.
     pub decode: LatencyHistogram,
+    /// Letterbox and normalisation.
     pub preprocess: LatencyHistogram,
+    /// The runtime's inference.
     pub inference: LatencyHistogram,
+    /// Decode, NMS, distances, tracking, descriptions.
     pub postprocess: LatencyHistogram,
+    /// Writing to the outputs.
     pub sinks: LatencyHistogram,
 }
 
 /// Summaries of [`StageLatencies`], for reports.
 #[derive(Debug, Clone, Serialize)]
 pub struct StageSummary {
+    /// Frame decoding.
     pub decode: LatencySummary,
+    /// Letterbox and normalisation.
     pub preprocess: LatencySummary,
+    /// The runtime's inference.
     pub inference: LatencySummary,
+    /// Decode, NMS, distances, tracking, descriptions.
     pub postprocess: LatencySummary,
+    /// Writing to the outputs.
     pub sinks: LatencySummary,
 }
 
 impl StageLatencies {
+    /// Count, mean and percentiles of each stage.
     pub fn summary(&self) -> StageSummary {
         StageSummary {
             decode: self.decode.summary(),
@@ -108,8 +130,11 @@ impl StageLatencies {
 /// What a run did, over all its inputs.
 #[derive(Debug, Clone, Default)]
 pub struct RunStats {
+    /// Frames processed.
     pub frames: u64,
+    /// Objects detected.
     pub objects: u64,
+    /// Objects with a distance.
     pub objects_with_distance: u64,
     /// Inputs that could not be opened and items that could not be read.
     pub source_errors: u64,
@@ -122,7 +147,9 @@ pub struct RunStats {
     pub outputs: Vec<OutputFate>,
     /// Requests to the vision-language model that failed.
     pub model_errors: u64,
+    /// Latencies by stage.
     pub stages: StageLatencies,
+    /// Wall-clock time of the run.
     pub wall: Duration,
     /// The nearest object of the whole run.
     pub nearest: Option<Nearest>,
@@ -133,12 +160,43 @@ pub struct RunStats {
 /// An object at the smallest distance seen, and where.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Nearest {
+    /// Its distance, metres.
     pub distance_m: f64,
+    /// Its class.
     pub class: String,
+    /// The input it was seen in.
     pub source: String,
 }
 
 impl RunStats {
+    /// The run in lines for a person: frames, objects and speed, the nearest object,
+    /// and the files written in full.
+    pub fn summary(&self) -> Vec<String> {
+        let secs = self.wall.as_secs_f64();
+        let mut lines = vec![format!(
+            "{} frame(s), {} object(s), {} with a distance, in {secs:.1} s ({:.1} frames/s)",
+            self.frames,
+            self.objects,
+            self.objects_with_distance,
+            self.frames as f64 / secs.max(1e-9)
+        )];
+        if let Some(n) = &self.nearest {
+            lines.push(format!("nearest: {} at {:.1} m in {}", n.class, n.distance_m, n.source));
+        }
+        let written: Vec<String> = self
+            .outputs
+            .iter()
+            .filter(|o| o.written)
+            .filter_map(|o| o.path.as_ref())
+            .filter(|p| p.as_os_str() != "-")
+            .map(|p| p.display().to_string())
+            .collect();
+        if !written.is_empty() {
+            lines.push(format!("wrote {}", written.join(", ")));
+        }
+        lines
+    }
+
     fn count(&mut self, frame: &Frame, result: &FrameResult) {
         self.frames += 1;
         self.objects += result.objects.len() as u64;
@@ -157,7 +215,11 @@ impl RunStats {
 }
 
 /// Gives each detection its distance.
-pub fn measure(detections: Vec<Detection>, estimator: &dyn DistanceEstimator, camera: &Camera) -> Vec<MeasuredObject> {
+pub fn measure_detections(
+    detections: Vec<Detection>,
+    estimator: &dyn DistanceEstimator,
+    camera: &Camera,
+) -> Vec<MeasuredObject> {
     detections
         .into_iter()
         .map(|detection| MeasuredObject {
@@ -171,7 +233,7 @@ pub fn measure(detections: Vec<Detection>, estimator: &dyn DistanceEstimator, ca
 /// Everything a prepared frame goes through: inference, distance, tracking and
 /// descriptions. Both schedules call this, so a frame's result never depends on
 /// how the loop is laid on threads.
-pub(crate) struct Measure {
+pub(crate) struct Stages {
     detector: Box<dyn Detector>,
     estimator: Box<dyn DistanceEstimator>,
     camera: CameraChoice,
@@ -180,7 +242,7 @@ pub(crate) struct Measure {
     describing: Option<DescribeStage>,
 }
 
-impl Measure {
+impl Stages {
     /// Each source has its own time line: tracks and intervals do not carry over.
     fn reset(&mut self) {
         if let Some(t) = self.tracking.as_mut() {
@@ -194,7 +256,7 @@ impl Measure {
         }
     }
 
-    fn measure(
+    fn process_frame(
         &mut self,
         frame: &Frame,
         input: &[f32],
@@ -204,11 +266,11 @@ impl Measure {
         let t0 = Instant::now();
         let detections = self.detector.detect_prepared(input, transform)?;
         latencies.inference.record(t0.elapsed());
-        self.measure_detected(frame, detections, latencies)
+        self.process_detections(frame, detections, latencies)
     }
 
     /// Distance, tracking and descriptions for a frame's detections.
-    fn measure_detected(
+    fn process_detections(
         &mut self,
         frame: &Frame,
         detections: Vec<Detection>,
@@ -221,7 +283,7 @@ impl Measure {
             c.apply(&mut camera);
             c.estimate().map(|e| e.reading())
         });
-        let objects = measure(detections, self.estimator.as_ref(), &camera);
+        let objects = measure_detections(detections, self.estimator.as_ref(), &camera);
         latencies.postprocess.record(t0.elapsed());
         let mut result = FrameResult {
             objects,
@@ -254,7 +316,7 @@ impl Measure {
 pub struct Pipeline {
     settings: Settings,
     plan: Plan,
-    measure: Measure,
+    stages: Stages,
     letterboxer: Letterboxer,
     outputs: Outputs,
     stop: Arc<AtomicBool>,
@@ -282,6 +344,7 @@ impl Pipeline {
         self.stop.clone()
     }
 
+    /// The settings it was built from: what was asked.
     pub fn settings(&self) -> &Settings {
         &self.settings
     }
@@ -294,32 +357,33 @@ impl Pipeline {
     /// What the user should know about how the stages run (a model that runs at its
     /// own input size only, and why).
     pub fn notes(&self) -> Vec<String> {
-        self.measure.detector.notes()
+        self.stages.detector.notes()
     }
 
     /// Uses another camera from now on (for a request that names its own); the
     /// camera it replaces comes back. Self-calibration starts afresh: the mount it
     /// found belongs to the other camera.
     pub fn set_camera(&mut self, camera: CameraChoice) -> CameraChoice {
-        if let Some(c) = self.measure.self_calibration.as_mut() {
+        if let Some(c) = self.stages.self_calibration.as_mut() {
             c.reset();
         }
-        std::mem::replace(&mut self.measure.camera, camera)
+        std::mem::replace(&mut self.stages.camera, camera)
     }
 
     /// The camera for a frame of this size.
     pub fn camera_for(&self, width: u32, height: u32) -> Result<Camera> {
-        self.measure.camera.for_frame(width, height)
+        self.stages.camera.for_frame(width, height)
     }
 
+    /// The distance estimator.
     pub fn estimator(&self) -> &dyn DistanceEstimator {
-        self.measure.estimator.as_ref()
+        self.stages.estimator.as_ref()
     }
 
     /// The detector's boxes of one frame, without distances.
     pub fn detect(&mut self, frame: &Frame) -> Result<Vec<Detection>> {
         let transform = self.letterboxer.apply(&frame.image)?;
-        self.measure
+        self.stages
             .detector
             .detect_prepared(&self.letterboxer.tensor, &transform)
     }
@@ -329,8 +393,8 @@ impl Pipeline {
     /// the frames of one source do.
     pub fn process(&mut self, frame: &Frame) -> Result<FrameResult> {
         let transform = self.letterboxer.apply(&frame.image)?;
-        self.measure
-            .measure(frame, &self.letterboxer.tensor, &transform, &mut self.process_latencies)
+        self.stages
+            .process_frame(frame, &self.letterboxer.tensor, &transform, &mut self.process_latencies)
     }
 
     /// One frame's result and its scene, in the words a description needs (our
@@ -339,13 +403,13 @@ impl Pipeline {
         let result = self.process(frame)?;
         let camera = self.camera_for(frame.width(), frame.height())?;
         let t = &self.settings.tracking;
-        let scene = Scene::from_result(&result, &camera, t.ego_speed_kmh.map(|k| k / 3.6), t.lane_width_m);
+        let scene = Scene::from_result(&result, &camera, t.ego_speed_mps(), t.lane_width_m);
         Ok((result, scene))
     }
 
     /// Starts tracks and description intervals afresh, as a new source does.
     pub fn reset(&mut self) {
-        self.measure.reset();
+        self.stages.reset();
     }
 
     /// Runs every input, in order, through the stages and into the sinks (see the
@@ -382,9 +446,9 @@ impl Pipeline {
             on_event(Event::SourceStarted {
                 len_hint: source.len_hint(),
             });
-            self.measure.reset();
+            self.stages.reset();
             let dropped_before = stats.dropped_frames;
-            let preprocessor = self.measure.detector.preprocessor();
+            let preprocessor = self.stages.detector.preprocessor();
             let run = &self.settings.run;
             let reading = schedule::Reading {
                 source,
@@ -394,7 +458,7 @@ impl Pipeline {
             };
             outcome = match run.schedule {
                 Schedule::Sequential => schedule::sequential(
-                    &mut self.measure,
+                    &mut self.stages,
                     &mut self.letterboxer,
                     &mut self.outputs,
                     reading,
@@ -402,7 +466,7 @@ impl Pipeline {
                     &mut stats,
                 ),
                 Schedule::Threaded => schedule::threaded(
-                    &mut self.measure,
+                    &mut self.stages,
                     preprocessor,
                     &mut self.outputs,
                     reading,

@@ -29,7 +29,7 @@ pub struct DetectorPlan {
     /// The network input for the first input's frames, `HEIGHTxWIDTH`, when its
     /// frame size is known.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub input_size: Option<String>,
+    pub network_input: Option<String>,
 }
 
 impl Plan {
@@ -41,7 +41,7 @@ impl Plan {
                 backend: settings.detector.backend.resolve(),
                 requests: requests_in_flight(settings, inputs),
                 conf: detector_conf(settings),
-                input_size: None,
+                network_input: None,
             },
         }
     }
@@ -55,7 +55,7 @@ impl Plan {
     /// With the network input a frame of this size gets.
     pub fn with_frame_size(mut self, settings: &Settings, width: u32, height: u32) -> Plan {
         let (w, h) = settings.detector.imgsz.for_frame(width, height);
-        self.detector.input_size = Some(format!("{h}x{w} for {width}x{height} frames"));
+        self.detector.network_input = Some(format!("{h}x{w} for {width}x{height} frames"));
         self
     }
 

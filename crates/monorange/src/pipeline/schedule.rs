@@ -1,5 +1,5 @@
 //! Two ways to lay the same frame loop on threads. Both read a source item by item,
-//! letterbox it, hand it to [`Measure::measure`], report it and write it to every
+//! letterbox it, hand it to [`Stages::process_frame`], report it and write it to every
 //! sink, in order; they differ only in what overlaps.
 //!
 //! The threaded schedule runs decode, pre-processing, measuring and the sinks each
@@ -23,7 +23,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError, TrySendError};
 use std::time::Instant;
 
-use super::{Event, Measure, RunStats};
+use super::{Event, RunStats, Stages};
 use crate::detect::{LetterboxTransform, Letterboxer};
 use crate::error::{Error, Result};
 use crate::frame::{Frame, FrameResult, RgbImage};
@@ -70,7 +70,7 @@ fn report_outputs(failed: Vec<Error>, on_event: &mut dyn FnMut(Event), stats: &m
 
 /// Every stage in turn on the calling thread.
 pub(super) fn sequential(
-    measure: &mut Measure,
+    stages: &mut Stages,
     letterboxer: &mut Letterboxer,
     outputs: &mut Outputs,
     mut reading: Reading,
@@ -101,8 +101,8 @@ pub(super) fn sequential(
             }
         };
         stats.stages.preprocess.record(t0.elapsed());
-        let result = measure.measure(&frame, &letterboxer.tensor, &transform, &mut stats.stages)?;
-        measure.report(on_event, stats);
+        let result = stages.process_frame(&frame, &letterboxer.tensor, &transform, &mut stats.stages)?;
+        stages.report(on_event, stats);
         stats.count(&frame, &result);
         on_event(Event::Frame {
             frame: &frame,
@@ -124,7 +124,7 @@ struct Prepared {
 
 /// Decode, pre-processing, measuring (on the calling thread) and the sinks overlap.
 pub(super) fn threaded(
-    measure: &mut Measure,
+    stages: &mut Stages,
     preprocessor: Letterboxer,
     outputs: &mut Outputs,
     reading: Reading,
@@ -151,7 +151,7 @@ pub(super) fn threaded(
             (owned, times)
         });
         let measured = measure_stage(
-            measure,
+            stages,
             prepared_rx,
             measured_tx,
             free_inputs_tx,
@@ -178,7 +178,7 @@ pub(super) fn threaded(
 /// frame is already queued; the frames wait here meanwhile, so results still leave
 /// in frame order.
 fn measure_stage(
-    measure: &mut Measure,
+    stages: &mut Stages,
     prepared: Receiver<Item<Prepared>>,
     measured: SyncSender<(Frame, FrameResult)>,
     free_inputs: SyncSender<Vec<f32>>,
@@ -190,14 +190,14 @@ fn measure_stage(
     let mut waiting: VecDeque<Frame> = VecDeque::new();
     // The oldest waiting frame with its boxes, through the rest of the stages and on
     // to the sinks; false once the sinks have gone.
-    let finish = |measure: &mut Measure,
+    let finish = |stages: &mut Stages,
                   waiting: &mut VecDeque<Frame>,
                   detections,
                   on_event: &mut dyn FnMut(Event),
                   stats: &mut RunStats| {
         let frame = waiting.pop_front().ok_or_else(lost_frame)?;
-        let result = measure.measure_detected(&frame, detections, &mut stats.stages)?;
-        measure.report(on_event, stats);
+        let result = stages.process_detections(&frame, detections, &mut stats.stages)?;
+        stages.report(on_event, stats);
         stats.count(&frame, &result);
         on_event(Event::Frame {
             frame: &frame,
@@ -218,8 +218,8 @@ fn measure_stage(
                 // Nothing queued (a live source between frames): finish the oldest
                 // frame now rather than hold its result until the next one comes.
                 Err(TryRecvError::Empty) => {
-                    let detections = measure.detector.drain_one()?.ok_or_else(lost_result)?;
-                    if !finish(measure, &mut waiting, detections, on_event, stats)? {
+                    let detections = stages.detector.drain_one()?.ok_or_else(lost_result)?;
+                    if !finish(stages, &mut waiting, detections, on_event, stats)? {
                         return Ok(());
                     }
                     continue;
@@ -236,19 +236,19 @@ fn measure_stage(
             }
         };
         let t0 = Instant::now();
-        let done = measure.detector.submit(&p.input, &p.transform)?;
+        let done = stages.detector.submit(&p.input, &p.transform)?;
         stats.stages.inference.record(t0.elapsed());
         // The pool is sized for every buffer in flight; a full pool just frees it.
         let _ = free_inputs.try_send(p.input);
         waiting.push_back(p.frame);
         if let Some(detections) = done {
-            if !finish(measure, &mut waiting, detections, on_event, stats)? {
+            if !finish(stages, &mut waiting, detections, on_event, stats)? {
                 return Ok(());
             }
         }
     }
-    while let Some(detections) = measure.detector.drain_one()? {
-        if !finish(measure, &mut waiting, detections, on_event, stats)? {
+    while let Some(detections) = stages.detector.drain_one()? {
+        if !finish(stages, &mut waiting, detections, on_event, stats)? {
             break;
         }
     }

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::{check, positive};
 use crate::error::Result;
 
+/// The HTTP server: where it listens and what it bounds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ServeSettings {

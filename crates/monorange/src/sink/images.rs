@@ -7,6 +7,7 @@ use super::{draw_frame, FrameResult, Sink};
 use crate::error::{Error, Result};
 use crate::frame::Frame;
 
+/// Annotated images written into a folder, named after their inputs.
 pub struct AnnotatedImages {
     dir: PathBuf,
     used: HashSet<PathBuf>,
@@ -15,6 +16,7 @@ pub struct AnnotatedImages {
 }
 
 impl AnnotatedImages {
+    /// Writes into `dir`, created when missing.
     pub fn new(dir: &Path) -> Result<Self> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         Ok(AnnotatedImages {

@@ -9,43 +9,68 @@ use super::{FrameResult, Sink};
 use crate::error::{Error, Result};
 use crate::frame::Frame;
 
+/// One object of a frame record (the JSON contract).
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ObjectRecord {
+    /// Detector class.
     pub class: String,
+    /// The model's class id.
     pub class_id: usize,
+    /// Detector score.
     pub score: f64,
+    /// `[x1, y1, x2, y2]`, pixels.
     #[serde(rename = "box")]
     pub bbox: [f64; 4],
+    /// Distance, metres.
     pub distance_m: Option<f64>,
+    /// One standard deviation of the distance, metres.
     pub distance_sigma_m: Option<f64>,
+    /// The method that measured it.
     pub method: Option<String>,
+    /// Track id, when tracked.
     pub track_id: Option<u64>,
+    /// Closing speed, metres per second.
     pub closing_speed_mps: Option<f64>,
+    /// Time to collision, seconds.
     pub ttc_s: Option<f64>,
     /// With tracking: whether the object is in our lane, and this frame's own
     /// estimate before filtering (`distance_m` is then the filtered distance).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub in_path: Option<bool>,
+    /// The single-frame distance before the track's filter, metres.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub raw_distance_m: Option<f64>,
 }
 
+/// One frame's record (the JSON contract).
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct FrameRecord {
+    /// The input.
     pub source: String,
+    /// Frame index in the input.
     pub frame: u64,
+    /// Timestamp from the source, milliseconds.
     pub ts_ms: f64,
+    /// Image width, pixels.
     pub width: u32,
+    /// Image height, pixels.
     pub height: u32,
+    /// The measured objects.
     pub objects: Vec<ObjectRecord>,
+    /// Warnings of this frame.
     pub warnings: Vec<crate::frame::Warning>,
+    /// Scene description, when one is attached.
     pub description: Option<String>,
+    /// Who wrote the description.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub description_source: Option<crate::frame::DescriptionSource>,
+    /// The frame the description is of, when earlier than this one.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub description_of_frame: Option<u64>,
+    /// Why the description is the template's.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub description_note: Option<String>,
+    /// Distances the model stated that no detected object has.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub unverified_distances: Option<Vec<String>>,
     /// With `--self-calibrate`: the camera height and pitch this frame was measured with.
@@ -59,6 +84,7 @@ fn round(v: f64, decimals: i32) -> f64 {
 }
 
 impl FrameRecord {
+    /// The record of a processed frame.
     pub fn new(frame: &Frame, result: &FrameResult) -> Self {
         let objects = result
             .objects

@@ -22,6 +22,7 @@ pub use crate::frame::{FrameDescription, FrameResult, MeasuredObject};
 
 /// Receives each frame with its result, in order.
 pub trait Sink {
+    /// Writes one frame and its result.
     fn write(&mut self, frame: &Frame, result: &FrameResult) -> Result<()>;
 
     /// Flushes and closes outputs; called once after the last frame.

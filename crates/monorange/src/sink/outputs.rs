@@ -147,6 +147,16 @@ mod tests {
     use super::*;
     use crate::frame::{RgbImage, SourceKind};
 
+    fn frame() -> Frame {
+        Frame {
+            image: RgbImage::new(2, 2),
+            source: "a.mp4".into(),
+            index: 0,
+            ts_ms: 0.0,
+            kind: SourceKind::Image,
+        }
+    }
+
     struct Failing(u32);
     impl Sink for Failing {
         fn write(&mut self, _: &Frame, _: &FrameResult) -> Result<()> {
@@ -167,13 +177,7 @@ mod tests {
     fn a_failing_output_is_reported_once_and_the_others_go_on() {
         let count = std::sync::Arc::new(std::sync::Mutex::new(0));
         let mut outputs = Outputs::new(vec![Box::new(Failing(0)), Box::new(Counting(count.clone()))]);
-        let frame = Frame {
-            image: RgbImage::new(2, 2),
-            source: "a.mp4".into(),
-            index: 0,
-            ts_ms: 0.0,
-            kind: SourceKind::Image,
-        };
+        let frame = frame();
         let first = outputs.write(&frame, &FrameResult::default());
         assert_eq!(first.len(), 1);
         assert!(first[0].to_string().starts_with("a.mp4: "), "{}", first[0]);
@@ -195,13 +199,7 @@ mod tests {
         outputs.push_file("out".into(), Err(Error::InvalidArgument("no room".into())));
         outputs.push_file("r.jsonl".into(), Ok(Box::new(Counting(Default::default()))));
         outputs.push_file("v.mp4".into(), Ok(Box::new(Failing(0))));
-        let frame = Frame {
-            image: RgbImage::new(2, 2),
-            source: "a.mp4".into(),
-            index: 0,
-            ts_ms: 0.0,
-            kind: SourceKind::Image,
-        };
+        let frame = frame();
         assert_eq!(outputs.write(&frame, &FrameResult::default()).len(), 2);
         let (_, fates) = outputs.finish();
         let by_path: Vec<(String, bool)> = fates

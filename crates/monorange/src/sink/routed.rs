@@ -7,12 +7,14 @@ use super::{AnnotatedImages, FrameResult, Sink, VideoEncoder};
 use crate::error::Result;
 use crate::frame::{Frame, SourceKind};
 
+/// Annotated output in a folder: images as images, videos as videos.
 pub struct AnnotatedDir {
     images: AnnotatedImages,
     videos: VideoEncoder,
 }
 
 impl AnnotatedDir {
+    /// Writes into `dir`, created when missing.
     pub fn new(dir: &Path) -> Result<Self> {
         Ok(AnnotatedDir {
             images: AnnotatedImages::new(dir)?,

@@ -67,6 +67,7 @@ pub struct ImageFiles {
 }
 
 impl ImageFiles {
+    /// Reads these images in order.
     pub fn new(paths: Vec<PathBuf>) -> Self {
         ImageFiles { paths, next: 0 }
     }

@@ -169,3 +169,38 @@ mod tests {
         );
     }
 }
+
+/// Inputs classified before any model loads, so that typos fail fast.
+#[derive(Debug, Default)]
+pub struct ScannedInputs {
+    /// The inputs that can be read.
+    pub inputs: Vec<Input>,
+    /// What a reader should know: folder entries left out.
+    pub notes: Vec<String>,
+    /// The paths that are not inputs, each with why.
+    pub errors: Vec<Error>,
+}
+
+/// Classifies every path (see [`Input::scan`]).
+pub fn scan_inputs(paths: &[PathBuf]) -> ScannedInputs {
+    let mut scanned = ScannedInputs::default();
+    for path in paths {
+        match Input::scan(path) {
+            Ok((input, skipped)) => {
+                if !skipped.is_empty() {
+                    let names: Vec<String> = skipped.iter().map(|p| p.display().to_string()).collect();
+                    scanned.notes.push(format!(
+                        "{}: {} entr{} that are not images left out (give videos and folders as inputs of their own): {}",
+                        path.display(),
+                        skipped.len(),
+                        if skipped.len() == 1 { "y" } else { "ies" },
+                        names.join(", ")
+                    ));
+                }
+                scanned.inputs.push(input);
+            }
+            Err(e) => scanned.errors.push(e),
+        }
+    }
+    scanned
+}

@@ -12,6 +12,7 @@ use crate::error::Result;
 pub trait Clock: Send {
     /// Time since some fixed origin.
     fn now(&self) -> Duration;
+    /// Waits `duration`.
     fn sleep(&mut self, duration: Duration);
 }
 
@@ -33,6 +34,7 @@ impl Clock for WallClock {
     }
 }
 
+/// A source played in real time: frames arrive at their timestamps, and frames the reader cannot keep up with are dropped.
 pub struct Paced<S: FrameSource, C: Clock = WallClock> {
     inner: S,
     clock: C,
@@ -41,12 +43,14 @@ pub struct Paced<S: FrameSource, C: Clock = WallClock> {
 }
 
 impl<S: FrameSource> Paced<S> {
+    /// Paced by the wall clock.
     pub fn new(inner: S) -> Self {
         Paced::with_clock(inner, WallClock::default())
     }
 }
 
 impl<S: FrameSource, C: Clock> Paced<S, C> {
+    /// Paced by `clock` (a test's).
     pub fn with_clock(inner: S, clock: C) -> Self {
         Paced {
             inner,

@@ -25,8 +25,11 @@ const FFMPEG_HINT: &str = "install ffmpeg (scripts/setup does it with apt-get)";
 /// Stream facts from ffprobe.
 #[derive(Debug, Clone, PartialEq)]
 pub struct VideoInfo {
+    /// Frame width, pixels.
     pub width: u32,
+    /// Frame height, pixels.
     pub height: u32,
+    /// Frames per second.
     pub fps: f64,
     /// Frame count from the container, when it states one.
     pub frames: Option<u64>,
@@ -117,6 +120,7 @@ impl VideoSource {
         Self::spawn(path, info, &["-f", "v4l2"])
     }
 
+    /// The video's size and rate.
     pub fn info(&self) -> &VideoInfo {
         &self.info
     }

@@ -39,8 +39,9 @@ pub struct BenchPlan {
     pub detector_only: bool,
     /// Also the sequential schedule, the baseline of the threaded one.
     pub sequential: bool,
-    /// Detector input sizes, in order; the pipeline runs at the first and the last.
-    pub sizes: Vec<InputSize>,
+    /// Detector input sizes (`imgsz` values), in order; the pipeline runs at the
+    /// first and the last.
+    pub imgsz: Vec<InputSize>,
 }
 
 #[derive(Debug, Serialize)]
@@ -83,29 +84,38 @@ pub struct PipelineResult {
     pub peak_rss_mb: Option<f64>,
 }
 
+/// Every measurement of one benchmark run.
 #[derive(Debug, Serialize)]
 pub struct BenchReport {
+    /// The video.
     pub video: String,
+    /// Its width, pixels.
     pub width: u32,
+    /// Its height, pixels.
     pub height: u32,
+    /// Its frame rate.
     pub video_fps: f64,
+    /// CPU threads of this machine.
     pub cpu_threads: usize,
+    /// Start-up times.
     pub startup: Vec<StartupResult>,
+    /// Detector latencies.
     pub detector: Vec<DetectorResult>,
+    /// Pipeline throughputs.
     pub pipeline: Vec<PipelineResult>,
 }
 
 impl BenchPlan {
     /// The plan for `settings`' detector on `video` (the bundled dashcam clip when
     /// none), over the runtimes `backend` and precisions `precision` name (`all`, or
-    /// one) at the comma-separated input `sizes`; one warm-up and one timed
+    /// one) at the comma-separated input sizes `imgsz`; one warm-up and one timed
     /// iteration until the caller says more.
     pub fn new(
         settings: &Settings,
         video: Option<PathBuf>,
         backend: &str,
         precision: &str,
-        sizes: &str,
+        imgsz: &str,
     ) -> Result<BenchPlan> {
         let video = match video {
             Some(v) => v,
@@ -114,7 +124,7 @@ impl BenchPlan {
                 .filter(|p| p.exists())
                 .ok_or_else(|| Error::InvalidArgument("give a video to benchmark on".into()))?,
         };
-        let sizes = sizes
+        let imgsz = imgsz
             .split(',')
             .map(|s| {
                 s.trim()
@@ -131,7 +141,7 @@ impl BenchPlan {
             frames: 0,
             detector_only: false,
             sequential: false,
-            sizes,
+            imgsz,
         })
     }
 }
@@ -213,7 +223,7 @@ pub fn run_bench(plan: &BenchPlan, progress: &mut dyn FnMut(String)) -> Result<B
             ..plan.detector.clone()
         };
         let fitted = DetectorSettings {
-            imgsz: plan.sizes.last().copied().unwrap_or_default(),
+            imgsz: plan.imgsz.last().copied().unwrap_or_default(),
             ..base.clone()
         };
         let startup = time_startup(&fitted, &frame)?;
@@ -222,7 +232,7 @@ pub fn run_bench(plan: &BenchPlan, progress: &mut dyn FnMut(String)) -> Result<B
             startup.input, startup.cold_ms, startup.cached_ms
         ));
         report.startup.push(startup);
-        for &imgsz in &plan.sizes {
+        for &imgsz in &plan.imgsz {
             let detector = DetectorSettings { imgsz, ..base.clone() };
             let (w, h) = imgsz.for_frame(frame.width(), frame.height());
             let timing = time_detector(
@@ -248,10 +258,10 @@ pub fn run_bench(plan: &BenchPlan, progress: &mut dyn FnMut(String)) -> Result<B
         }
         let mut runs = Vec::new();
         let mut sizes: Vec<InputSize> = plan
-            .sizes
+            .imgsz
             .first()
             .into_iter()
-            .chain(plan.sizes.last())
+            .chain(plan.imgsz.last())
             .copied()
             .collect();
         sizes.dedup();
@@ -372,6 +382,33 @@ impl Drop for ScratchDir {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.0);
     }
+}
+
+/// A [`compare_precision`] report as JSON, its reference run named f32 and the other bf16.
+pub fn precision_json(r: &PrecisionReport) -> serde_json::Value {
+    let mut j = serde_json::to_value(r).unwrap_or_default();
+    j["f32_detections"] = r.reference_detections.into();
+    j["bf16_detections"] = r.other_detections.into();
+    j
+}
+
+/// A [`compare_precision`] report as two lines of text.
+pub fn precision_text(r: &PrecisionReport) -> String {
+    format!(
+        "{} photos: f32 {} detections, bf16 {}; {} matched (IoU >= 0.5, same class), {} changed class\n\
+         score |delta|: mean {:.4}, max {:.4};  box IoU: mean {:.4}, min {:.4};  largest edge move: mean {:.2} px, max {:.2} px\n",
+        r.photos,
+        r.reference_detections,
+        r.other_detections,
+        r.matched,
+        r.class_changed,
+        r.mean_abs_score_delta,
+        r.max_abs_score_delta,
+        r.mean_iou,
+        r.min_iou,
+        r.mean_edge_delta_px,
+        r.max_edge_delta_px
+    )
 }
 
 /// Runs the photos (files or folders) through OpenVINO in f32 and in bf16 and

@@ -9,6 +9,7 @@ use crate::error::{Error, Result};
 use crate::fit::calibrate::{
     calibrate_from_photos, camera_from_lens, Extent, FocalEstimate, LensSpec, MeasuredPhoto, ReferencePhoto,
 };
+use crate::geometry::BBox;
 use crate::mount::{estimate_mount, MountEstimate, CAR_BOX_HEIGHT_M, MIN_CAR_SCORE};
 use crate::pipeline::{camera_choice, load_detector, DetectorPlan, Plan};
 use crate::settings::Settings;
@@ -48,6 +49,57 @@ pub enum CalibrationRequest {
 }
 
 impl CalibrationRequest {
+    /// Photos of one object: each photo with its distance and, when given, the
+    /// object's box (none at all to detect it, as the largest box of `class`); the
+    /// object's real width or height, metres.
+    pub fn photos(
+        paths: &[PathBuf],
+        distances_m: &[f64],
+        boxes: &[BBox],
+        (width_m, height_m): (Option<f64>, Option<f64>),
+        class: &str,
+    ) -> Result<Self> {
+        let (size_m, extent) = match (width_m, height_m) {
+            (Some(w), None) => (w, Extent::Width),
+            (None, Some(h)) => (h, Extent::Height),
+            _ => {
+                let why = "give the reference object's real size, its width or its height in metres";
+                return Err(Error::setting("calibrate.object_size_m", why));
+            }
+        };
+        let n = paths.len();
+        if distances_m.len() != n {
+            let why = format!(
+                "{n} photo(s) but {} distance(s): give one distance per photo",
+                distances_m.len()
+            );
+            return Err(Error::setting("calibrate.distances_m", why));
+        }
+        if !boxes.is_empty() && boxes.len() != n {
+            let why = format!(
+                "{n} photo(s) but {} box(es): give one box per photo, or none to detect the object",
+                boxes.len()
+            );
+            return Err(Error::setting("calibrate.boxes", why));
+        }
+        let photos = paths
+            .iter()
+            .zip(distances_m)
+            .enumerate()
+            .map(|(i, (path, &distance_m))| ReferencePhoto {
+                path: path.clone(),
+                distance_m,
+                bbox: boxes.get(i).copied(),
+            })
+            .collect();
+        Ok(CalibrationRequest::Photos {
+            photos,
+            size_m,
+            extent,
+            class: class.to_string(),
+        })
+    }
+
     /// A drive with the default car height.
     pub fn drive(drive: PathBuf) -> Self {
         CalibrationRequest::Drive {
@@ -126,7 +178,7 @@ impl Calibration {
                 lines.push(format!(
                     "detector on {}, input {}",
                     detector.backend,
-                    detector.input_size.as_deref().unwrap_or("as the model declares")
+                    detector.network_input.as_deref().unwrap_or("as the model declares")
                 ));
                 lines.push(format!(
                     "{} car boxes in {} of {frames_detected} frames: camera {:.2} m above the road (± {:.2}), pitch {:.2} degrees down (± {:.2}), horizon at row {:.0}",

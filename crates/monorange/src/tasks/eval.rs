@@ -12,6 +12,7 @@ use crate::eval::folds::{select, Fold};
 use crate::eval::labelled_images::read_dir;
 use crate::eval::metrics::Report;
 use crate::eval::photos::{evaluate_photos, Recall};
+use crate::eval::report::{estimator_tables, recall_table};
 use crate::eval::score::score;
 use crate::fit::mount::{self_calibrated, LABEL_CAR_HEIGHT_M};
 use crate::pipeline::{load_detector, Plan};
@@ -99,4 +100,45 @@ pub fn evaluate(settings: &Settings, request: &EvalRequest) -> Result<Evaluation
         scored,
         notes,
     })
+}
+
+impl Evaluation {
+    /// The figures as the JSON of `eval --json`: the dataset, the fold, each
+    /// estimator's report by name, and for photo folders the detection's recall at
+    /// `conf`, the detector's threshold.
+    pub fn to_json(&self, request: &EvalRequest, conf: f64) -> serde_json::Value {
+        let by_name: BTreeMap<&String, &Report> = self.names.iter().zip(&self.reports).collect();
+        let fold = request.fold;
+        let mut json = serde_json::json!({
+            "dataset": request.dataset.display().to_string(),
+            "fold": fold.map(|f| format!("{}/{}", f.k, f.n)),
+            "group_by": fold.map(|f| f.group),
+            "estimators": by_name,
+        });
+        if let Some(recall) = &self.recall {
+            json["detection"] = serde_json::json!({ "min_iou": request.min_iou, "conf": conf, "by_class": recall });
+        }
+        json
+    }
+
+    /// The figures as text tables: what was scored, the recall of photo folders, and
+    /// each estimator's errors by class and distance band.
+    pub fn to_text(&self, request: &EvalRequest) -> String {
+        let fold_note = request
+            .fold
+            .map(|f| format!(" (fold {}/{} by {})", f.k, f.n, f.group))
+            .unwrap_or_default();
+        let name = request.dataset.display();
+        let mut out = match &self.recall {
+            None => format!("{name}: {} rows scored{fold_note}\n", self.scored),
+            Some(recall) => format!(
+                "{name}: {} photos{fold_note}; distances scored on detector boxes matched at IoU >= {}\n\n{}",
+                self.scored,
+                request.min_iou,
+                recall_table(recall)
+            ),
+        };
+        out.push_str(&estimator_tables(&self.names, &self.reports));
+        out
+    }
 }

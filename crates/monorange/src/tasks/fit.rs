@@ -10,7 +10,7 @@ use crate::eval::folds::{select, Fold};
 use crate::fit::learn::{train, LearnParams};
 use crate::fit::ols::OlsFit;
 use crate::fit::regress::fit_form;
-use crate::fit::report::rank_forms;
+use crate::fit::report::{fit_table, rank_forms, ranking_table};
 
 /// Which model to fit.
 #[derive(Debug, Clone)]
@@ -184,4 +184,31 @@ pub fn fit(request: &FitRequest) -> Result<(FitOutcome, Vec<String>)> {
         }
     };
     Ok((outcome, notes))
+}
+
+impl FitOutcome {
+    /// What was fitted, as text: the learned model's held-out spreads, the ranking
+    /// of the forms, or one form's coefficients with their statistics.
+    pub fn to_text(&self, classes: &[String]) -> String {
+        match self {
+            FitOutcome::Learned {
+                rows,
+                seconds,
+                trained_on,
+                log_sigma_by_class,
+            } => {
+                let mut out = format!("trained on {rows} rows in {seconds:.1} s ({trained_on})\n");
+                for (class, s) in log_sigma_by_class {
+                    out.push_str(&format!("  {class}: held-out spread of ln(true/estimate) = {s:.3}\n"));
+                }
+                out
+            }
+            FitOutcome::Ranked(fits) => ranking_table(fits, classes),
+            FitOutcome::Regression { form, model, fit } => format!(
+                "{}Box sizes in pixels of a {:.1} px focal length; distance in metres.\n",
+                fit_table(*form, fit),
+                model.focal_px
+            ),
+        }
+    }
 }

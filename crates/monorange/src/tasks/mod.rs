@@ -7,14 +7,16 @@
 //! Tasks sit above the pipeline: they load detectors through it and read inputs
 //! through the sources. No stage imports them.
 
-pub mod bench;
-pub mod calibrate;
-pub mod eval;
-pub mod fit;
+pub(crate) mod bench;
+pub(crate) mod calibrate;
+pub(crate) mod describe;
+pub(crate) mod eval;
+pub(crate) mod fit;
 mod traffic;
 
-pub use bench::{run_bench, BenchPlan, BenchReport};
+pub use bench::{compare_precision, precision_json, precision_text, run_bench, BenchPlan, BenchReport};
 pub use calibrate::{calibrate, Calibration, CalibrationRequest, Found};
+pub use describe::Photo;
 pub use eval::{evaluate, EvalRequest, Evaluation};
 pub use fit::{fit, FitForm, FitOutcome, FitRequest, LearnedOptions};
 pub use traffic::{collect_traffic, Traffic};

@@ -5,11 +5,15 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
+/// Our own speed over time.
 #[derive(Debug, Clone, Default)]
 pub enum EgoSpeed {
+    /// Not known.
     #[default]
     Unknown,
+    /// The same speed throughout.
     Constant {
+        /// Metres per second.
         mps: f64,
     },
     /// (time s, speed m/s), in time order.
@@ -54,7 +58,7 @@ impl EgoSpeed {
         let ts = col("ts_ms").ok_or_else(|| bad(1, "ts_ms", "missing column 'ts_ms'".into()))?;
         let (speed, unit, name) = match (col("speed_mps"), col("speed_kmh")) {
             (Some(c), _) => (c, 1.0, "speed_mps"),
-            (None, Some(c)) => (c, 1.0 / 3.6, "speed_kmh"),
+            (None, Some(c)) => (c, crate::units::kmh_to_mps(1.0), "speed_kmh"),
             _ => {
                 return Err(bad(
                     1,

@@ -2,11 +2,11 @@
 //! its closing speed and time to collision per track, and warnings for the object
 //! in our path.
 
-pub mod ego;
-pub mod kalman;
-pub mod range;
-pub mod tracker;
-pub mod warn;
+pub(crate) mod ego;
+pub(crate) mod kalman;
+pub(crate) mod range;
+pub(crate) mod tracker;
+pub(crate) mod warn;
 
 pub use crate::frame::{TrackInfo, Warning, WarningKind};
 pub use ego::EgoSpeed;
@@ -56,6 +56,7 @@ pub struct TrackingStage {
 const WARNING_PERSISTENCE_FRAMES: u32 = 3;
 
 impl TrackingStage {
+    /// Tracking with this tracker, these warnings and our speed.
     pub fn new(tracker: Box<dyn Tracker>, warnings: WarningConfig, ego: EgoSpeed) -> Self {
         TrackingStage {
             tracker,

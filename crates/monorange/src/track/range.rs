@@ -42,7 +42,9 @@ const TTC_SIGMAS: f64 = 3.0;
 /// What a track knows about its distance now.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RangeEstimate {
+    /// Filtered distance, metres.
     pub distance_m: f64,
+    /// Its one-sigma spread, metres.
     pub sigma_m: f64,
     /// Positive while the gap shrinks.
     pub closing_speed_mps: f64,
@@ -56,6 +58,7 @@ fn jitter_sigma_m(distance_m: f64, box_height_px: f64) -> f64 {
     distance_m * ((BOX_JITTER_PX / box_height_px.max(1.0)).powi(2) + 0.01f64.powi(2)).sqrt()
 }
 
+/// A Kalman filter over a track's distance and closing speed.
 #[derive(Debug, Clone)]
 pub struct RangeFilter {
     /// Distance and its rate (negative while closing).
@@ -71,6 +74,7 @@ pub struct RangeFilter {
 }
 
 impl RangeFilter {
+    /// A filter started from a first measurement.
     pub fn new(ts_s: f64, distance_m: f64, sigma_m: Option<f64>, box_height_px: f64) -> Self {
         let relative_sigma = sigma_m.map_or(DEFAULT_RELATIVE_SIGMA, |s| s / distance_m.max(1e-3));
         let s = jitter_sigma_m(distance_m, box_height_px);

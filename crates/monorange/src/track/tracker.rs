@@ -25,6 +25,7 @@ fn same_group(a: &str, b: &str) -> bool {
     class_group(a) == class_group(b)
 }
 
+/// ByteTrack's thresholds and lifetimes.
 #[derive(Debug, Clone)]
 pub struct TrackerConfig {
     /// Detections at or above this score start tracks and are matched first.
@@ -33,6 +34,7 @@ pub struct TrackerConfig {
     pub low_score: f32,
     /// IoU a detection needs with a predicted box, first and second pass.
     pub match_iou: f32,
+    /// IoU needed in the second, low-score pass.
     pub second_pass_iou: f32,
     /// A track without a match for this long (source time) is dropped.
     pub max_age_s: f64,
@@ -53,21 +55,27 @@ impl Default for TrackerConfig {
 /// One tracked object.
 #[derive(Debug, Clone)]
 pub struct Track {
+    /// Stable id.
     pub id: TrackId,
+    /// Detector class.
     pub class_name: std::sync::Arc<str>,
     /// Index of this frame's detection, when the track was matched in this frame.
     pub detection: Option<usize>,
+    /// Frames it was matched in.
     pub hits: u32,
+    /// When it was last matched, seconds.
     pub last_seen_s: f64,
     boxes: BoxFilter,
     range: Option<RangeFilter>,
 }
 
 impl Track {
+    /// Its filtered distance and closing speed, when measured.
     pub fn range(&self) -> Option<RangeEstimate> {
         self.range.as_ref().map(RangeFilter::estimate)
     }
 
+    /// Its latest box.
     pub fn bbox(&self) -> crate::geometry::BBox {
         self.boxes.bbox()
     }
@@ -82,6 +90,7 @@ pub trait Tracker: Send {
     fn reset(&mut self);
 }
 
+/// ByteTrack: high-score boxes matched first, then low-score ones to the tracks left.
 pub struct ByteTracker {
     config: TrackerConfig,
     tracks: Vec<Track>,
@@ -90,6 +99,7 @@ pub struct ByteTracker {
 }
 
 impl ByteTracker {
+    /// A tracker with these thresholds.
     pub fn new(config: TrackerConfig) -> Self {
         ByteTracker {
             config,

@@ -6,6 +6,7 @@ use crate::camera::Camera;
 use crate::frame::{TrackId, Warning, WarningKind};
 use crate::geometry::BBox;
 
+/// When warnings are raised.
 #[derive(Debug, Clone)]
 pub struct WarningConfig {
     /// Width of our lane, metres: an object whose centre is within half of it (plus
@@ -28,6 +29,7 @@ impl Default for WarningConfig {
 }
 
 impl WarningConfig {
+    /// Whether a box at `distance_m` is in our path.
     pub fn in_path(&self, bbox: &BBox, camera: &Camera, distance_m: f64) -> bool {
         crate::road::in_lane(camera, bbox, distance_m, self.lane_width_m)
     }
@@ -57,7 +59,7 @@ impl WarningConfig {
                     headway_s: Some(headway),
                     message: format!(
                         "too close: {headway:.1} s behind at {:.0} km/h; keep {:.0} s ({:.0} m)",
-                        v * 3.6,
+                        crate::units::mps_to_kmh(v),
                         self.min_headway_s,
                         v * self.min_headway_s
                     ),

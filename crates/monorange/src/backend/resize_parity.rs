@@ -1,12 +1,10 @@
 //! The rewrite of the static default model for other input sizes, checked against the
 //! model itself on ONNX Runtime (needs `scripts/setup`).
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-use monorange::backend::resize;
-use monorange::backend::{Backend, OrtBackend, Tensor};
+use super::resize;
+use super::{Backend, OrtBackend, Tensor};
 
 fn model_bytes() -> Vec<u8> {
-    let path = monorange::assets::default_model().expect("scripts/setup installs the default model");
+    let path = crate::assets::default_model().expect("scripts/setup installs the default model");
     std::fs::read(path).expect("the default model reads")
 }
 
