@@ -76,7 +76,11 @@ impl Live {
             frames_total: 0,
             last_ts_ms: 0.0,
         };
-        let pipeline = Pipeline::builder(&s).with_sink(Box::new(sink)).build()?;
+        // Planned for its input: a live source plays in real time, one inference in flight.
+        let pipeline = Pipeline::builder(&s)
+            .for_inputs(std::slice::from_ref(&input))
+            .with_sink(Box::new(sink))
+            .build()?;
         let (status_tx, status) = watch::channel(SourceStatus::new(SourceState::Starting, None));
         let stop = Arc::new(StopFlag::default());
         let pipeline_stop = pipeline.stop_handle();
