@@ -29,7 +29,8 @@ enum Command {
     Eval(commands::eval::EvalArgs),
     /// Measure detector latency and pipeline throughput per runtime and precision.
     Bench(commands::bench::BenchArgs),
-    /// Write a camera file from photos of an object of known size, or from lens specs.
+    /// Write a camera file: from photos of an object of known size, from lens specs, or
+    /// its height and pitch from a drive.
     Calibrate(commands::calibrate::CalibrateArgs),
     /// Fit a distance model (regression forms with full statistics, or the learned form).
     Fit(commands::fit::FitArgs),
