@@ -152,6 +152,7 @@ fn tracking(c: &mut Criterion) {
                     distance: estimator.estimate(&d, &camera),
                     detection: d,
                     track: None,
+                    bearing: None,
                 }
             })
             .collect()

@@ -156,6 +156,45 @@ pub struct MeasuredObject {
     pub distance: Option<Distance>,
     /// Set when tracking is on and the object belongs to a track.
     pub track: Option<TrackInfo>,
+    /// Which way it is, sideways, when the camera is known.
+    pub bearing: Option<Bearing>,
+}
+
+/// The sideways direction of an object's ray: metres right of the camera's axis
+/// per metre of depth, and that slope's spread from the box's jitter.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Bearing {
+    /// Metres right of the axis per metre forward (negative: left).
+    pub right_per_m: f64,
+    /// One standard deviation of it.
+    pub right_per_m_sd: f64,
+}
+
+/// Where an object stands on the road, in metres: right of the camera's axis and
+/// forward along it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct GroundPosition {
+    /// Right of the camera's axis, metres (negative: left).
+    pub x_m: f64,
+    /// Forward, metres: the distance.
+    pub z_m: f64,
+    /// One standard deviation of `x_m`, where the distance has one.
+    pub x_sd_m: Option<f64>,
+}
+
+impl Bearing {
+    /// The position at `distance`: the ray taken at its depth. The sideways spread
+    /// joins the depth's (scaled by the slope) and the slope's own (scaled by depth).
+    pub fn position(&self, distance: &Distance) -> GroundPosition {
+        let z = distance.meters;
+        GroundPosition {
+            x_m: self.right_per_m * z,
+            z_m: z,
+            x_sd_m: distance
+                .sigma_m
+                .map(|sd| (self.right_per_m * sd).hypot(z * self.right_per_m_sd)),
+        }
+    }
 }
 
 /// The kinds of driver warning; the JSON `kind`.

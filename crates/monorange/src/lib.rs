@@ -44,6 +44,7 @@ pub mod distance;
 pub mod error;
 pub mod eval;
 pub mod fit;
+pub mod footprint;
 pub mod frame;
 #[cfg(test)]
 mod fuzz;

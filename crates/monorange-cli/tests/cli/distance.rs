@@ -135,6 +135,13 @@ fn eval_without_an_estimator_scores_the_default_and_the_shipped_model_is_accurat
     assert!(car["abs_rel"].as_f64().unwrap() < 0.085, "{car}");
     // Tram and Misc are reported but not scored.
     assert!(j["estimators"]["learned"]["by_class"].get("Tram").is_none());
+    // Positions beside the axis are scored against the labels' x (every scored row
+    // has one); within 10-20 m the median is a quarter of a metre.
+    let lateral = &j["estimators"]["learned"]["lateral"];
+    assert_eq!(lateral["n"], j["estimators"]["learned"]["estimated"], "{lateral}");
+    let band = &j["estimators"]["learned"]["lateral_by_range"]["10-20"];
+    assert!(band["median_abs_m"].as_f64().unwrap() < 0.35, "{band}");
+    assert!(band["p90_abs_m"].as_f64().unwrap() >= band["median_abs_m"].as_f64().unwrap());
 }
 
 #[test]
@@ -149,6 +156,9 @@ fn eval_on_labelled_photos_scores_the_detectors_own_boxes() {
     let car = &j["estimators"]["learned"]["by_class"]["Car"];
     assert_eq!(car["n"], recall["matched"], "every matched car is scored");
     assert!(car["abs_rel"].as_f64().unwrap() < 0.2, "{car}");
+    // The detector's boxes placed beside the axis, against the label files' x.
+    let lateral = &j["estimators"]["learned"]["lateral"];
+    assert!(lateral["median_abs_m"].as_f64().unwrap() < 0.6, "{lateral}");
 }
 
 #[test]

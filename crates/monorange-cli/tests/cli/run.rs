@@ -124,9 +124,16 @@ fn dashcam_still_gives_cars_at_plausible_distances_and_an_annotated_image() {
             "track_id",
             "closing_speed_mps",
             "ttc_s",
+            "position_m",
+            "lateral_sigma_m",
         ] {
             assert!(car.get(key).is_some(), "missing {key}");
         }
+        // x right of the axis and z forward; z is the distance.
+        let position = car["position_m"].as_array().unwrap();
+        assert_eq!(position[1].as_f64(), Some(d));
+        let (x, half_width) = (position[0].as_f64().unwrap(), 0.6 * d);
+        assert!(x.abs() < half_width, "x {x} m at {d} m is outside a 65-degree view");
     }
     let annotated = image::open(out.join("test1.jpg")).unwrap();
     assert_eq!((annotated.width(), annotated.height()), (1280, 720));

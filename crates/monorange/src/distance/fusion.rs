@@ -6,6 +6,7 @@
 
 use super::ground::{contact_sd_m, road_contact, FUSED_CUE_NOISE};
 use crate::camera::Camera;
+use crate::footprint::Footprint;
 use crate::geometry::BBox;
 
 /// One estimate of `ln(distance in metres)`, with its one-sigma spread.
@@ -44,27 +45,16 @@ pub fn fuse(cues: &[Cue]) -> Option<Cue> {
 /// Relative uncertainty of a mount height, calibrated or stated.
 const MOUNT_SD_REL: f64 = 0.05;
 
-/// Footprint of a class on the road, metres: (length, width). The box's bottom edge
-/// is the road contact of the object's nearest corner, and depth is measured to its
-/// centre, half its extent along the line of sight farther.
-fn footprint_m(class_name: &str) -> Option<(f64, f64)> {
-    Some(match class_name {
-        "car" => (3.9, 1.62),
-        "truck" => (7.0, 2.5),
-        "bus" => (11.0, 2.55),
-        "person" => (0.5, 0.6),
-        "bicycle" | "motorcycle" => (1.8, 0.6),
-        _ => return None,
-    })
-}
-
 /// Half the object's typical extent along the line of sight, metres, with its spread.
 /// Traffic is mostly seen from behind or ahead, a quarter turned on average. (Reading
 /// the yaw from the box's aspect scored no better held out by day, and would make the
 /// estimate depend on the box's height through the contact too: a taller box could
 /// then come out farther.)
 fn depth_offset_m(class_name: &str) -> Option<(f64, f64)> {
-    let (length, width) = footprint_m(class_name)?;
+    let Footprint {
+        length_m: length,
+        width_m: width,
+    } = Footprint::of(class_name)?;
     const SIDE_ON: f64 = 0.25;
     let along_sight = length * (1.0 - SIDE_ON * SIDE_ON).sqrt() + width * SIDE_ON;
     // A third of the offset either way: the yaw is not known.

@@ -42,6 +42,8 @@ pub struct Sample {
     pub bbox: BBox,
     /// True depth along the camera axis, metres.
     pub distance_m: f64,
+    /// True position right of the camera's axis, metres (KITTI's `x`), when known.
+    pub x_m: Option<f64>,
     /// KITTI truncation, 0 (whole) to 1.
     pub truncated: Option<f64>,
     /// KITTI occlusion: 0 visible, 1 partly, 2 largely, 3 unknown.
@@ -128,6 +130,7 @@ impl Dataset {
             ));
         }
         let (frame_col, trunc_col, occ_col) = (col("frame"), col("truncated"), col("occluded"));
+        let x_col = col("x_m");
 
         let mut samples = Vec::new();
         let mut skipped = Vec::new();
@@ -205,6 +208,7 @@ impl Dataset {
                 class,
                 bbox,
                 distance_m,
+                x_m: x_col.map(number).transpose()?,
                 truncated: trunc_col.map(number).transpose()?,
                 occluded: occ_col.map(number).transpose()?.map(|o| o as u8),
                 camera,

@@ -145,6 +145,7 @@ mod tests {
             class: Some("car"),
             bbox: BBox::new(0.0, 0.0, 10.0, 10.0),
             distance_m: 10.0,
+            x_m: None,
             truncated: None,
             occluded: None,
             camera: Camera::centred(1242, 375, fx),

@@ -149,6 +149,7 @@ pub fn parse_labels(path: &Path, text: &str, frame: &str, camera: &Camera) -> Re
             class,
             bbox,
             distance_m,
+            x_m: Some(num(11)?),
             truncated: Some(num(1)?),
             occluded: Some(num(2)? as u8),
             camera: camera.clone(),

@@ -90,10 +90,43 @@ pub fn range_band(distance_m: f64) -> &'static str {
 /// One scored object: its class, its truth, the estimate (if any), whether it is clean.
 #[derive(Debug, Clone)]
 pub struct Scored {
+    /// The dataset's class.
     pub class: String,
+    /// True distance, metres.
     pub truth_m: f64,
+    /// The estimate, metres, when the estimator gave one.
     pub estimate_m: Option<f64>,
+    /// Not truncated and fully visible.
     pub clean: bool,
+    /// |estimated − true| position right of the axis, metres, where both are known.
+    pub lateral_error_m: Option<f64>,
+}
+
+/// How far sideways the estimated positions are from the true ones.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LateralErrors {
+    /// Objects with both positions.
+    pub n: usize,
+    /// Median |Δx|, metres.
+    pub median_abs_m: f64,
+    /// 90th percentile of |Δx|, metres.
+    pub p90_abs_m: f64,
+}
+
+impl LateralErrors {
+    /// Of these absolute errors; `None` when there are none.
+    pub fn of(mut errors: Vec<f64>) -> Option<LateralErrors> {
+        if errors.is_empty() {
+            return None;
+        }
+        errors.sort_by(f64::total_cmp);
+        let p90 = errors[((errors.len() as f64 * 0.9).ceil() as usize).clamp(1, errors.len()) - 1];
+        Some(LateralErrors {
+            n: errors.len(),
+            median_abs_m: median(&mut errors),
+            p90_abs_m: p90,
+        })
+    }
 }
 
 /// Metrics overall, per class and per band, over the objects an estimator answered.
@@ -145,6 +178,12 @@ pub struct Report {
     pub scored: usize,
     /// Rows the estimator gave a distance for.
     pub estimated: usize,
+    /// Sideways errors of the positions, over every row with a true `x`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lateral: Option<LateralErrors>,
+    /// The same by band of true distance.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub lateral_by_range: BTreeMap<String, LateralErrors>,
 }
 
 impl Report {
@@ -158,6 +197,18 @@ impl Report {
             clean: Breakdown::of(items.iter().filter(|s| s.clean)),
             scored: items.len(),
             estimated: items.iter().filter(|s| s.estimate_m.is_some()).count(),
+            lateral: LateralErrors::of(items.iter().filter_map(|s| s.lateral_error_m).collect()),
+            lateral_by_range: RANGE_BANDS
+                .iter()
+                .filter_map(|(band, _, _)| {
+                    let errors = items
+                        .iter()
+                        .filter(|s| range_band(s.truth_m) == *band)
+                        .filter_map(|s| s.lateral_error_m)
+                        .collect();
+                    LateralErrors::of(errors).map(|l| (band.to_string(), l))
+                })
+                .collect(),
         }
     }
 }
@@ -165,6 +216,14 @@ impl Report {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lateral_errors_have_their_median_and_90th_percentile() {
+        let errors: Vec<f64> = (1..=10).map(f64::from).collect();
+        let l = LateralErrors::of(errors).unwrap();
+        assert_eq!((l.n, l.median_abs_m, l.p90_abs_m), (10, 5.5, 9.0));
+        assert!(LateralErrors::of(Vec::new()).is_none());
+    }
 
     #[test]
     fn perfect_estimates_score_perfectly() {
@@ -202,18 +261,21 @@ mod tests {
                 truth_m: 5.0,
                 estimate_m: Some(5.0),
                 clean: true,
+                lateral_error_m: None,
             },
             Scored {
                 class: "Car".into(),
                 truth_m: 25.0,
                 estimate_m: Some(30.0),
                 clean: false,
+                lateral_error_m: None,
             },
             Scored {
                 class: "Van".into(),
                 truth_m: 15.0,
                 estimate_m: None,
                 clean: true,
+                lateral_error_m: None,
             },
         ];
         let r = Report::of(&items);

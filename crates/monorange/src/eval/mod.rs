@@ -12,6 +12,6 @@ pub(crate) mod score;
 pub use dataset::{Dataset, Sample};
 pub use folds::{select, Fold, FoldGroup, FoldItem};
 pub use labelled_images::LabelledImage;
-pub use metrics::Report;
+pub use metrics::{LateralErrors, Report};
 pub use photos::Recall;
 pub use precision::PrecisionReport;

@@ -9,6 +9,7 @@ use serde::Serialize;
 use super::dataset::Sample;
 use super::labelled_images::LabelledImage;
 use super::metrics::{Report, Scored};
+use super::score::lateral_error_m;
 use crate::detect::Detector;
 use crate::distance::DistanceEstimator;
 use crate::error::Result;
@@ -77,11 +78,13 @@ pub fn evaluate_photos(
                 continue;
             };
             for (e, estimator) in estimators.iter().enumerate() {
+                let estimate = estimator.estimate(&detections[d], &camera);
                 scored[e].push(Scored {
                     class: label.dataset_class.clone(),
                     truth_m: label.distance_m,
-                    estimate_m: estimator.estimate(&detections[d], &camera).map(|x| x.meters),
+                    estimate_m: estimate.as_ref().map(|x| x.meters),
                     clean: label.is_clean(),
+                    lateral_error_m: lateral_error_m(label, &detections[d], estimate.as_ref(), &camera),
                 });
             }
         }

@@ -2,7 +2,7 @@
 
 use std::fmt::Write;
 
-use super::metrics::{Metrics, Report, RANGE_BANDS};
+use super::metrics::{LateralErrors, Metrics, Report, RANGE_BANDS};
 use super::photos::Recall;
 
 fn row(name: &str, m: Option<&Metrics>, coverage: &str) -> String {
@@ -42,6 +42,28 @@ pub fn estimator_tables(names: &[String], reports: &[Report]) -> String {
     let _ = writeln!(out, "\nNon-truncated, fully visible objects\n{HEADER}");
     for (name, r) in names.iter().zip(reports) {
         let _ = writeln!(out, "{}", row(name, r.clean.overall.as_ref(), ""));
+    }
+    if reports.iter().any(|r| r.lateral.is_some()) {
+        let _ = writeln!(
+            out,
+            "\nSideways position error |x - true x|, metres: median / 90th percentile (n)"
+        );
+        let _ = write!(out, "{:<26} {:>19}", "estimator", "all");
+        for (band, _, _) in RANGE_BANDS {
+            let _ = write!(out, " {band:>19}");
+        }
+        out.push('\n');
+        let cell = |l: Option<&LateralErrors>| match l {
+            Some(l) => format!("{:.2}/{:.2} ({})", l.median_abs_m, l.p90_abs_m, l.n),
+            None => "-".into(),
+        };
+        for (name, r) in names.iter().zip(reports) {
+            let _ = write!(out, "{name:<26} {:>19}", cell(r.lateral.as_ref()));
+            for (band, _, _) in RANGE_BANDS {
+                let _ = write!(out, " {:>19}", cell(r.lateral_by_range.get(band)));
+            }
+            out.push('\n');
+        }
     }
     let classes: std::collections::BTreeSet<&String> = reports.iter().flat_map(|r| r.by_class.keys()).collect();
     let class_keys: Vec<String> = classes.iter().map(|s| s.to_string()).collect();

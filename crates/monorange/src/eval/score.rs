@@ -17,6 +17,18 @@ pub fn detection_of(sample: &Sample, class: &'static str) -> Detection {
     }
 }
 
+/// |estimated − true| position right of the axis, metres, where both are known.
+pub fn lateral_error_m(
+    sample: &Sample,
+    detection: &Detection,
+    estimate: Option<&crate::frame::Distance>,
+    camera: &crate::camera::Camera,
+) -> Option<f64> {
+    let x_m = sample.x_m?;
+    let estimated = crate::road::bearing(camera, detection).position(estimate?);
+    Some((estimated.x_m - x_m).abs())
+}
+
 /// Scores `estimator` on every sample of a detector class, each with its own camera.
 /// Samples of unscored classes (KITTI's Tram and Misc) are left out.
 pub fn score(estimator: &dyn DistanceEstimator, samples: &[&Sample]) -> Report {
@@ -24,12 +36,14 @@ pub fn score(estimator: &dyn DistanceEstimator, samples: &[&Sample]) -> Report {
         .iter()
         .filter_map(|s| {
             let class = s.class?;
-            let estimate_m = estimator.estimate(&detection_of(s, class), &s.camera).map(|d| d.meters);
+            let detection = detection_of(s, class);
+            let estimate = estimator.estimate(&detection, &s.camera);
             Some(Scored {
                 class: s.dataset_class.clone(),
                 truth_m: s.distance_m,
-                estimate_m,
+                estimate_m: estimate.as_ref().map(|d| d.meters),
                 clean: s.is_clean(),
+                lateral_error_m: lateral_error_m(s, &detection, estimate.as_ref(), &s.camera),
             })
         })
         .collect();

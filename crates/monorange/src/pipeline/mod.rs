@@ -224,6 +224,7 @@ pub fn measure_detections(
         .into_iter()
         .map(|detection| MeasuredObject {
             distance: estimator.estimate(&detection, camera),
+            bearing: Some(crate::road::bearing(camera, &detection)),
             detection,
             track: None,
         })

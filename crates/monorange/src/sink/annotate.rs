@@ -236,6 +236,7 @@ mod tests {
                 method: crate::frame::DistanceMethod::PinholeHeight,
             }),
             track: None,
+            bearing: None,
         };
         assert_eq!(label_text(&object), "car 0.91 12.3 m");
         let mut tracked = object.clone();
@@ -272,6 +273,7 @@ mod tests {
                 method: crate::frame::DistanceMethod::Learned,
             }),
             track: None,
+            bearing: None,
         }
     }
 

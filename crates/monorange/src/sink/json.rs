@@ -33,6 +33,11 @@ pub struct ObjectRecord {
     pub closing_speed_mps: Option<f64>,
     /// Time to collision, seconds.
     pub ttc_s: Option<f64>,
+    /// Where it stands, metres: `[x, z]`, right of the camera's axis and forward
+    /// (`z` is `distance_m`).
+    pub position_m: Option<[f64; 2]>,
+    /// One standard deviation of `x`, metres.
+    pub lateral_sigma_m: Option<f64>,
     /// With tracking: whether the object is in our lane, and this frame's own
     /// estimate before filtering (`distance_m` is then the filtered distance).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -91,6 +96,7 @@ impl FrameRecord {
             .iter()
             .map(|o| {
                 let d = &o.detection;
+                let position = o.bearing.zip(o.distance.as_ref()).map(|(b, d)| b.position(d));
                 ObjectRecord {
                     class: d.class_name.to_string(),
                     class_id: d.class_id,
@@ -102,6 +108,8 @@ impl FrameRecord {
                     track_id: o.track.as_ref().map(|t| t.id.0),
                     closing_speed_mps: o.track.as_ref().and_then(|t| t.closing_speed_mps).map(|v| round(v, 2)),
                     ttc_s: o.track.as_ref().and_then(|t| t.ttc_s).map(|v| round(v, 2)),
+                    position_m: position.map(|p| [round(p.x_m, 2), round(p.z_m, 2)]),
+                    lateral_sigma_m: position.and_then(|p| p.x_sd_m).map(|s| round(s, 2)),
                     in_path: o.track.as_ref().map(|t| t.in_path),
                     raw_distance_m: o.track.as_ref().and_then(|t| t.raw_distance_m).map(|v| round(v, 2)),
                 }

@@ -72,6 +72,7 @@ fn approach(start_m: f64, closing_mps: f64, seconds: f64, noise_px: f64, miss: f
                 detection,
                 distance,
                 track: None,
+                bearing: None,
             });
         }
         let raw = result
@@ -211,6 +212,7 @@ fn following_distance_warning_uses_the_ego_speed() {
                 detection,
                 distance,
                 track: None,
+                bearing: None,
             }],
             ..Default::default()
         };
