@@ -286,11 +286,7 @@ impl ConfigArgs {
 
 /// The inputs that can be classified, for `--print-config --resolved`.
 pub fn known_inputs(paths: &[PathBuf]) -> Vec<Input> {
-    paths
-        .iter()
-        .filter_map(|p| Input::scan(p).ok())
-        .map(|(i, _)| i)
-        .collect()
+    monorange::source::scan_inputs(paths).inputs
 }
 
 /// What every command that runs the pipeline takes: the detector, the distances,

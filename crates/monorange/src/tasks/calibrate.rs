@@ -226,7 +226,8 @@ pub fn calibrate(
             extent,
             class,
         } => {
-            let mut load = || detector(settings, class);
+            let plan = Plan::for_detector(settings);
+            let mut load = || detector(settings, &plan.detector, class);
             let c = calibrate_from_photos(photos, *size_m, *extent, class, &mut load)?;
             Calibration {
                 camera: c.camera,
@@ -246,11 +247,11 @@ pub fn calibrate(
     Ok(calibration)
 }
 
-/// The settings' detector, finding `class` alone.
-fn detector(settings: &Settings, class: &str) -> Result<Box<dyn Detector>> {
+/// The settings' detector, as `plan` resolved it, finding `class` alone.
+fn detector(settings: &Settings, plan: &DetectorPlan, class: &str) -> Result<Box<dyn Detector>> {
     let mut d = settings.detector.clone();
     d.classes = vec![class.to_string()];
-    Ok(Box::new(load_detector(&d, &Plan::for_detector(settings).detector)?))
+    Ok(Box::new(load_detector(&d, plan)?))
 }
 
 fn from_drive(settings: &Settings, drive: &std::path::Path, car_height_m: f64) -> Result<Calibration> {
@@ -263,7 +264,7 @@ fn from_drive(settings: &Settings, drive: &std::path::Path, car_height_m: f64) -
     let choice = camera_choice(&settings.camera)?;
     let mut source = Input::from_path(drive)?.open()?;
     let plan = Plan::for_detector(settings);
-    let mut detector = detector(settings, "car")?;
+    let mut detector = detector(settings, &plan.detector, "car")?;
     let traffic = super::collect_traffic(detector.as_mut(), source.as_mut(), MIN_CAR_SCORE)?;
     if traffic.frames_read == 0 {
         return Err(Error::InvalidArgument(format!("{}: no frames", drive.display())));
