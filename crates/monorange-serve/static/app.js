@@ -23,10 +23,11 @@ function showObjects(record) {
     .sort((a, b) => a.distance_m - b.distance_m)
     .map((o) => {
       const tr = document.createElement("tr");
-      tr.className = "object" + (o.in_path ? " in-path" : "");
+      tr.className = "object" + (o.lane === 0 ? " in-path" : "") + (o.lead ? " lead" : "");
       const cells = [
         o.track_id === null ? "–" : `#${o.track_id}`,
-        o.class,
+        o.lead ? `${o.class} (lead)` : o.class,
+        laneName(o.lane),
         fmt(o.distance_m, 1, "m"),
         fmt(o.closing_speed_mps, 1, "m/s"),
         fmt(o.ttc_s, 1, "s"),
@@ -34,12 +35,33 @@ function showObjects(record) {
       cells.forEach((text, i) => {
         const td = document.createElement("td");
         td.textContent = text;
-        if (i >= 2) td.className = "num";
+        if (i >= 3) td.className = "num";
         tr.appendChild(td);
       });
       return tr;
     });
   body.replaceChildren(...rows);
+}
+
+// An object's lane in words: ours, or how many to the left or right.
+function laneName(lane) {
+  if (lane === null || lane === undefined) return "–";
+  if (lane === 0) return "ours";
+  return lane < 0 ? `${-lane} left` : `${lane} right`;
+}
+
+// Our lane as the frame found it, or what stood in for it and why.
+function showLane(record) {
+  const el = document.getElementById("lane");
+  if (record.lane_width_m !== null && record.lane_width_m !== undefined) {
+    const off = record.ego_offset_m;
+    const side = off >= 0 ? "right of" : "left of";
+    el.textContent = `lane ${record.lane_width_m.toFixed(1)} m, ${Math.abs(off).toFixed(2)} m ${side} centre`;
+    el.title = "";
+  } else {
+    el.textContent = record.path_from === "lanes" ? "one lane line" : "no lanes: corridor";
+    el.title = record.lanes_note || "";
+  }
 }
 
 function showWarnings(record) {
@@ -151,6 +173,7 @@ function connectEvents() {
   source.addEventListener("frame", (e) => {
     const record = JSON.parse(e.data);
     showObjects(record);
+    showLane(record);
     showWarnings(record);
     showDescription(record);
     remember(record);

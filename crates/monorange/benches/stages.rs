@@ -150,9 +150,10 @@ fn tracking(c: &mut Criterion) {
                 d.bbox = BBox::new(d.bbox.x1 + shift, d.bbox.y1, d.bbox.x2 + shift, d.bbox.y2 + 0.1 * shift);
                 MeasuredObject {
                     distance: estimator.estimate(&d, &camera),
+                    bearing: Some(monorange::road::bearing(&camera, &d)),
                     detection: d,
                     track: None,
-                    bearing: None,
+                    place: Default::default(),
                 }
             })
             .collect()
@@ -168,7 +169,7 @@ fn tracking(c: &mut Criterion) {
             objects: frame_objects(k),
             ..Default::default()
         };
-        stage.apply(k as f64 / 25.0, &camera, &mut r);
+        stage.apply(k as f64 / 25.0, &mut r);
     }
     let mut k = 25;
     c.bench_function("tracking, 50 objects per frame", |b| {
@@ -183,11 +184,45 @@ fn tracking(c: &mut Criterion) {
                     },
                 )
             },
-            |(k, mut r)| stage.apply(k as f64 / 25.0, &camera, black_box(&mut r)),
+            |(k, mut r)| {
+                let t = k as f64 / 25.0;
+                stage.apply(t, black_box(&mut r));
+                monorange::road::assign(None, monorange::road::DEFAULT_LANE_WIDTH_M, &mut r.objects);
+                stage.warn(t, &mut r);
+            },
             criterion::BatchSize::SmallInput,
         )
     });
 }
 
-criterion_group!(benches, stages, tracking, self_calibration);
+/// Lane finding on a real 1280x720 road photo (a yellow line on our left, a dashed
+/// white one on our right), frame after frame as in a video: the filter's lines
+/// guide each search.
+fn lanes(c: &mut Criterion) {
+    use monorange::frame::{Frame, SourceKind};
+    use monorange::road::LaneStage;
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/udacity/test1.jpg");
+    let image = image::open(path).unwrap().to_rgb8();
+    let mut camera = Camera::from_hfov(image.width(), image.height(), 65.5).unwrap();
+    camera.mount_height_m = Some(1.2);
+    let frame = Frame {
+        image,
+        source: "test1.jpg".into(),
+        index: 0,
+        ts_ms: 0.0,
+        kind: SourceKind::Video { fps: 25.0 },
+    };
+    let mut stage = LaneStage::default();
+    let found = stage.find(&frame, &camera, &[]);
+    eprintln!(
+        "lanes on test1.jpg: {} boundaries, width {:?} m",
+        found.boundaries.len(),
+        found.lane_width_m
+    );
+    c.bench_function("lanes, 1280x720 road photo, one core", |b| {
+        b.iter(|| stage.find(black_box(&frame), &camera, &[]))
+    });
+}
+
+criterion_group!(benches, stages, tracking, self_calibration, lanes);
 criterion_main!(benches);

@@ -158,6 +158,18 @@ pub struct MeasuredObject {
     pub track: Option<TrackInfo>,
     /// Which way it is, sideways, when the camera is known.
     pub bearing: Option<Bearing>,
+    /// Its lane, and whether it is the vehicle we follow.
+    pub place: RoadPlace,
+}
+
+/// Where an object is on the road, as lanes count.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RoadPlace {
+    /// 0: our lane, -1 the one to its left, +1 to its right, and so on; `None` off
+    /// the road or where it is not known.
+    pub lane: Option<i32>,
+    /// The closest vehicle in our lane: the one we follow.
+    pub lead: bool,
 }
 
 /// The sideways direction of an object's ray: metres right of the camera's axis
@@ -194,6 +206,90 @@ impl Bearing {
                 .sigma_m
                 .map(|sd| (self.right_per_m * sd).hypot(z * self.right_per_m_sd)),
         }
+    }
+}
+
+/// How a lane boundary is painted; the JSON `type`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LineKind {
+    /// An unbroken line.
+    Solid,
+    /// A broken line: dashes with gaps.
+    Dashed,
+}
+
+/// Which boundary a line is, from our lane outwards; the JSON `side`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BoundarySide {
+    /// The left boundary of the lane beside ours on the left.
+    NextLeft,
+    /// Our lane's left boundary.
+    EgoLeft,
+    /// Our lane's right boundary.
+    EgoRight,
+    /// The right boundary of the lane beside ours on the right.
+    NextRight,
+}
+
+/// A painted lane boundary on the road.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LaneBoundary {
+    /// Which boundary it is.
+    pub side: BoundarySide,
+    /// `[c0, c1, c2]`: the line is `x = c0 + c1 z + c2 z²` on the road, metres right
+    /// of the camera at `z` metres ahead.
+    pub coeffs: [f64; 3],
+    /// Nearest and farthest `z` it was fitted over, metres.
+    pub z_range_m: [f64; 2],
+    /// The same line in the image, nearest point first, pixels.
+    pub polyline_px: Vec<[f32; 2]>,
+    /// Solid or dashed.
+    pub kind: LineKind,
+    /// 0 to 1: how much paint supports it and how well the curve fits it.
+    pub confidence: f64,
+    /// Not seen in this frame: carried over from earlier frames by the filter.
+    pub predicted: bool,
+}
+
+impl LaneBoundary {
+    /// Metres right of the camera at `z_m` ahead.
+    pub fn x_at(&self, z_m: f64) -> f64 {
+        let [c0, c1, c2] = self.coeffs;
+        c0 + z_m * (c1 + z_m * c2)
+    }
+}
+
+/// What "in our path" was decided from; the JSON `path_from`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PathSource {
+    /// The lane boundaries found on the road.
+    Lanes,
+    /// A straight band of the configured lane width around the camera's axis.
+    Corridor,
+}
+
+/// The road in front of the camera as one frame saw it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RoadReading {
+    /// The boundaries found, ours first; empty when none was.
+    pub boundaries: Vec<LaneBoundary>,
+    /// Why no lane was found, when none was.
+    pub missing: Option<String>,
+    /// Our lane's width at the camera, metres, when both its boundaries are known.
+    pub lane_width_m: Option<f64>,
+    /// How far the camera is right of our lane's centre, metres (negative: left).
+    pub ego_offset_m: Option<f64>,
+    /// Lanes or the corridor.
+    pub path: PathSource,
+}
+
+impl RoadReading {
+    /// A boundary by its side.
+    pub fn boundary(&self, side: BoundarySide) -> Option<&LaneBoundary> {
+        self.boundaries.iter().find(|b| b.side == side)
     }
 }
 
@@ -278,4 +374,6 @@ pub struct FrameResult {
     pub description: Option<FrameDescription>,
     /// With self-calibration, the mount the distances were measured with.
     pub camera_mount: Option<CameraMount>,
+    /// The lanes, when the lane finder ran.
+    pub road: Option<RoadReading>,
 }

@@ -38,6 +38,8 @@ pub struct Settings {
     pub distance: DistanceSettings,
     /// Tracking, time to collision and warnings.
     pub tracking: TrackingSettings,
+    /// The lane markings.
+    pub road: RoadSettings,
     /// Scene descriptions.
     pub describe: DescribeSettings,
     /// How the frame loop runs.
@@ -234,7 +236,8 @@ pub struct TrackingSettings {
     pub enabled: bool,
     /// A track without a detection for this long is dropped, seconds of source time.
     pub max_age_s: f64,
-    /// Width of our lane, metres: objects within it are in our path.
+    /// Width of the straight corridor that stands for our lane where no lane
+    /// markings are found, metres.
     pub lane_width_m: f64,
     /// Forward collision warning below this time to collision, seconds.
     pub fcw_ttc_s: f64,
@@ -253,12 +256,27 @@ impl Default for TrackingSettings {
         TrackingSettings {
             enabled: false,
             max_age_s: t.max_age_s,
-            lane_width_m: w.lane_width_m,
+            lane_width_m: crate::road::DEFAULT_LANE_WIDTH_M,
             fcw_ttc_s: w.fcw_ttc_s,
             min_headway_s: w.min_headway_s,
             ego_speed_kmh: None,
             ego_speed_csv: None,
         }
+    }
+}
+
+/// The lane markings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RoadSettings {
+    /// Find the lane markings in every frame (with a camera height), for each
+    /// object's lane and the lead vehicle; off: the corridor decides.
+    pub lanes: bool,
+}
+
+impl Default for RoadSettings {
+    fn default() -> Self {
+        RoadSettings { lanes: true }
     }
 }
 
@@ -669,6 +687,8 @@ lane_width_m = 3.0
 fcw_ttc_s = 3.0
 min_headway_s = 1.5
 ego_speed_csv = "speed.csv"
+[road]
+lanes = false
 [describe]
 every_s = 2.0
 vlm = "http://localhost:11434"

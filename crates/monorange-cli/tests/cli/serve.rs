@@ -400,7 +400,17 @@ fn the_dashboard_in_a_real_browser_lists_objects_with_distances_and_charts_them_
 }
 
 fn dashboard_in_a_browser(token: Option<&str>, shot_name: &str) {
-    let server = start(&["--source", &fixture("udacity/test_video.mp4"), "--loop"], token);
+    let camera = fixture("udacity/test_video.camera.toml");
+    let server = start(
+        &[
+            "--source",
+            &fixture("udacity/test_video.mp4"),
+            "--loop",
+            "--camera",
+            &camera,
+        ],
+        token,
+    );
     let page = match token {
         Some(t) => format!(
             "{}/?token={}",
@@ -415,7 +425,8 @@ fn dashboard_in_a_browser(token: Option<&str>, shot_name: &str) {
     browser.call("Page.navigate", serde_json::json!({ "url": page }));
     let probe = r#"JSON.stringify({
         rows: document.querySelectorAll('#objects tr.object').length,
-        distances: [...document.querySelectorAll('#objects tr.object td:nth-child(3)')].map(t => t.textContent),
+        distances: [...document.querySelectorAll('#objects tr.object td:nth-child(4)')].map(t => t.textContent),
+        lane: document.getElementById('lane').textContent,
         points: Number(document.getElementById('distance-chart').dataset.points || 0),
         paths: document.querySelectorAll('#distance-chart canvas').length,
         status: document.getElementById('status').textContent,
@@ -448,6 +459,9 @@ fn dashboard_in_a_browser(token: Option<&str>, shot_name: &str) {
         "{state}"
     );
     assert!(state["points"].as_u64() >= Some(20), "the chart has points: {state}");
+    // The clip's camera has a height: our lane is found and its width shown.
+    let lane = state["lane"].as_str().unwrap();
+    assert!(lane.starts_with("lane ") && lane.contains(" m, "), "{state}");
     assert!(state["paths"].as_u64() >= Some(1), "{state}");
     assert_eq!(state["status"], "live", "{state}");
     assert!(state["video"].as_u64() > Some(0), "the annotated video shows: {state}");

@@ -183,6 +183,16 @@ impl Camera {
         self.cy - self.fy * self.pitch_rad().tan()
     }
 
+    /// The pixel `[u, v]` a point of the flat road projects to (road frame: `x_m`
+    /// right, `z_m` ahead along the level road); `None` without a mount height or
+    /// for a point behind the camera.
+    pub fn road_pixel(&self, x_m: f64, z_m: f64) -> Option<[f64; 2]> {
+        let height_m = self.mount_height_m?;
+        let (sin, cos) = self.pitch_rad().sin_cos();
+        // The level frame turned down by the pitch, about the camera's x axis.
+        self.project([x_m, height_m * cos - z_m * sin, height_m * sin + z_m * cos])
+    }
+
     /// Where the ray through pixel `(u, v)` meets a flat road, in the road frame;
     /// `None` without a mount height, or for a ray less than `min_angle_rad` below
     /// the horizon (near it the distance is unbounded).
@@ -288,10 +298,7 @@ mod tests {
             c.pitch_deg = Some(pitch_deg);
             let g = c.ground_point(u, v, 0.005).unwrap();
             // The road point in the camera frame: turn the level frame by the pitch.
-            let (sin, cos) = c.pitch_rad().sin_cos();
-            let (y_level, z_level) = (1.65, g.z_m);
-            let p = [g.x_m, y_level * cos - z_level * sin, y_level * sin + z_level * cos];
-            let [pu, pv] = c.project(p).unwrap();
+            let [pu, pv] = c.road_pixel(g.x_m, g.z_m).unwrap();
             proptest::prop_assert!((pu - u).abs() < 1e-6 && (pv - v).abs() < 1e-6, "{pu} {pv}");
         }
     }

@@ -99,6 +99,8 @@ mod tests {
                 distance_m: Some(d),
                 sigma_m: None,
                 in_path: None,
+                lane: None,
+                lead: false,
                 closing_speed_mps: None,
                 ttc_s: None,
                 bbox: [0.0; 4],

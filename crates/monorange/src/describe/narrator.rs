@@ -87,7 +87,7 @@ pub fn narrate(scene: &Scene) -> String {
             capitalise(&plural("object", unmeasured))
         ));
     }
-    let lead = measured.iter().find(|o| o.in_path == Some(true));
+    let lead = measured.iter().find(|o| o.lead);
     if lead.is_none() && !measured.is_empty() {
         sentences.push("Nothing is in our lane ahead.".to_string());
     }
@@ -137,6 +137,8 @@ mod tests {
             distance_m: d,
             sigma_m: None,
             in_path,
+            lane: in_path.map(|p| if p { 0 } else { 1 }),
+            lead: in_path == Some(true),
             closing_speed_mps: None,
             ttc_s: ttc,
             bbox: [0.0; 4],

@@ -64,6 +64,10 @@ pub struct SceneObject {
     pub sigma_m: Option<f64>,
     /// Whether it is in our lane.
     pub in_path: Option<bool>,
+    /// Its lane: 0 ours, negative to the left, positive to the right.
+    pub lane: Option<i32>,
+    /// The vehicle we follow: the nearest in our lane.
+    pub lead: bool,
     /// Closing speed, metres per second (positive: closing in).
     pub closing_speed_mps: Option<f64>,
     /// Time to collision, seconds.
@@ -87,9 +91,8 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// The scene of a frame's result. `lane_width_m` decides which untracked objects
-    /// are in our path (tracking has decided for tracked ones).
-    pub fn from_result(result: &FrameResult, camera: &Camera, ego_speed_mps: Option<f64>, lane_width_m: f64) -> Scene {
+    /// The scene of a frame's result (its objects' lanes already given).
+    pub fn from_result(result: &FrameResult, camera: &Camera, ego_speed_mps: Option<f64>) -> Scene {
         let mut objects: Vec<SceneObject> = result
             .objects
             .iter()
@@ -117,12 +120,9 @@ impl Scene {
                     range,
                     distance_m,
                     sigma_m: o.distance.as_ref().and_then(|x| x.sigma_m),
-                    // Tracking decides; without it, the same lane test on this frame.
-                    in_path: o
-                        .track
-                        .as_ref()
-                        .map(|t| t.in_path)
-                        .or_else(|| distance_m.map(|m| crate::road::in_lane(camera, &d.bbox, m, lane_width_m))),
+                    in_path: o.place.lane.map(|l| l == 0),
+                    lane: o.place.lane,
+                    lead: o.place.lead,
                     closing_speed_mps: o.track.as_ref().and_then(|t| t.closing_speed_mps),
                     ttc_s: o.track.as_ref().and_then(|t| t.ttc_s),
                     bbox: d.bbox.as_array(),

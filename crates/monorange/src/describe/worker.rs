@@ -35,7 +35,6 @@ pub struct DescribeStage {
     jobs: Option<SyncSender<Job>>,
     replies: Option<Receiver<Reply>>,
     ego_speed_mps: Option<f64>,
-    lane_width_m: f64,
     /// Model failures not yet taken by [`DescribeStage::take_failures`].
     failures: Vec<crate::error::Error>,
 }
@@ -74,19 +73,12 @@ impl DescribeStage {
             jobs,
             replies,
             ego_speed_mps: None,
-            lane_width_m: crate::road::DEFAULT_LANE_WIDTH_M,
             failures: Vec::new(),
         }
     }
 
     pub fn with_ego_speed(mut self, mps: Option<f64>) -> Self {
         self.ego_speed_mps = mps;
-        self
-    }
-
-    /// The lane that decides which untracked objects are in our path.
-    pub fn with_lane_width(mut self, lane_width_m: f64) -> Self {
-        self.lane_width_m = lane_width_m;
         self
     }
 
@@ -134,7 +126,7 @@ impl DescribeStage {
             return;
         }
         self.last_s = Some(ts_s);
-        let scene = Scene::from_result(result, camera, self.ego_speed_mps, self.lane_width_m);
+        let scene = Scene::from_result(result, camera, self.ego_speed_mps);
         let mut note = None;
         if let Some(jobs) = &self.jobs {
             let job = jpeg(&frame.image, 85).map(|jpeg| Job {

@@ -16,6 +16,7 @@ use crate::detect::{Detector, YoloDetector};
 use crate::distance::{EstimatorName, EstimatorSpec};
 use crate::error::{Error, Result};
 use crate::mount::SelfCalibration;
+use crate::road::LaneStage;
 use crate::settings::{CameraSettings, DescribeSettings, DetectorSettings, OutputSettings, Settings, TrackingSettings};
 use crate::sink::{AnnotatedDir, JsonLines, Outputs, Sink, VideoEncoder};
 use crate::source::Input;
@@ -146,6 +147,8 @@ impl PipelineBuilder {
                 camera,
                 self_calibration: self.settings.camera.self_calibrate.then(SelfCalibration::new),
                 tracking,
+                lanes: self.settings.road.lanes.then(LaneStage::default),
+                corridor_width_m: self.settings.tracking.lane_width_m,
                 describing,
             },
             letterboxer,
@@ -185,7 +188,6 @@ fn tracking_stage(s: &TrackingSettings, shown_conf: f64) -> Result<TrackingStage
         ..TrackerConfig::default()
     });
     let warnings = WarningConfig {
-        lane_width_m: s.lane_width_m,
         fcw_ttc_s: s.fcw_ttc_s,
         min_headway_s: s.min_headway_s,
     };
@@ -219,9 +221,8 @@ fn describe_stage(s: &DescribeSettings, tracking: &TrackingSettings) -> Result<O
         }
         return Ok(None);
     };
-    let stage = DescribeStage::new(every_s, vlm_client(s)?, prompt_template(s)?)
-        .with_ego_speed(tracking.ego_speed_mps())
-        .with_lane_width(tracking.lane_width_m);
+    let stage =
+        DescribeStage::new(every_s, vlm_client(s)?, prompt_template(s)?).with_ego_speed(tracking.ego_speed_mps());
     Ok(Some(stage))
 }
 

@@ -49,6 +49,7 @@ use crate::error::{Error, Result};
 use crate::frame::{Detection, Frame, FrameResult, MeasuredObject};
 use crate::latency::{LatencyHistogram, LatencySummary};
 use crate::mount::SelfCalibration;
+use crate::road::LaneStage;
 use crate::settings::{Schedule, Settings};
 use crate::sink::{OutputFate, Outputs};
 use crate::source::{FrameSource, Input};
@@ -95,6 +96,8 @@ pub struct StageLatencies {
     pub inference: LatencyHistogram,
     /// Decode, NMS, distances, tracking, descriptions.
     pub postprocess: LatencyHistogram,
+    /// Lane finding (a part of post-processing).
+    pub lanes: LatencyHistogram,
     /// Writing to the outputs.
     pub sinks: LatencyHistogram,
 }
@@ -110,6 +113,8 @@ pub struct StageSummary {
     pub inference: LatencySummary,
     /// Decode, NMS, distances, tracking, descriptions.
     pub postprocess: LatencySummary,
+    /// Lane finding (a part of post-processing).
+    pub lanes: LatencySummary,
     /// Writing to the outputs.
     pub sinks: LatencySummary,
 }
@@ -122,6 +127,7 @@ impl StageLatencies {
             preprocess: self.preprocess.summary(),
             inference: self.inference.summary(),
             postprocess: self.postprocess.summary(),
+            lanes: self.lanes.summary(),
             sinks: self.sinks.summary(),
         }
     }
@@ -227,6 +233,7 @@ pub fn measure_detections(
             bearing: Some(crate::road::bearing(camera, &detection)),
             detection,
             track: None,
+            place: Default::default(),
         })
         .collect()
 }
@@ -240,6 +247,10 @@ pub(crate) struct Stages {
     camera: CameraChoice,
     self_calibration: Option<SelfCalibration>,
     tracking: Option<TrackingStage>,
+    /// The lane finder, when the settings ask for lanes.
+    lanes: Option<LaneStage>,
+    /// The corridor's width where no lanes are found, metres.
+    corridor_width_m: f64,
     describing: Option<DescribeStage>,
 }
 
@@ -251,6 +262,9 @@ impl Stages {
         }
         if let Some(c) = self.self_calibration.as_mut() {
             c.reset();
+        }
+        if let Some(l) = self.lanes.as_mut() {
+            l.reset();
         }
         if let Some(d) = self.describing.as_mut() {
             d.reset();
@@ -285,15 +299,25 @@ impl Stages {
             c.estimate().map(|e| e.reading())
         });
         let objects = measure_detections(detections, self.estimator.as_ref(), &camera);
-        latencies.postprocess.record(t0.elapsed());
+        let t_lanes = Instant::now();
+        let road = self.lanes.as_mut().map(|l| l.find(frame, &camera, &objects));
+        latencies.lanes.record(t_lanes.elapsed());
         let mut result = FrameResult {
             objects,
             camera_mount,
+            road,
             ..Default::default()
         };
+        let ts_s = frame.ts_ms / 1000.0;
         if let Some(tracking) = self.tracking.as_mut() {
-            tracking.apply(frame.ts_ms / 1000.0, &camera, &mut result);
+            tracking.apply(ts_s, &mut result);
         }
+        // Lanes on the filtered distances, then the warnings for the lead they give.
+        crate::road::assign(result.road.as_ref(), self.corridor_width_m, &mut result.objects);
+        if let Some(tracking) = self.tracking.as_mut() {
+            tracking.warn(ts_s, &mut result);
+        }
+        latencies.postprocess.record(t0.elapsed());
         if let Some(describing) = self.describing.as_mut() {
             describing.apply(frame, &camera, &mut result);
         }
@@ -404,7 +428,7 @@ impl Pipeline {
         let result = self.process(frame)?;
         let camera = self.camera_for(frame.width(), frame.height())?;
         let t = &self.settings.tracking;
-        let scene = Scene::from_result(&result, &camera, t.ego_speed_mps(), t.lane_width_m);
+        let scene = Scene::from_result(&result, &camera, t.ego_speed_mps());
         Ok((result, scene))
     }
 

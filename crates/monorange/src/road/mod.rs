@@ -1,7 +1,19 @@
-//! The road in metres: where objects stand on it and which lane they are in.
+//! The road in metres: where objects stand on it, the lane markings, which lane
+//! each object is in and the vehicle we follow.
 
+mod birdseye;
+mod boundaries;
+mod curve;
 mod lane;
+mod lane_filter;
+mod lanes;
+pub(crate) mod marking;
 mod position;
+#[cfg(test)]
+mod synthetic;
 
-pub use lane::{in_lane, DEFAULT_LANE_WIDTH_M};
+pub use lane::{assign, lane_of, DEFAULT_LANE_WIDTH_M};
+pub use lanes::LaneStage;
 pub use position::bearing;
+#[cfg(test)]
+mod scenario_tests;

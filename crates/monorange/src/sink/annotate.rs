@@ -64,8 +64,8 @@ fn label_variants(object: &MeasuredObject) -> Vec<String> {
     out
 }
 
-/// Objects in our path are outlined in this colour, and warnings written in it.
-const IN_PATH_COLOR: Rgb<u8> = Rgb([255, 0, 0]);
+/// The lead vehicle is outlined in this colour, and warnings written in it.
+const LEAD_COLOR: Rgb<u8> = Rgb([255, 0, 0]);
 
 fn fill_rect(image: &mut RgbImage, x1: i64, y1: i64, x2: i64, y2: i64, color: Rgb<u8>) {
     let (w, h) = (image.width() as i64, image.height() as i64);
@@ -157,8 +157,11 @@ fn layout_labels(
     out
 }
 
-/// Draws every object of `result` onto `image`.
+/// Draws the road's lanes and every object of `result` onto `image`.
 pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
+    if let Some(road) = &result.road {
+        super::road_overlay::draw_road(image, road);
+    }
     let px = text_px(image.height());
     let thickness = (image.height() as i64 / 250).max(2);
     let pad = (px / 6.0).round() as i64;
@@ -171,13 +174,32 @@ pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
         fill_rect(image, x1, y2 - thickness, x2, y2, color);
         fill_rect(image, x1, y1, x1 + thickness, y2, color);
         fill_rect(image, x2 - thickness, y1, x2, y2, color);
-        if object.track.as_ref().is_some_and(|t| t.in_path) {
-            // A second, outer frame marks the object in our lane.
+        if object.place.lead {
+            // A second, outer frame and a tag under it mark the vehicle we follow.
             let t2 = 2 * thickness;
-            fill_rect(image, x1 - t2, y1 - t2, x2 + t2, y1 - thickness, IN_PATH_COLOR);
-            fill_rect(image, x1 - t2, y2 + thickness, x2 + t2, y2 + t2, IN_PATH_COLOR);
-            fill_rect(image, x1 - t2, y1 - t2, x1 - thickness, y2 + t2, IN_PATH_COLOR);
-            fill_rect(image, x2 + thickness, y1 - t2, x2 + t2, y2 + t2, IN_PATH_COLOR);
+            let tag = "LEAD";
+            let tw = text_width(tag, px).ceil() as i64 + 2 * pad;
+            let mid = (x1 + x2) / 2;
+            fill_rect(
+                image,
+                mid - tw / 2,
+                y2 + t2,
+                mid - tw / 2 + tw,
+                y2 + t2 + th,
+                LEAD_COLOR,
+            );
+            draw_text(
+                image,
+                (mid - tw / 2 + pad) as f32,
+                (y2 + t2 + pad) as f32,
+                tag,
+                px,
+                Rgb([255, 255, 255]),
+            );
+            fill_rect(image, x1 - t2, y1 - t2, x2 + t2, y1 - thickness, LEAD_COLOR);
+            fill_rect(image, x1 - t2, y2 + thickness, x2 + t2, y2 + t2, LEAD_COLOR);
+            fill_rect(image, x1 - t2, y1 - t2, x1 - thickness, y2 + t2, LEAD_COLOR);
+            fill_rect(image, x2 + thickness, y1 - t2, x2 + t2, y2 + t2, LEAD_COLOR);
         }
     }
     // Labels after all boxes, nearest objects first so theirs get the best places.
@@ -207,7 +229,7 @@ pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
             y,
             text_width(&text, px).ceil() as i64 + 2 * pad,
             y + th,
-            IN_PATH_COLOR,
+            LEAD_COLOR,
         );
         draw_text(image, pad as f32, (y + pad) as f32, &text, px, Rgb([255, 255, 255]));
     }
@@ -237,6 +259,7 @@ mod tests {
             }),
             track: None,
             bearing: None,
+            place: Default::default(),
         };
         assert_eq!(label_text(&object), "car 0.91 12.3 m");
         let mut tracked = object.clone();
@@ -274,6 +297,7 @@ mod tests {
             }),
             track: None,
             bearing: None,
+            place: Default::default(),
         }
     }
 

@@ -38,6 +38,11 @@ pub struct ObjectRecord {
     pub position_m: Option<[f64; 2]>,
     /// One standard deviation of `x`, metres.
     pub lateral_sigma_m: Option<f64>,
+    /// Its lane: 0 ours, -1 the one to the left, +1 to the right, ...; `null` off
+    /// the road or unknown.
+    pub lane: Option<i32>,
+    /// The vehicle we follow: the nearest in our lane.
+    pub lead: bool,
     /// With tracking: whether the object is in our lane, and this frame's own
     /// estimate before filtering (`distance_m` is then the filtered distance).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -81,6 +86,56 @@ pub struct FrameRecord {
     /// With `--self-calibrate`: the camera height and pitch this frame was measured with.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub camera_mount: Option<crate::frame::CameraMount>,
+    /// The lane boundaries found, ours first; `null` when none was (see `lanes_note`).
+    pub lanes: Option<Vec<LaneRecord>>,
+    /// Why `lanes` is `null`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lanes_note: Option<String>,
+    /// Our lane's width, metres, when both its boundaries were found.
+    pub lane_width_m: Option<f64>,
+    /// How far the camera is right of our lane's centre, metres (negative: left).
+    pub ego_offset_m: Option<f64>,
+    /// What decided each object's `lane`: `"lanes"` or `"corridor"` (a straight
+    /// band of `tracking.lane_width_m` around the camera's axis).
+    pub path_from: crate::frame::PathSource,
+}
+
+/// One lane boundary of a frame record (the JSON contract).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct LaneRecord {
+    /// `ego_left`, `ego_right`, `next_left` or `next_right`.
+    pub side: crate::frame::BoundarySide,
+    /// `solid` or `dashed`.
+    #[serde(rename = "type")]
+    pub kind: crate::frame::LineKind,
+    /// 0 to 1.
+    pub confidence: f64,
+    /// Carried over from earlier frames: not seen in this one.
+    pub predicted: bool,
+    /// `[c0, c1, c2]` of `x = c0 + c1 z + c2 z²`, metres on the road.
+    pub coeffs: [f64; 3],
+    /// The stretch of road it was fitted over, metres ahead.
+    pub z_range_m: [f64; 2],
+    /// The line in the image, nearest point first, pixels.
+    pub polyline: Vec<[f64; 2]>,
+}
+
+impl LaneRecord {
+    fn new(b: &crate::frame::LaneBoundary) -> Self {
+        LaneRecord {
+            side: b.side,
+            kind: b.kind,
+            confidence: round(b.confidence, 2),
+            predicted: b.predicted,
+            coeffs: [round(b.coeffs[0], 3), round(b.coeffs[1], 5), round(b.coeffs[2], 7)],
+            z_range_m: b.z_range_m.map(|z| round(z, 1)),
+            polyline: b
+                .polyline_px
+                .iter()
+                .map(|p| p.map(|v| round(f64::from(v), 1)))
+                .collect(),
+        }
+    }
 }
 
 fn round(v: f64, decimals: i32) -> f64 {
@@ -91,6 +146,7 @@ fn round(v: f64, decimals: i32) -> f64 {
 impl FrameRecord {
     /// The record of a processed frame.
     pub fn new(frame: &Frame, result: &FrameResult) -> Self {
+        let road = result.road.as_ref();
         let objects = result
             .objects
             .iter()
@@ -110,6 +166,8 @@ impl FrameRecord {
                     ttc_s: o.track.as_ref().and_then(|t| t.ttc_s).map(|v| round(v, 2)),
                     position_m: position.map(|p| [round(p.x_m, 2), round(p.z_m, 2)]),
                     lateral_sigma_m: position.and_then(|p| p.x_sd_m).map(|s| round(s, 2)),
+                    lane: o.place.lane,
+                    lead: o.place.lead,
                     in_path: o.track.as_ref().map(|t| t.in_path),
                     raw_distance_m: o.track.as_ref().and_then(|t| t.raw_distance_m).map(|v| round(v, 2)),
                 }
@@ -135,6 +193,16 @@ impl FrameRecord {
                 pitch_sd_deg: round(m.pitch_sd_deg, 2),
                 boxes: m.boxes,
             }),
+            lanes: road
+                .filter(|r| r.missing.is_none())
+                .map(|r| r.boundaries.iter().map(LaneRecord::new).collect()),
+            lanes_note: match road {
+                Some(r) => r.missing.clone(),
+                None => Some("lane finding is off (road.lanes)".into()),
+            },
+            lane_width_m: road.and_then(|r| r.lane_width_m).map(|w| round(w, 2)),
+            ego_offset_m: road.and_then(|r| r.ego_offset_m).map(|x| round(x, 2)),
+            path_from: road.map_or(crate::frame::PathSource::Corridor, |r| r.path),
         }
     }
 }

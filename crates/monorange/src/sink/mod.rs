@@ -5,6 +5,7 @@ mod font;
 mod images;
 mod json;
 mod outputs;
+mod road_overlay;
 mod routed;
 mod video;
 mod yuv;

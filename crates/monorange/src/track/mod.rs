@@ -14,7 +14,6 @@ pub use range::{RangeEstimate, RangeFilter};
 pub use tracker::{ByteTracker, Track, TrackId, Tracker, TrackerConfig};
 pub use warn::WarningConfig;
 
-use crate::camera::Camera;
 use crate::frame::{Distance, FrameResult};
 
 /// Boxes of the same object under two classes of one group (the detector's NMS is
@@ -101,12 +100,11 @@ impl TrackingStage {
     }
 
     /// Tracks the frame's objects (at `ts_s` seconds of source time): each matched
-    /// object gets its track, its distance is replaced by the track's filtered one,
-    /// and warnings for the nearest object in our path are added.
-    pub fn apply(&mut self, ts_s: f64, camera: &Camera, result: &mut FrameResult) {
+    /// object gets its track, and its distance is replaced by the track's filtered one.
+    /// Which lane each is in is decided after, on the filtered distances.
+    pub fn apply(&mut self, ts_s: f64, result: &mut FrameResult) {
         drop_cross_class_duplicates(result);
         let tracks = self.tracker.update(ts_s, &result.objects);
-        let mut nearest_in_path: Option<(TrackId, RangeEstimate)> = None;
         for track in tracks {
             let Some(i) = track.detection else { continue };
             let Some(object) = result.objects.get_mut(i) else {
@@ -114,7 +112,6 @@ impl TrackingStage {
             };
             let range = track.range();
             let raw = object.distance.as_ref().map(|d| d.meters);
-            let in_path = range.is_some_and(|r| self.warnings.in_path(&object.detection.bbox, camera, r.distance_m));
             if let (Some(r), Some(d)) = (range, object.distance.as_mut()) {
                 *d = Distance {
                     meters: r.distance_m,
@@ -126,25 +123,33 @@ impl TrackingStage {
                 id: track.id,
                 closing_speed_mps: range.map(|r| r.closing_speed_mps),
                 ttc_s: range.and_then(|r| r.ttc_s),
-                in_path,
+                in_path: false,
                 raw_distance_m: raw,
             });
-            if let Some(r) = range.filter(|_| in_path) {
-                if nearest_in_path
-                    .as_ref()
-                    .is_none_or(|(_, n)| r.distance_m < n.distance_m)
-                {
-                    nearest_in_path = Some((track.id, r));
-                }
-            }
         }
-        let candidates = match nearest_in_path {
+        let min = self.min_untracked_score;
+        result.objects.retain(|o| o.track.is_some() || o.detection.score >= min);
+    }
+
+    /// The warnings for the lead vehicle (marked by [`crate::road::assign`]) that
+    /// have held long enough.
+    pub fn warn(&mut self, ts_s: f64, result: &mut FrameResult) {
+        // The track's filtered range, as `apply` left it on the object.
+        let lead = result.objects.iter().filter(|o| o.place.lead).find_map(|o| {
+            let (t, d) = o.track.as_ref().zip(o.distance.as_ref())?;
+            let range = RangeEstimate {
+                distance_m: d.meters,
+                sigma_m: d.sigma_m?,
+                closing_speed_mps: t.closing_speed_mps?,
+                ttc_s: t.ttc_s,
+            };
+            Some((t.id, range))
+        });
+        let candidates = match lead {
             Some((id, r)) => self.warnings.warnings(id, &r, self.ego.at(ts_s)),
             None => Vec::new(),
         };
         result.warnings.extend(self.persistent(candidates));
-        let min = self.min_untracked_score;
-        result.objects.retain(|o| o.track.is_some() || o.detection.score >= min);
     }
 }
 

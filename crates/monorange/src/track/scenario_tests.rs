@@ -5,6 +5,7 @@
 use std::sync::Arc;
 
 use super::*;
+use crate::camera::Camera;
 use crate::distance::{DistanceEstimator, PinholeEstimator, SizeCue};
 use crate::frame::Detection;
 use crate::frame::MeasuredObject;
@@ -14,6 +15,23 @@ use crate::stats::Rng;
 const FPS: f64 = 25.0;
 const CAR_HEIGHT_M: f64 = 1.50;
 const CAR_WIDTH_M: f64 = 1.80;
+
+/// One frame as the pipeline runs it: tracks, lanes (the corridor here), warnings.
+fn track_frame(stage: &mut TrackingStage, t_s: f64, result: &mut FrameResult) {
+    stage.apply(t_s, result);
+    crate::road::assign(None, crate::road::DEFAULT_LANE_WIDTH_M, &mut result.objects);
+    stage.warn(t_s, result);
+}
+
+fn measured(c: &Camera, detection: Detection, distance: Option<crate::frame::Distance>) -> MeasuredObject {
+    MeasuredObject {
+        bearing: Some(crate::road::bearing(c, &detection)),
+        detection,
+        distance,
+        track: None,
+        place: Default::default(),
+    }
+}
 
 fn camera() -> Camera {
     let mut c = Camera::from_hfov(1280, 720, 65.5).unwrap_or_else(|_| unreachable!());
@@ -68,18 +86,13 @@ fn approach(start_m: f64, closing_mps: f64, seconds: f64, noise_px: f64, miss: f
                 class_name: Arc::from("car"),
             };
             let distance = estimator.estimate(&detection, &c);
-            result.objects.push(MeasuredObject {
-                detection,
-                distance,
-                track: None,
-                bearing: None,
-            });
+            result.objects.push(measured(&c, detection, distance));
         }
         let raw = result
             .objects
             .first()
             .and_then(|o| o.distance.as_ref().map(|d| d.meters));
-        stage.apply(t, &c, &mut result);
+        track_frame(&mut stage, t, &mut result);
         out.push(Step {
             t_s: t,
             truth_m: truth,
@@ -208,15 +221,10 @@ fn following_distance_warning_uses_the_ego_speed() {
         };
         let distance = estimator.estimate(&detection, &c);
         let mut result = FrameResult {
-            objects: vec![MeasuredObject {
-                detection,
-                distance,
-                track: None,
-                bearing: None,
-            }],
+            objects: vec![measured(&c, detection, distance)],
             ..Default::default()
         };
-        stage.apply(k as f64 / FPS, &c, &mut result);
+        track_frame(&mut stage, k as f64 / FPS, &mut result);
         last = result.warnings;
     }
     let w = last
@@ -230,8 +238,20 @@ fn following_distance_warning_uses_the_ego_speed() {
 #[test]
 fn a_car_beside_us_is_not_in_our_path() {
     let c = camera();
-    let w = WarningConfig::default();
     let mut rng = Rng::new(0);
-    assert!(w.in_path(&car_box(&c, 20.0, 0.5, 0.0, &mut rng), &c, 20.0));
-    assert!(!w.in_path(&car_box(&c, 20.0, 3.5, 0.0, &mut rng), &c, 20.0));
+    let lane = |lateral_m: f64, rng: &mut Rng| {
+        let mut objects = vec![measured(
+            &c,
+            Detection::car(car_box(&c, 20.0, lateral_m, 0.0, rng)),
+            Some(crate::frame::Distance {
+                meters: 20.0,
+                sigma_m: None,
+                method: crate::frame::DistanceMethod::PinholeHeight,
+            }),
+        )];
+        crate::road::assign(None, crate::road::DEFAULT_LANE_WIDTH_M, &mut objects);
+        (objects[0].place.lane, objects[0].place.lead)
+    };
+    assert_eq!(lane(0.5, &mut rng), (Some(0), true));
+    assert_eq!(lane(3.5, &mut rng), (Some(1), false));
 }

@@ -1,17 +1,12 @@
-//! Driver warnings from tracks: which object is in our path, forward collision
-//! warning on time to collision, and the following-distance (time headway) check.
+//! Driver warnings for the lead vehicle's track: forward collision warning on time
+//! to collision, and the following-distance (time headway) check.
 
 use super::range::RangeEstimate;
-use crate::camera::Camera;
 use crate::frame::{TrackId, Warning, WarningKind};
-use crate::geometry::BBox;
 
 /// When warnings are raised.
 #[derive(Debug, Clone)]
 pub struct WarningConfig {
-    /// Width of our lane, metres: an object whose centre is within half of it (plus
-    /// half our own width margin) of the camera's axis is in our path.
-    pub lane_width_m: f64,
     /// Forward collision warning below this time to collision, seconds.
     pub fcw_ttc_s: f64,
     /// Following-distance warning below this time headway, seconds (the two-second rule).
@@ -21,7 +16,6 @@ pub struct WarningConfig {
 impl Default for WarningConfig {
     fn default() -> Self {
         WarningConfig {
-            lane_width_m: crate::road::DEFAULT_LANE_WIDTH_M,
             fcw_ttc_s: 2.5,
             min_headway_s: 2.0,
         }
@@ -29,11 +23,6 @@ impl Default for WarningConfig {
 }
 
 impl WarningConfig {
-    /// Whether a box at `distance_m` is in our path.
-    pub fn in_path(&self, bbox: &BBox, camera: &Camera, distance_m: f64) -> bool {
-        crate::road::in_lane(camera, bbox, distance_m, self.lane_width_m)
-    }
-
     /// The warnings for the nearest in-path object. `ego_speed_mps` enables the
     /// headway check.
     pub fn warnings(&self, id: TrackId, range: &RangeEstimate, ego_speed_mps: Option<f64>) -> Vec<Warning> {

@@ -1,0 +1,216 @@
+//! The lane finder on synthetic roads with known truth: straight, on bends of 300 m
+//! and 150 m, through a lane change, with noise, shadows and a car over a line.
+
+use super::lanes::LaneStage;
+use super::synthetic::{Car, Road};
+use crate::frame::{BoundarySide, Detection, Frame, LineKind, MeasuredObject, RoadReading, SourceKind};
+
+/// Frames at 25 per second and 25 m/s: the dashes move a metre a frame.
+const FPS: f64 = 25.0;
+const SPEED_MPS: f64 = 25.0;
+
+fn frame(road: &Road, index: u64) -> Frame {
+    Frame {
+        image: road.render(),
+        source: "synthetic".into(),
+        index,
+        ts_ms: index as f64 * 1000.0 / FPS,
+        kind: SourceKind::Video { fps: FPS },
+    }
+}
+
+fn objects(road: &Road) -> Vec<MeasuredObject> {
+    road.car_boxes()
+        .into_iter()
+        .map(|(bbox, _, z)| MeasuredObject {
+            detection: Detection::car(bbox),
+            distance: Some(crate::frame::Distance {
+                meters: z,
+                sigma_m: Some(0.05 * z),
+                method: crate::frame::DistanceMethod::Learned,
+            }),
+            track: None,
+            bearing: Some(super::bearing(&road.camera, &Detection::car(bbox))),
+            place: Default::default(),
+        })
+        .collect()
+}
+
+/// The truth's ego boundaries: the lines nearest the camera on either side.
+fn truth_ego(road: &Road) -> (f64, f64) {
+    let at0: Vec<f64> = road.lines.iter().map(|l| l.offset_m).collect();
+    let left = at0
+        .iter()
+        .copied()
+        .filter(|o| road.x_at(*o, 0.0) < 0.0)
+        .fold(f64::MIN, f64::max);
+    let right = at0
+        .iter()
+        .copied()
+        .filter(|o| road.x_at(*o, 0.0) >= 0.0)
+        .fold(f64::MAX, f64::min);
+    (left, right)
+}
+
+/// The worst error of our lane's two boundaries between 10 and 30 m, metres, or
+/// `None` when either is missing.
+fn ego_error_m(road: &Road, reading: &RoadReading) -> Option<f64> {
+    let (l, r) = truth_ego(road);
+    let found_l = reading.boundary(BoundarySide::EgoLeft)?;
+    let found_r = reading.boundary(BoundarySide::EgoRight)?;
+    let worst = (10..=30)
+        .map(|z| z as f64)
+        .map(|z| {
+            (found_l.x_at(z) - road.x_at(l, z))
+                .abs()
+                .max((found_r.x_at(z) - road.x_at(r, z)).abs())
+        })
+        .fold(0.0, f64::max);
+    Some(worst)
+}
+
+struct Drive {
+    found: usize,
+    frames: usize,
+    worst_m: f64,
+    last: Option<RoadReading>,
+}
+
+/// Drives `frames` frames along `road`, `step` changing it each frame.
+fn drive(mut road: Road, frames: usize, step: &dyn Fn(&mut Road, usize)) -> Drive {
+    let mut stage = LaneStage::default();
+    let mut d = Drive {
+        found: 0,
+        frames,
+        worst_m: 0.0,
+        last: None,
+    };
+    for k in 0..frames {
+        step(&mut road, k);
+        road.travelled_m = k as f64 * SPEED_MPS / FPS;
+        road.seed = k as u64 + 7;
+        let reading = stage.find(&frame(&road, k as u64), &road.camera, &objects(&road));
+        if let Some(e) = ego_error_m(&road, &reading) {
+            d.found += 1;
+            d.worst_m = d.worst_m.max(e);
+        }
+        d.last = Some(reading);
+    }
+    d
+}
+
+fn assert_held(name: &str, d: &Drive) {
+    let share = d.found as f64 / d.frames as f64;
+    assert!(
+        share >= 0.95,
+        "{name}: our lane found in {}/{} frames",
+        d.found,
+        d.frames
+    );
+    assert!(
+        d.worst_m <= 0.15,
+        "{name}: worst boundary error {:.3} m at 10-30 m",
+        d.worst_m
+    );
+}
+
+#[test]
+fn a_straight_road_gives_our_lane_its_width_and_its_lines_their_paint() {
+    let d = drive(Road::straight(), 12, &|_, _| {});
+    assert_held("straight", &d);
+    let last = d.last.unwrap();
+    assert!(
+        (last.lane_width_m.unwrap() - 3.6).abs() < 0.1,
+        "{:?}",
+        last.lane_width_m
+    );
+    assert!(last.ego_offset_m.unwrap().abs() < 0.1);
+    assert_eq!(last.boundary(BoundarySide::EgoLeft).unwrap().kind, LineKind::Dashed);
+    assert_eq!(last.boundary(BoundarySide::EgoRight).unwrap().kind, LineKind::Solid);
+    assert!(last.boundary(BoundarySide::NextLeft).is_some() && last.boundary(BoundarySide::NextRight).is_some());
+}
+
+#[test]
+fn bends_of_300_and_150_metres_either_way_are_followed() {
+    for radius_m in [300.0, -300.0, 150.0, -150.0] {
+        let mut road = Road::straight();
+        road.radius_m = Some(radius_m);
+        road.ego_offset_m = 0.3;
+        assert_held(&format!("bend {radius_m}"), &drive(road, 10, &|_, _| {}));
+    }
+}
+
+#[test]
+fn shadows_noise_yellow_paint_and_a_car_over_a_line_do_not_lose_it() {
+    let mut road = Road::straight();
+    road.radius_m = Some(300.0);
+    road.noise = 25;
+    road.lines[1].yellow = true;
+    road.shadows = vec![(12.0, 15.0), (22.0, 26.0)];
+    // A car straddling our right-hand line 18 m ahead.
+    road.cars = vec![Car {
+        offset_m: 1.8,
+        z_m: 18.0,
+    }];
+    let d = drive(road, 10, &|_, _| {});
+    assert_held("shadows and a car", &d);
+    let last = d.last.unwrap();
+    assert_eq!(
+        last.boundary(BoundarySide::EgoRight).unwrap().kind,
+        LineKind::Solid,
+        "the car hides, it does not break"
+    );
+}
+
+#[test]
+fn through_a_lane_change_our_lane_becomes_the_next_one() {
+    let mut road = Road::straight();
+    // Moving right at 2.25 m/s: 5 degrees across the lanes, a lane in 1.6 s.
+    road.heading_rad = (2.25f64 / SPEED_MPS).atan();
+    let d = drive(road, 45, &|r, k| r.ego_offset_m = k as f64 * 2.25 / FPS);
+    assert_held("lane change", &d);
+    let last = d.last.unwrap();
+    // 3.96 m to the right: past the old lane's right line, now 0.36 m right of the
+    // new lane's centre.
+    assert!(
+        (last.ego_offset_m.unwrap() - 0.36).abs() < 0.15,
+        "{:?}",
+        last.ego_offset_m
+    );
+}
+
+#[test]
+fn on_a_bend_the_lead_is_the_car_in_our_lane_where_the_corridor_picks_the_one_beside_it() {
+    let mut road = Road::straight();
+    road.radius_m = Some(150.0);
+    // Ours 35 m ahead, 4 m right of the axis on the bend; the left lane's car at 25 m
+    // sits 1.5 m left of the axis: inside a straight 3.5 m corridor.
+    road.cars = vec![
+        Car {
+            offset_m: 0.0,
+            z_m: 35.0,
+        },
+        Car {
+            offset_m: -3.6,
+            z_m: 25.0,
+        },
+    ];
+    let mut stage = LaneStage::default();
+    for k in 0..8 {
+        road.travelled_m = k as f64;
+        road.seed = k;
+        let mut objects = objects(&road);
+        let reading = stage.find(&frame(&road, k), &road.camera, &objects);
+        assert_eq!(reading.path, crate::frame::PathSource::Lanes, "frame {k}");
+        super::assign(Some(&reading), 3.5, &mut objects);
+        let lanes: Vec<Option<i32>> = objects.iter().map(|o| o.place.lane).collect();
+        assert_eq!(lanes, [Some(0), Some(-1)], "frame {k}");
+        assert!(objects[0].place.lead && !objects[1].place.lead, "frame {k}");
+        // The corridor gets it wrong: the car beside us would be the lead.
+        super::assign(None, 3.5, &mut objects);
+        assert!(
+            !objects[0].place.lead && objects[1].place.lead,
+            "frame {k}: the corridor"
+        );
+    }
+}

@@ -1,0 +1,151 @@
+//! Draws the road onto a frame: our lane lightly filled between its boundaries, and
+//! each boundary as a line (dashed where the paint is).
+//!
+//! The fill is a span per image row between two curves, blended: `imageproc`'s
+//! polygon fill paints opaque, and a row span is also what a YUV frame's planes
+//! will need.
+
+use image::Rgb;
+
+use crate::frame::{BoundarySide, LaneBoundary, LineKind, RgbImage, RoadReading};
+
+/// Our lane's fill and boundaries.
+const EGO_COLOR: [f32; 3] = [0.0, 230.0, 120.0];
+/// The neighbouring lanes' boundaries.
+const NEXT_COLOR: Rgb<u8> = Rgb([220, 220, 220]);
+/// How much of the fill colour a pixel of our lane takes.
+const FILL_ALPHA: f32 = 0.25;
+/// Dashes of a dashed boundary, image pixels along the line.
+const DASH_PX: f32 = 14.0;
+
+/// Draws `road`'s lanes onto `image`.
+pub fn draw_road(image: &mut RgbImage, road: &RoadReading) {
+    let thickness = (image.height() / 180).max(2) as i64;
+    if let (Some(l), Some(r)) = (
+        road.boundary(BoundarySide::EgoLeft),
+        road.boundary(BoundarySide::EgoRight),
+    ) {
+        fill_between(image, &l.polyline_px, &r.polyline_px);
+    }
+    let ego = Rgb(EGO_COLOR.map(|c| c as u8));
+    for b in &road.boundaries {
+        let mine = matches!(b.side, BoundarySide::EgoLeft | BoundarySide::EgoRight);
+        let (color, t) = if mine {
+            (ego, thickness)
+        } else {
+            (NEXT_COLOR, (thickness / 2).max(1))
+        };
+        draw_boundary(image, b, color, if b.predicted { (t / 2).max(1) } else { t });
+    }
+}
+
+/// `u` of a polyline at row `v`, when the polyline spans that row.
+fn u_at(line: &[[f32; 2]], v: f32) -> Option<f32> {
+    line.windows(2).find_map(|w| {
+        let ([u0, v0], [u1, v1]) = (w[0], w[1]);
+        let (lo, hi) = if v0 <= v1 { (v0, v1) } else { (v1, v0) };
+        (v >= lo && v <= hi && hi > lo).then(|| u0 + (u1 - u0) * (v - v0) / (v1 - v0))
+    })
+}
+
+fn fill_between(image: &mut RgbImage, left: &[[f32; 2]], right: &[[f32; 2]]) {
+    let (w, h) = (image.width() as i64, image.height() as i64);
+    let rows = |l: &[[f32; 2]]| {
+        l.iter()
+            .fold((f32::MAX, f32::MIN), |(a, b), p| (a.min(p[1]), b.max(p[1])))
+    };
+    let ((top_l, bottom_l), (top_r, bottom_r)) = (rows(left), rows(right));
+    let top = top_l.max(top_r).max(0.0) as i64;
+    let bottom = (bottom_l.min(bottom_r) as i64).min(h - 1);
+    for v in top..=bottom {
+        let (Some(ul), Some(ur)) = (u_at(left, v as f32), u_at(right, v as f32)) else {
+            continue;
+        };
+        for u in (ul.ceil() as i64).max(0)..=(ur.floor() as i64).min(w - 1) {
+            let p = image.get_pixel_mut(u as u32, v as u32);
+            for (c, f) in p.0.iter_mut().zip(EGO_COLOR) {
+                *c = (f32::from(*c) * (1.0 - FILL_ALPHA) + f * FILL_ALPHA) as u8;
+            }
+        }
+    }
+}
+
+fn draw_boundary(image: &mut RgbImage, b: &LaneBoundary, color: Rgb<u8>, thickness: i64) {
+    let (w, h) = (image.width() as i64, image.height() as i64);
+    let mut along = 0.0f32;
+    for seg in b.polyline_px.windows(2) {
+        let ([u0, v0], [u1, v1]) = (seg[0], seg[1]);
+        let len = (u1 - u0).hypot(v1 - v0);
+        let steps = len.ceil().max(1.0) as usize;
+        for k in 0..=steps {
+            let t = k as f32 / steps as f32;
+            let on = b.kind == LineKind::Solid || ((along + t * len) / DASH_PX) as i64 % 2 == 0;
+            if !on {
+                continue;
+            }
+            let (u, v) = ((u0 + t * (u1 - u0)) as i64, (v0 + t * (v1 - v0)) as i64);
+            for y in (v - thickness / 2).max(0)..(v + thickness - thickness / 2).min(h) {
+                for x in (u - thickness / 2).max(0)..(u + thickness - thickness / 2).min(w) {
+                    image.put_pixel(x as u32, y as u32, color);
+                }
+            }
+        }
+        along += len;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::PathSource;
+
+    fn line(side: BoundarySide, kind: LineKind, points: Vec<[f32; 2]>) -> LaneBoundary {
+        LaneBoundary {
+            side,
+            coeffs: [0.0; 3],
+            z_range_m: [5.0, 40.0],
+            polyline_px: points,
+            kind,
+            confidence: 1.0,
+            predicted: false,
+        }
+    }
+
+    #[test]
+    fn our_lane_is_tinted_between_its_lines_and_a_dashed_line_has_gaps() {
+        let mut image = RgbImage::from_pixel(200, 100, Rgb([100, 100, 100]));
+        let road = RoadReading {
+            boundaries: vec![
+                line(
+                    BoundarySide::EgoLeft,
+                    LineKind::Dashed,
+                    vec![[20.0, 99.0], [90.0, 20.0]],
+                ),
+                line(
+                    BoundarySide::EgoRight,
+                    LineKind::Solid,
+                    vec![[180.0, 99.0], [110.0, 20.0]],
+                ),
+            ],
+            missing: None,
+            lane_width_m: Some(3.6),
+            ego_offset_m: Some(0.0),
+            path: PathSource::Lanes,
+        };
+        draw_road(&mut image, &road);
+        // Inside the lane: tinted green; outside: untouched.
+        let inside = image.get_pixel(100, 80).0;
+        assert!(inside[1] > 120 && inside[0] < 100, "{inside:?}");
+        assert_eq!(image.get_pixel(5, 50).0, [100, 100, 100]);
+        // The solid line is drawn all along; the dashed one only in part.
+        let drawn = |u_of: &dyn Fn(f32) -> f32| {
+            (25..95)
+                .filter(|&v| image.get_pixel(u_of(v as f32) as u32, v).0 == [0, 230, 120])
+                .count()
+        };
+        let solid = drawn(&|v| 180.0 - (99.0 - v) * 70.0 / 79.0);
+        let dashed = drawn(&|v| 20.0 + (99.0 - v) * 70.0 / 79.0);
+        assert!(solid >= 68, "{solid}");
+        assert!(dashed > 15 && dashed < 55, "{dashed}");
+    }
+}
