@@ -172,14 +172,18 @@ pub struct RoadPlace {
     pub lead: bool,
 }
 
-/// The sideways direction of an object's ray: metres right of the camera's axis
-/// per metre of depth, and that slope's spread from the box's jitter.
+/// Where an object is sideways for a given depth: `x = right_per_m * z + offset_m`
+/// (the ray through its centre, or for a vehicle cut off by the image's side the
+/// ray through its far corner shifted to its centre), and the slope's spread from
+/// the box's jitter.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Bearing {
     /// Metres right of the axis per metre forward (negative: left).
     pub right_per_m: f64,
     /// One standard deviation of it.
     pub right_per_m_sd: f64,
+    /// Metres right added at any depth.
+    pub offset_m: f64,
 }
 
 /// Where an object stands on the road, in metres: right of the camera's axis and
@@ -200,7 +204,7 @@ impl Bearing {
     pub fn position(&self, distance: &Distance) -> GroundPosition {
         let z = distance.meters;
         GroundPosition {
-            x_m: self.right_per_m * z,
+            x_m: self.right_per_m * z + self.offset_m,
             z_m: z,
             x_sd_m: distance
                 .sigma_m

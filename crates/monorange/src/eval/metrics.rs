@@ -184,7 +184,13 @@ pub struct Report {
     /// The same by band of true distance.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub lateral_by_range: BTreeMap<String, LateralErrors>,
+    /// The same within 30 m: the traffic whose lane matters.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lateral_within_30m: Option<LateralErrors>,
 }
+
+/// How near the traffic is whose lane a driver needs to know, metres.
+pub const LANE_RANGE_M: f64 = 30.0;
 
 impl Report {
     /// The report of these scored rows.
@@ -209,6 +215,13 @@ impl Report {
                     LateralErrors::of(errors).map(|l| (band.to_string(), l))
                 })
                 .collect(),
+            lateral_within_30m: LateralErrors::of(
+                items
+                    .iter()
+                    .filter(|s| s.truth_m <= LANE_RANGE_M)
+                    .filter_map(|s| s.lateral_error_m)
+                    .collect(),
+            ),
         }
     }
 }

@@ -48,7 +48,7 @@ pub fn estimator_tables(names: &[String], reports: &[Report]) -> String {
             out,
             "\nSideways position error |x - true x|, metres: median / 90th percentile (n)"
         );
-        let _ = write!(out, "{:<26} {:>19}", "estimator", "all");
+        let _ = write!(out, "{:<26} {:>19} {:>19}", "estimator", "all", "within 30 m");
         for (band, _, _) in RANGE_BANDS {
             let _ = write!(out, " {band:>19}");
         }
@@ -58,7 +58,12 @@ pub fn estimator_tables(names: &[String], reports: &[Report]) -> String {
             None => "-".into(),
         };
         for (name, r) in names.iter().zip(reports) {
-            let _ = write!(out, "{name:<26} {:>19}", cell(r.lateral.as_ref()));
+            let _ = write!(
+                out,
+                "{name:<26} {:>19} {:>19}",
+                cell(r.lateral.as_ref()),
+                cell(r.lateral_within_30m.as_ref())
+            );
             for (band, _, _) in RANGE_BANDS {
                 let _ = write!(out, " {:>19}", cell(r.lateral_by_range.get(band)));
             }

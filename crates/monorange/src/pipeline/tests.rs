@@ -386,3 +386,88 @@ fn self_calibration_reaches_the_results_and_starts_afresh_for_another_camera() {
     pipeline.set_camera(CameraChoice::FieldOfView { hfov_deg: 60.0 });
     assert_eq!(pipeline.process(&frame(40)).unwrap().camera_mount, None);
 }
+
+/// The cars of a synthetic road, as a detector would box them.
+struct RoadCars {
+    road: crate::road::synthetic::Road,
+}
+
+impl Detector for RoadCars {
+    fn preprocessor(&self) -> Letterboxer {
+        Letterboxer::new(32, 32)
+    }
+    fn detect_prepared(&mut self, _input: &[f32], _t: &LetterboxTransform) -> Result<Vec<Detection>> {
+        Ok(self
+            .road
+            .car_boxes()
+            .into_iter()
+            .map(|(b, _, _)| Detection::car(b))
+            .collect())
+    }
+}
+
+#[test]
+fn on_a_bend_the_whole_pipeline_follows_the_car_in_our_lane_and_draws_it() {
+    use crate::road::synthetic::{Car, Road};
+    let mut road = Road::straight();
+    road.radius_m = Some(150.0);
+    // Ours 30 m ahead on the bend, 3 m right of the axis; the left lane's at 22 m,
+    // 2 m left of it: inside a straight corridor.
+    road.cars = vec![
+        Car {
+            offset_m: 0.0,
+            z_m: 30.0,
+        },
+        Car {
+            offset_m: -3.6,
+            z_m: 22.0,
+        },
+    ];
+    let mut settings = Settings::default();
+    settings.tracking.enabled = true;
+    let mut pipeline = Pipeline::builder(&settings)
+        .with_detector(Box::new(RoadCars { road: road.clone() }))
+        .build()
+        .unwrap();
+    pipeline.set_camera(CameraChoice::Calibrated(road.camera.clone()));
+    let mut last = None;
+    for i in 0..10u64 {
+        road.travelled_m = i as f64;
+        let frame = Frame {
+            image: road.render(),
+            source: "bend".into(),
+            index: i,
+            ts_ms: i as f64 * 40.0,
+            kind: SourceKind::Video { fps: 25.0 },
+        };
+        let result = pipeline.process(&frame).unwrap();
+        let road_seen = result.road.as_ref().unwrap();
+        assert_eq!(road_seen.path, crate::frame::PathSource::Lanes, "frame {i}");
+        // Boxes are in the order the road lists its cars: ours first.
+        let lead: Vec<bool> = result.objects.iter().map(|o| o.place.lead).collect();
+        assert_eq!(lead, [true, false], "frame {i}");
+        assert_eq!(
+            result.objects[0].track.as_ref().map(|t| t.in_path),
+            Some(true),
+            "frame {i}"
+        );
+        last = Some((frame, result));
+    }
+    let (mut frame, result) = last.unwrap();
+    crate::sink::draw_frame(&mut frame.image, &result);
+    // The lead's tag under its box is drawn in the lead's colour, and our lane is
+    // tinted green between its lines 12 m ahead.
+    let b = result.objects[0].detection.bbox;
+    let tag = frame
+        .image
+        .get_pixel(((b.x1 + b.x2) / 2.0) as u32 - 20, b.y2 as u32 + 8)
+        .0;
+    assert_eq!(tag, [255, 0, 0], "{tag:?}");
+    let [u, v] = road.camera.road_pixel(road.x_at(0.0, 12.0), 12.0).unwrap();
+    let lane = frame.image.get_pixel(u as u32, v as u32).0;
+    assert!(lane[1] > lane[0] + 30, "{lane:?}");
+    // Kept for a look (the README's picture of the bend comes from here).
+    let _ = frame
+        .image
+        .save(std::env::temp_dir().join("monorange-lead-on-a-bend.png"));
+}

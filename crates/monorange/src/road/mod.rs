@@ -10,7 +10,7 @@ mod lanes;
 pub(crate) mod marking;
 mod position;
 #[cfg(test)]
-mod synthetic;
+pub(crate) mod synthetic;
 
 pub use lane::{assign, lane_of, DEFAULT_LANE_WIDTH_M};
 pub use lanes::LaneStage;

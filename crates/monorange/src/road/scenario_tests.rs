@@ -101,6 +101,10 @@ fn drive(mut road: Road, frames: usize, step: &dyn Fn(&mut Road, usize)) -> Driv
 
 fn assert_held(name: &str, d: &Drive) {
     let share = d.found as f64 / d.frames as f64;
+    eprintln!(
+        "{name}: our lane in {}/{} frames, worst boundary error {:.3} m at 10-30 m",
+        d.found, d.frames, d.worst_m
+    );
     assert!(
         share >= 0.95,
         "{name}: our lane found in {}/{} frames",

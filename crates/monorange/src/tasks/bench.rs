@@ -16,7 +16,7 @@ use crate::eval::precision::{compare_detections, PrecisionReport};
 use crate::frame::Detection;
 use crate::latency::LatencySummary;
 use crate::pipeline::{load_detector, load_detector_cached, DetectorPlan, Event, Pipeline, Plan, StageSummary};
-use crate::settings::{DetectorSettings, Schedule, Settings};
+use crate::settings::{CameraSettings, DetectorSettings, RoadSettings, Schedule, Settings};
 use crate::source::{FrameSource, Input, VideoSource};
 
 /// What to measure.
@@ -27,6 +27,10 @@ pub struct BenchPlan {
     /// The detector every run starts from (model, threads, classes, thresholds);
     /// each run sets its runtime, precision, input size and requests.
     pub detector: DetectorSettings,
+    /// The camera the whole pipeline measures with (its height lets it find lanes).
+    pub camera: CameraSettings,
+    /// Whether the pipeline finds lanes.
+    pub road: RoadSettings,
     /// Runtimes and precisions, in order.
     pub combos: Vec<(BackendChoice, Precision)>,
     /// Untimed detector iterations first.
@@ -117,12 +121,20 @@ impl BenchPlan {
         precision: &str,
         imgsz: &str,
     ) -> Result<BenchPlan> {
+        let mut camera = settings.camera.clone();
         let video = match video {
             Some(v) => v,
-            None => crate::assets::fixtures_dir()
-                .map(|d| d.join("udacity/test_video.mp4"))
-                .filter(|p| p.exists())
-                .ok_or_else(|| Error::InvalidArgument("give a video to benchmark on".into()))?,
+            None => {
+                let clip = crate::assets::fixtures_dir()
+                    .map(|d| d.join("udacity/test_video.mp4"))
+                    .filter(|p| p.exists())
+                    .ok_or_else(|| Error::InvalidArgument("give a video to benchmark on".into()))?;
+                // The bundled clip comes with its camera, so that lanes are found too.
+                if camera.file.is_none() {
+                    camera.file = Some(clip.with_file_name("test_video.camera.toml"));
+                }
+                clip
+            }
         };
         let imgsz = imgsz
             .split(',')
@@ -135,6 +147,8 @@ impl BenchPlan {
         Ok(BenchPlan {
             video,
             detector: settings.detector.clone(),
+            camera,
+            road: settings.road.clone(),
             combos: combos(backend, precision)?,
             warmup: 1,
             iterations: 1,
@@ -323,6 +337,8 @@ fn run_pipeline(plan: &BenchPlan, detector: &DetectorSettings, schedule: Schedul
     let out = ScratchDir::new("run")?;
     let mut settings = Settings {
         detector: detector.clone(),
+        camera: plan.camera.clone(),
+        road: plan.road.clone(),
         ..Settings::default()
     };
     settings.run.schedule = schedule;
@@ -485,7 +501,7 @@ impl fmt::Display for BenchReport {
         )?;
         writeln!(
             f,
-            "{:<22} {:<11} {:>7} {:>9} {:>7} {:>8} {:>8}   per-stage median ms (decode, pre, infer, post, sinks)   RSS MiB",
+            "{:<22} {:<11} {:>7} {:>9} {:>7} {:>8} {:>8}   per-stage median ms (decode, pre, infer, post [lanes], sinks)   RSS MiB",
             "backend", "mode", "imgsz", "in flight", "frames", "wall s", "FPS"
         )?;
         for p in &r.pipeline {
@@ -494,11 +510,12 @@ impl fmt::Display for BenchReport {
                 .as_ref()
                 .map(|s| {
                     format!(
-                        "{:.1}, {:.1}, {:.1}, {:.2}, {:.1}",
+                        "{:.1}, {:.1}, {:.1}, {:.2} [{:.2}], {:.1}",
                         s.decode.median_ms,
                         s.preprocess.median_ms,
                         s.inference.median_ms,
                         s.postprocess.median_ms,
+                        s.lanes.median_ms,
                         s.sinks.median_ms
                     )
                 })
