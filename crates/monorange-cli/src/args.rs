@@ -388,8 +388,10 @@ pub struct FoldArgs {
     #[arg(long, value_name = "K/N")]
     pub fold: Option<String>,
     /// What a fold keeps together: frame-block (blocks of 100 frame ids; leaky on
-    /// KITTI, whose ids are shuffled drive frames) or calibration (whole recording
-    /// days: leave-one-day-out, the honest figure for an unseen camera).
+    /// KITTI, whose ids are shuffled drive frames), calibration (whole recording
+    /// days: leave-one-day-out, the honest figure for an unseen camera) or drive
+    /// (whole drives, from the objects their frames share: the honest figure for the
+    /// cameras the model knows).
     #[arg(long, value_name = "GROUP")]
     pub group_by: Option<String>,
 }

@@ -125,6 +125,41 @@ fn a_fitted_model_file_is_scored_by_eval_and_beats_the_papers_form_on_held_out_f
 }
 
 #[test]
+fn drive_folds_split_the_rows_whole_and_say_so() {
+    let csv = sample_csv();
+    let held = |k: u32| -> serde_json::Value {
+        let fold = format!("{k}/3");
+        let o = monorange(&[
+            "eval",
+            &csv,
+            "--fold",
+            &fold,
+            "--group-by",
+            "drive",
+            "--estimator",
+            "pinhole",
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let folds: Vec<serde_json::Value> = (0..3).map(held).collect();
+    assert!(folds.iter().all(|j| j["group_by"] == "drive"), "{}", folds[0]);
+    let scored: Vec<u64> = folds
+        .iter()
+        .map(|j| j["estimators"]["pinhole"]["scored"].as_u64().unwrap())
+        .collect();
+    // Every row lands in one fold, and no fold is empty.
+    let o = monorange(&["eval", &csv, "--estimator", "pinhole", "--json"]);
+    let all: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        scored.iter().sum::<u64>(),
+        all["estimators"]["pinhole"]["scored"].as_u64().unwrap()
+    );
+    assert!(scored.iter().all(|n| *n > 0), "{scored:?}");
+}
+
+#[test]
 fn eval_without_an_estimator_scores_the_default_and_the_shipped_model_is_accurate() {
     let j = eval_json(&[&sample_csv()]);
     let names: Vec<&String> = j["estimators"].as_object().unwrap().keys().collect();

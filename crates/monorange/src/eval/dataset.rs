@@ -48,8 +48,17 @@ pub struct Sample {
     pub truncated: Option<f64>,
     /// KITTI occlusion: 0 visible, 1 partly, 2 largely, 3 unknown.
     pub occluded: Option<u8>,
+    /// The object's labelled height, width and length, centimetres, when known: one
+    /// tracked object keeps them through its drive.
+    pub size_cm: Option<[u32; 3]>,
     /// The camera the box was seen by.
     pub camera: Camera,
+}
+
+/// Metres as whole centimetres, for telling one labelled object's size from another's.
+pub fn size_cm(h_m: f64, w_m: f64, l_m: f64) -> Option<[u32; 3]> {
+    let cm = |m: f64| (m.is_finite() && m > 0.0).then(|| (m * 100.0).round() as u32);
+    Some([cm(h_m)?, cm(w_m)?, cm(l_m)?])
 }
 
 impl Sample {
@@ -131,6 +140,7 @@ impl Dataset {
         }
         let (frame_col, trunc_col, occ_col) = (col("frame"), col("truncated"), col("occluded"));
         let x_col = col("x_m");
+        let size_cols = col("height_m").zip(col("width_m")).zip(col("length_m"));
 
         let mut samples = Vec::new();
         let mut skipped = Vec::new();
@@ -211,6 +221,10 @@ impl Dataset {
                 x_m: x_col.map(number).transpose()?,
                 truncated: trunc_col.map(number).transpose()?,
                 occluded: occ_col.map(number).transpose()?.map(|o| o as u8),
+                size_cm: match size_cols {
+                    Some(((h, w), l)) => size_cm(number(h)?, number(w)?, number(l)?),
+                    None => None,
+                },
                 camera,
             });
         }

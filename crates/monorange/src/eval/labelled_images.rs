@@ -152,6 +152,7 @@ pub fn parse_labels(path: &Path, text: &str, frame: &str, camera: &Camera) -> Re
             x_m: Some(num(11)?),
             truncated: Some(num(1)?),
             occluded: Some(num(2)? as u8),
+            size_cm: super::dataset::size_cm(num(8)?, num(9)?, num(10)?),
             camera: camera.clone(),
         });
     }

@@ -77,6 +77,7 @@ mod tests {
                     x_m: None,
                     truncated: None,
                     occluded: None,
+                    size_cm: None,
                     camera: camera.clone(),
                 }
             })
@@ -124,6 +125,7 @@ mod tests {
                     x_m: None,
                     truncated: None,
                     occluded: None,
+                    size_cm: None,
                     camera: camera.clone(),
                 }
             })
