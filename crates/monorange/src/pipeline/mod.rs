@@ -299,9 +299,12 @@ impl Stages {
             c.estimate().map(|e| e.reading())
         });
         let objects = measure_detections(detections, self.estimator.as_ref(), &camera);
-        let t_lanes = Instant::now();
-        let road = self.lanes.as_mut().map(|l| l.find(frame, &camera, &objects));
-        latencies.lanes.record(t_lanes.elapsed());
+        let road = self.lanes.as_mut().map(|l| {
+            let t_lanes = Instant::now();
+            let reading = l.find(frame, &camera, &objects);
+            latencies.lanes.record(t_lanes.elapsed());
+            reading
+        });
         let mut result = FrameResult {
             objects,
             camera_mount,

@@ -4,7 +4,7 @@
 use super::birdseye::BirdsEye;
 use super::boundaries::find_boundaries;
 use super::lane_filter::{KeptLine, LaneFilter};
-use super::marking::{find_marks, inside, Marks};
+use super::marking::{find_marks, hidden, Marks};
 use crate::camera::Camera;
 use crate::frame::{BoundarySide, Frame, LaneBoundary, MeasuredObject, PathSource, RoadReading, SourceKind};
 use crate::geometry::BBox;
@@ -53,11 +53,7 @@ impl LaneStage {
         let occluders: Vec<BBox> = objects.iter().map(|o| o.detection.bbox).collect();
         grid.sample(&frame.image, &mut self.cells);
         find_marks(grid, &self.cells, &occluders, &mut self.marks);
-        let hidden = |r: usize, x: f64| {
-            grid.col(x)
-                .and_then(|c| grid.pixel(r, c))
-                .is_some_and(|(u, v)| occluders.iter().any(|b| inside(b, u as f32, v as f32)))
-        };
+        let hidden = |r: usize, x: f64| hidden(grid, r, x, &occluders);
         let observed = find_boundaries(grid, &self.marks, &self.filter.predicted(), &hidden);
         let lines = self.filter.step(observed);
         reading(lines, camera, grid)

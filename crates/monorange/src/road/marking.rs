@@ -24,8 +24,6 @@ pub struct MarkPoint {
     pub x_m: f64,
     /// Row of the grid.
     pub row: usize,
-    /// How much brighter than the road, grey levels.
-    pub contrast: i16,
 }
 
 /// The marks of a frame, row by row, and where each row can see the road.
@@ -53,35 +51,33 @@ pub fn find_marks(grid: &BirdsEye, cells: &[Option<u8>], occluders: &[BBox], mar
         let (Some(first), Some(last)) = (first, last) else {
             continue;
         };
-        let mut run: Option<(usize, i16, f64, f64)> = None; // start, peak, sum of x·w, sum of w
+        let mut run: Option<(usize, f64, f64)> = None; // start, sum of x·w, sum of w
         for c in first + SIDE_CELLS + 1..last.saturating_sub(SIDE_CELLS) {
             let contrast = ridge(row, c);
             if let Some(k) = contrast {
                 let w = f64::from(k);
-                let r0 = run.get_or_insert((c, 0, 0.0, 0.0));
-                r0.1 = r0.1.max(k);
-                r0.2 += w * BirdsEye::x_m(c);
-                r0.3 += w;
+                let r0 = run.get_or_insert((c, 0.0, 0.0));
+                r0.1 += w * BirdsEye::x_m(c);
+                r0.2 += w;
                 continue;
             }
-            if let Some((start, peak, sx, sw)) = run.take() {
+            if let Some((start, sx, sw)) = run.take() {
                 if c - start <= MAX_RUN_CELLS {
-                    marks.points.push(MarkPoint {
-                        x_m: sx / sw,
-                        row: r,
-                        contrast: peak,
-                    });
+                    marks.points.push(MarkPoint { x_m: sx / sw, row: r });
                 }
             }
         }
     }
     if !occluders.is_empty() {
-        marks.points.retain(|p| {
-            let c = grid.col(p.x_m).unwrap_or(0);
-            grid.pixel(p.row, c)
-                .is_none_or(|(u, v)| !occluders.iter().any(|b| inside(b, u as f32, v as f32)))
-        });
+        marks.points.retain(|p| !hidden(grid, p.row, p.x_m, occluders));
     }
+}
+
+/// Whether the road at row `r`, `x_m` across, is behind one of `occluders` in the image.
+pub fn hidden(grid: &BirdsEye, r: usize, x_m: f64, occluders: &[BBox]) -> bool {
+    grid.col(x_m)
+        .and_then(|c| grid.pixel(r, c))
+        .is_some_and(|(u, v)| occluders.iter().any(|b| inside(b, u as f32, v as f32)))
 }
 
 /// Whether the pixel `(u, v)` is inside `b`.
