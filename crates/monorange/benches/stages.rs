@@ -95,6 +95,13 @@ fn stages(c: &mut Criterion) {
             b.iter(|| dets.iter().filter_map(|d| e.estimate(black_box(d), &camera)).count())
         });
     }
+    // The trees alone at the size the per-box budget (< 1 µs a box) was set for: 300
+    // complete trees of depth 8 with random splits over the features the shipped model
+    // uses, walked for 50 boxes.
+    let deep = deep_forest_estimator(300, 8);
+    c.bench_function("distance learned-trees, 300 trees of depth 8, 50 objects", |b| {
+        b.iter(|| dets.iter().filter_map(|d| deep.estimate(black_box(d), &camera)).count())
+    });
     // The cue combination alone: each box's ground cue and its inverse-variance
     // combination with a second cue.
     c.bench_function("ground cue + fuse, 50 objects", |b| {
@@ -111,6 +118,62 @@ fn stages(c: &mut Criterion) {
                 .count()
         })
     });
+}
+
+/// A learned estimator with `trees` random complete trees of `depth` (the shipped
+/// model's features and sigmas; only the trees differ).
+fn deep_forest_estimator(trees: usize, depth: u32) -> monorange::distance::LearnedEstimator {
+    use monorange::distance::{CompactTree, LearnedEstimator, TreeEnsemble, LEAF};
+    let shipped = embedded_learned().unwrap();
+    let mut model: monorange::distance::LearnedModel =
+        serde_json::from_value(serde_json::to_value(shipped.model()).unwrap()).unwrap();
+    model.ground_cue = false;
+    let mut state = 11u64;
+    let mut next = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 33) as u32
+    };
+    // Features 0-2 and 5-13: the rig-specific 3 and 4 are left out of the shipped model.
+    let usable: Vec<u16> = (0..14u16).filter(|f| *f != 3 && *f != 4).collect();
+    let splits = (1usize << depth) - 1;
+    model.trees = TreeEnsemble {
+        base_score: 0.0,
+        trees: (0..trees)
+            .map(|_| {
+                let n = 2 * splits + 1;
+                let mut t = CompactTree {
+                    feature: vec![LEAF; n],
+                    threshold: vec![0.0; n],
+                    left: vec![0; n],
+                    right: vec![0; n],
+                    missing: vec![0; n],
+                    value: vec![0.0; n],
+                };
+                for i in 0..n {
+                    if i < splits {
+                        let f = usable[next() as usize % usable.len()];
+                        t.feature[i] = f;
+                        // Thresholds around the features' ranges: ln metres, ratios, flags.
+                        t.threshold[i] = match f {
+                            0 => 1.0 + (next() % 300) as f64 / 100.0,
+                            8..=11 => 0.5,
+                            12 => 0.5 + (next() % 3) as f64,
+                            _ => (next() % 200) as f64 / 100.0 - 1.0,
+                        };
+                        t.left[i] = (2 * i + 1) as u32;
+                        t.right[i] = (2 * i + 2) as u32;
+                        t.missing[i] = t.left[i];
+                    } else {
+                        t.value[i] = ((next() % 100) as f32 - 50.0) / 5000.0;
+                    }
+                }
+                t
+            })
+            .collect(),
+    };
+    LearnedEstimator::new(model).unwrap()
 }
 
 /// One online refit of camera height and pitch from a full buffer of car boxes

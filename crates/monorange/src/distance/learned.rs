@@ -14,7 +14,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::fusion::{fuse, ground_cue, Cue};
-use super::trees::TreeEnsemble;
+use super::trees::{Forest, TreeEnsemble};
 use super::{ClassSizes, Distance, DistanceEstimator};
 use crate::camera::Camera;
 use crate::frame::{Detection, DistanceMethod};
@@ -224,33 +224,33 @@ impl std::fmt::Debug for LearnedModel {
     }
 }
 
-impl LearnedModel {
-    /// Predicted distance for one row of features.
-    pub fn predict(&self, row: &FeatureRow) -> f64 {
-        if self.left_out.is_empty() {
-            return (row[0] + self.trees.predict(row)).exp();
-        }
-        let mut masked = *row;
-        leave_out(&mut masked, &self.left_out);
-        (row[0] + self.trees.predict(&masked)).exp()
-    }
-}
-
 /// Wraps a model for use in the frame loop. When the camera's mount height is known
 /// (stated, or from `monorange calibrate --video`), the trees' estimate is combined
 /// with the ground-contact cue by their uncertainties (see `fusion`).
 pub struct LearnedEstimator {
     model: LearnedModel,
+    forest: Forest,
+    /// Columns of `model.left_out`, found once rather than per box.
+    left_out: Vec<usize>,
     anchors: ClassSizes,
 }
 
 impl LearnedEstimator {
-    /// The estimator of a trained model.
-    pub fn new(model: LearnedModel) -> Self {
-        LearnedEstimator {
+    /// The estimator of a trained model; an error when its trees are not trees.
+    pub fn new(model: LearnedModel) -> Result<Self, String> {
+        model.trees.validate(N_FEATURES)?;
+        let forest = Forest::new(&model.trees)?;
+        let left_out = model
+            .left_out
+            .iter()
+            .filter_map(|name| FEATURE_NAMES.iter().position(|f| f == name))
+            .collect();
+        Ok(LearnedEstimator {
             model,
+            forest,
+            left_out,
             anchors: anchor_sizes(),
-        }
+        })
     }
 
     /// The trees alone, never combined with the ground cue.
@@ -263,6 +263,16 @@ impl LearnedEstimator {
     pub fn model(&self) -> &LearnedModel {
         &self.model
     }
+
+    /// The trees' distance for one row of features (the features the model was
+    /// trained without are read as missing).
+    pub fn predict(&self, row: &FeatureRow) -> f64 {
+        let mut masked = *row;
+        for &i in &self.left_out {
+            masked[i] = f64::NAN;
+        }
+        (row[0] + self.forest.predict(&masked)).exp()
+    }
 }
 
 impl DistanceEstimator for LearnedEstimator {
@@ -272,7 +282,7 @@ impl DistanceEstimator for LearnedEstimator {
 
     fn estimate(&self, det: &Detection, camera: &Camera) -> Option<Distance> {
         let row = features(&det.bbox, &det.class_name, camera, &self.anchors)?;
-        let meters = self.model.predict(&row);
+        let meters = self.predict(&row);
         if !(meters.is_finite() && meters > 0.0) {
             return None;
         }

@@ -20,6 +20,7 @@ pub use pinhole::{PinholeEstimator, SizeCue};
 pub use regression::{RegressionForm, RegressionModel, PAPER_FOCAL_PX};
 pub use sizes::{parse_size_override, ClassSizes, ObjectSize, SizeOverride};
 pub use spec::{embedded_learned, estimator_by_name, EstimatorName, EstimatorSpec};
+pub use trees::{CompactTree, Forest, TreeEnsemble, LEAF};
 
 use crate::camera::Camera;
 pub use crate::frame::{Detection, Distance, DistanceMethod};

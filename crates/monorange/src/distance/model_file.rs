@@ -23,12 +23,16 @@ pub enum StoredModel {
 }
 
 impl StoredModel {
-    /// The model as an estimator.
-    pub fn into_estimator(self) -> Box<dyn DistanceEstimator> {
-        match self {
+    /// The model as an estimator; `label` names it in the error a learned model
+    /// whose trees are not trees gets (`parse` has refused those already).
+    pub fn into_estimator(self, label: &Path) -> Result<Box<dyn DistanceEstimator>> {
+        Ok(match self {
             StoredModel::Regression(m) => Box::new(m),
-            StoredModel::Learned(m) => Box::new(LearnedEstimator::new(m)),
-        }
+            StoredModel::Learned(m) => Box::new(LearnedEstimator::new(m).map_err(|reason| Error::ModelFile {
+                path: label.to_path_buf(),
+                reason: format!("invalid trees: {reason}"),
+            })?),
+        })
     }
 }
 

@@ -98,7 +98,7 @@ impl EstimatorSpec {
     pub fn build(&self, sizes: &ClassSizes) -> Result<Box<dyn DistanceEstimator>> {
         match self {
             EstimatorSpec::Named(name) => estimator_by_name(*name, sizes),
-            EstimatorSpec::File(path) if path.exists() => Ok(model_file::load(path)?.into_estimator()),
+            EstimatorSpec::File(path) if path.exists() => model_file::load(path)?.into_estimator(path),
             EstimatorSpec::File(path) => Err(Error::InvalidArgument(format!(
                 "estimator '{}' is neither an estimator name ({}) nor an existing model file",
                 path.display(),
@@ -114,8 +114,12 @@ const EMBEDDED_LEARNED_MODEL: &str = include_str!("../../models/learned-kitti.js
 
 /// The shipped learned estimator.
 pub fn embedded_learned() -> Result<LearnedEstimator> {
-    match model_file::parse(Path::new("<built-in learned-kitti model>"), EMBEDDED_LEARNED_MODEL)? {
-        model_file::StoredModel::Learned(m) => Ok(LearnedEstimator::new(m)),
+    let label = Path::new("<built-in learned-kitti model>");
+    match model_file::parse(label, EMBEDDED_LEARNED_MODEL)? {
+        model_file::StoredModel::Learned(m) => LearnedEstimator::new(m).map_err(|reason| Error::ModelFile {
+            path: label.to_path_buf(),
+            reason,
+        }),
         model_file::StoredModel::Regression(_) => Err(Error::InvalidArgument(
             "the built-in model is not a learned model".into(),
         )),

@@ -1,6 +1,7 @@
 //! A compact, dependency-free form of a boosted tree ensemble: what the learned
 //! estimator needs to predict, and no more (the trainer's per-node statistics are
-//! dropped, which makes model files about eight times smaller).
+//! dropped, which makes model files about eight times smaller). `TreeEnsemble` is the
+//! file's form; `Forest` the one predictions walk.
 
 use serde::{Deserialize, Serialize};
 
@@ -14,7 +15,9 @@ pub struct CompactTree {
     pub feature: Vec<u16>,
     /// Go left when the feature is below this value.
     pub threshold: Vec<f64>,
+    /// Child for values below the threshold.
     pub left: Vec<u32>,
+    /// Child for values at or above it.
     pub right: Vec<u32>,
     /// Where a missing (NaN) feature goes.
     pub missing: Vec<u32>,
@@ -23,30 +26,6 @@ pub struct CompactTree {
 }
 
 impl CompactTree {
-    fn predict(&self, row: &[f64]) -> f64 {
-        let mut i = 0usize;
-        // A well-formed tree ends in a leaf within its node count; the bound keeps a
-        // corrupt file from looping.
-        for _ in 0..=self.feature.len() {
-            let f = self.feature.get(i).copied().unwrap_or(LEAF);
-            if f == LEAF {
-                return self.value.get(i).copied().unwrap_or(0.0) as f64;
-            }
-            let v = row.get(f as usize).copied().unwrap_or(f64::NAN);
-            // `get` throughout: a tree that was never validated must not panic.
-            let next = if v.is_nan() {
-                self.missing.get(i)
-            } else if v < self.threshold.get(i).copied().unwrap_or(f64::NAN) {
-                self.left.get(i)
-            } else {
-                self.right.get(i)
-            };
-            let Some(&next) = next else { return 0.0 };
-            i = next as usize;
-        }
-        0.0
-    }
-
     /// Checks that every index is in range and the arrays agree in length.
     pub fn validate(&self, n_features: usize) -> Result<(), String> {
         let n = self.feature.len();
@@ -84,20 +63,151 @@ impl CompactTree {
 /// Sum of trees plus a base score.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TreeEnsemble {
+    /// Added to every prediction.
     pub base_score: f64,
+    /// The trees, summed.
     pub trees: Vec<CompactTree>,
 }
 
 impl TreeEnsemble {
-    pub fn predict(&self, row: &[f64]) -> f64 {
-        self.base_score + self.trees.iter().map(|t| t.predict(row)).sum::<f64>()
-    }
-
+    /// Checks every tree's indices, and that each is a tree (every node reached once
+    /// from the root), which is what `Forest` needs.
     pub fn validate(&self, n_features: usize) -> Result<(), String> {
         self.trees
             .iter()
             .enumerate()
-            .try_for_each(|(k, t)| t.validate(n_features).map_err(|e| format!("tree {k}: {e}")))
+            .try_for_each(|(k, t)| t.validate(n_features).map_err(|e| format!("tree {k}: {e}")))?;
+        Forest::new(self).map(|_| ())
+    }
+}
+
+/// One node of a [`Forest`]: 16 bytes. A leaf is a node that leads to itself
+/// whatever the row (threshold NaN: never at or above it; missing goes left, to
+/// itself), so a walk can take a fixed number of steps with no test for leaves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct FlatNode {
+    /// The split's threshold; NaN at a leaf.
+    threshold: f64,
+    /// The left child (the right one is next to it); a leaf's own index.
+    child: u32,
+    /// The split feature; 0 at a leaf, which reads it and stays.
+    feature: u16,
+    /// Whether a missing (NaN) feature goes right.
+    missing_right: bool,
+}
+
+/// Trees walked side by side: their steps do not depend on each other, so the
+/// processor overlaps them instead of waiting for each load in turn.
+const LANES: usize = 8;
+
+/// The ensemble as the estimator walks it: every tree's nodes in one array, each
+/// tree breadth-first with a split's two children side by side, so a step down is
+/// one compare and one add with no branch on the direction, and trees walked
+/// `LANES` at a time for as many steps as the deepest of them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Forest {
+    base_score: f64,
+    nodes: Vec<FlatNode>,
+    /// Leaf values by node (0 at splits).
+    values: Vec<f64>,
+    roots: Vec<u32>,
+    /// Steps to a leaf for each group of `LANES` trees: the deepest one's.
+    group_depths: Vec<u8>,
+}
+
+impl Forest {
+    /// Lays out a validated ensemble; refuses one whose nodes are shared or
+    /// looped, whose missing branch is a third child, or deeper than 255.
+    pub fn new(ensemble: &TreeEnsemble) -> Result<Forest, String> {
+        let too_many = |_| "too many nodes".to_string();
+        let mut nodes = Vec::new();
+        let mut values = Vec::new();
+        let mut roots = Vec::with_capacity(ensemble.trees.len());
+        let mut depths = Vec::with_capacity(ensemble.trees.len());
+        for (k, tree) in ensemble.trees.iter().enumerate() {
+            let first = nodes.len();
+            roots.push(u32::try_from(first).map_err(too_many)?);
+            // (node in the compact tree, its slot here, its depth), breadth first.
+            let mut queue = std::collections::VecDeque::from([(0usize, first, 0usize)]);
+            nodes.push(FlatNode::leaf_at(first).map_err(too_many)?);
+            values.push(0.0);
+            let mut depth = 0;
+            while let Some((from, slot, level)) = queue.pop_front() {
+                if nodes.len() - first > tree.feature.len() {
+                    return Err(format!("tree {k}: a node is reached twice (not a tree)"));
+                }
+                let at = |v: &[u32]| v.get(from).map(|&c| c as usize);
+                let feature = tree.feature.get(from).copied().unwrap_or(LEAF);
+                if feature == LEAF {
+                    values[slot] = f64::from(tree.value.get(from).copied().unwrap_or(0.0));
+                    depth = depth.max(level);
+                    continue;
+                }
+                let (Some(left), Some(right), Some(missing)) = (at(&tree.left), at(&tree.right), at(&tree.missing))
+                else {
+                    return Err(format!("tree {k}: node {from} has no children"));
+                };
+                if missing != left && missing != right {
+                    return Err(format!("tree {k}: node {from} sends missing values to a third child"));
+                }
+                let child = nodes.len();
+                nodes[slot] = FlatNode {
+                    threshold: tree.threshold.get(from).copied().unwrap_or(f64::NAN),
+                    child: u32::try_from(child).map_err(too_many)?,
+                    feature,
+                    missing_right: missing == right && missing != left,
+                };
+                nodes.extend([
+                    FlatNode::leaf_at(child).map_err(too_many)?,
+                    FlatNode::leaf_at(child + 1).map_err(too_many)?,
+                ]);
+                values.extend([0.0, 0.0]);
+                queue.extend([(left, child, level + 1), (right, child + 1, level + 1)]);
+            }
+            depths.push(u8::try_from(depth).map_err(|_| format!("tree {k} is deeper than 255"))?);
+        }
+        Ok(Forest {
+            base_score: ensemble.base_score,
+            nodes,
+            values,
+            roots,
+            group_depths: depths
+                .chunks(LANES)
+                .map(|g| g.iter().copied().max().unwrap_or(0))
+                .collect(),
+        })
+    }
+
+    /// The base score plus every tree's leaf for a row. Features past the row's end
+    /// read as missing.
+    pub fn predict(&self, row: &[f64]) -> f64 {
+        let mut sum = self.base_score;
+        for (roots, &depth) in self.roots.chunks(LANES).zip(&self.group_depths) {
+            let mut at = [0u32; LANES];
+            at[..roots.len()].copy_from_slice(roots);
+            let at = &mut at[..roots.len()];
+            for _ in 0..depth {
+                for i in at.iter_mut() {
+                    let node = self.nodes[*i as usize];
+                    let v = row.get(node.feature as usize).copied().unwrap_or(f64::NAN);
+                    let right = (v >= node.threshold) | (v.is_nan() & node.missing_right);
+                    *i = node.child + right as u32;
+                }
+            }
+            sum += at.iter().map(|&i| self.values[i as usize]).sum::<f64>();
+        }
+        sum
+    }
+}
+
+impl FlatNode {
+    fn leaf_at(index: usize) -> Result<FlatNode, std::num::TryFromIntError> {
+        Ok(FlatNode {
+            threshold: f64::NAN,
+            child: u32::try_from(index)?,
+            feature: 0,
+            missing_right: false,
+        })
     }
 }
 
@@ -122,19 +232,61 @@ mod tests {
             base_score: 10.0,
             trees: vec![stump(), stump()],
         };
-        assert_eq!(e.predict(&[1.0]), 8.0);
-        assert_eq!(e.predict(&[2.0]), 12.0);
-        assert_eq!(e.predict(&[f64::NAN]), 12.0);
+        let forest = Forest::new(&e).unwrap();
+        assert_eq!(forest.predict(&[1.0]), 8.0);
+        assert_eq!(forest.predict(&[2.0]), 12.0);
+        assert_eq!(forest.predict(&[f64::NAN]), 12.0);
+        assert_eq!((forest.roots.len(), forest.nodes.len()), (2, 6));
         assert!(e.validate(1).is_ok());
         let mut bad = stump();
         bad.left[0] = 9;
         assert!(bad.validate(1).is_err());
         assert!(stump().validate(0).is_err());
-        // Unvalidated and broken: no panic, no endless walk.
-        let mut short = stump();
-        short.right.clear();
-        short.left[0] = 0;
-        assert_eq!(short.predict(&[2.0]), 0.0);
-        assert_eq!(short.predict(&[1.0]), 0.0);
+    }
+
+    #[test]
+    fn refuses_what_is_not_a_tree() {
+        let one = |t: CompactTree| TreeEnsemble {
+            base_score: 0.0,
+            trees: vec![t],
+        };
+        // A split whose child is the root: a loop.
+        let mut looped = stump();
+        looped.left[0] = 0;
+        assert!(one(looped).validate(1).unwrap_err().contains("reached twice"));
+        // Missing values sent to a node that is neither child.
+        let mut third = stump();
+        third.feature.push(LEAF);
+        for v in [&mut third.left, &mut third.right, &mut third.missing] {
+            v.push(0);
+        }
+        third.threshold.push(0.0);
+        third.value.push(5.0);
+        third.missing[0] = 3;
+        assert!(one(third).validate(1).unwrap_err().contains("third child"));
+    }
+
+    #[test]
+    fn deeper_trees_walk_to_the_right_leaf() {
+        // x0 < 0 ? (x1 < 0 ? 1 : 2) : 3, with node numbers not in breadth-first order.
+        let t = CompactTree {
+            feature: vec![0, LEAF, 1, LEAF, LEAF],
+            threshold: vec![0.0, 0.0, 0.0, 0.0, 0.0],
+            left: vec![2, 0, 3, 0, 0],
+            right: vec![1, 0, 4, 0, 0],
+            missing: vec![2, 0, 4, 0, 0],
+            value: vec![0.0, 3.0, 0.0, 1.0, 2.0],
+        };
+        let e = TreeEnsemble {
+            base_score: 0.0,
+            trees: vec![t],
+        };
+        e.validate(2).unwrap();
+        let f = Forest::new(&e).unwrap();
+        assert_eq!(f.predict(&[-1.0, -1.0]), 1.0);
+        assert_eq!(f.predict(&[-1.0, 1.0]), 2.0);
+        assert_eq!(f.predict(&[1.0, -1.0]), 3.0);
+        assert_eq!(f.predict(&[f64::NAN, f64::NAN]), 2.0);
+        assert_eq!(f.predict(&[-1.0]), 2.0, "a short row reads as missing");
     }
 }

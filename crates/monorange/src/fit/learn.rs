@@ -7,8 +7,8 @@ use forust_ml::{GradientBooster, Matrix};
 
 use super::augment::Jitter;
 use crate::distance::learned::{
-    anchor_sizes, features, leave_out, sigma_band, touches_a_border, FeatureRow, LearnedModel, SliceSigmas,
-    FEATURE_NAMES, N_FEATURES, RIG_SPECIFIC_FEATURES,
+    anchor_sizes, features, leave_out, sigma_band, touches_a_border, FeatureRow, LearnedEstimator, LearnedModel,
+    SliceSigmas, FEATURE_NAMES, N_FEATURES, RIG_SPECIFIC_FEATURES,
 };
 use crate::distance::trees::{CompactTree, TreeEnsemble, LEAF};
 use crate::error::{Error, Result};
@@ -19,7 +19,11 @@ use crate::stats::Rng;
 /// Booster settings. 50 trees of depth 5 at rate 0.3 score as well as the earlier 300
 /// of depth 6 at 0.08 held out by recording day (Car AbsRel 0.075 / 0.071 / 0.099
 /// against 0.074 / 0.070 / 0.103 with the ground cue, self-calibrated) at a seventh of
-/// the cost: under 1 µs a box.
+/// the cost. Larger ensembles do not win on drive-disjoint folds either (Car AbsRel,
+/// mean of five: 50 x depth 5 0.098, 200 x 6 0.099, 400 x 6 0.099, 150 x 8 0.101,
+/// 300 x 8 0.100; Van 0.234-0.236 for all), while 300 x 8 costs ten times as much a
+/// box: the features and the size constraint, not the trees' capacity, set the
+/// error.
 #[derive(Debug, Clone)]
 pub struct LearnParams {
     /// Boosting rounds.
@@ -232,7 +236,7 @@ pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: 
     let mut log_sigma_by_class = BTreeMap::new();
     let mut log_sigma_by_slice = BTreeMap::new();
     if !train_rows.is_empty() && holdout.iter().any(|h| *h) {
-        let probe = LearnedModel {
+        let probe = LearnedEstimator::new(LearnedModel {
             name: name.into(),
             feature_names: vec![],
             log_sigma_by_class: BTreeMap::new(),
@@ -241,7 +245,8 @@ pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: 
             log_sigma_by_slice: BTreeMap::new(),
             ground_cue: false,
             trees: fit_booster(&train_rows, &train_y, params)?,
-        };
+        })
+        .map_err(|e| Error::InvalidArgument(format!("training made invalid trees: {e}")))?;
         // Scored on the held-out label boxes and their jittered copies alike: the
         // spread then covers detector boxes too.
         let mut by_class: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
@@ -292,6 +297,7 @@ pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::distance::trees::Forest;
 
     #[test]
     fn compact_trees_predict_what_the_booster_predicts() {
@@ -315,8 +321,9 @@ mod tests {
             .fit_unweighted(&Matrix::new(&data, n, N_FEATURES), &y, None)
             .unwrap();
         let reference = booster.predict(&Matrix::new(&data, n, N_FEATURES), false);
-        let ours = compact(&booster);
-        ours.validate(N_FEATURES).unwrap();
+        let compacted = compact(&booster);
+        compacted.validate(N_FEATURES).unwrap();
+        let ours = Forest::new(&compacted).unwrap();
         for (r, want) in rows.iter().zip(reference) {
             assert!((ours.predict(r) - want).abs() < 1e-9);
         }
