@@ -375,6 +375,17 @@ fn calibrate_from_a_drive_gives_a_plausible_height_and_pitch_and_refuses_a_clip_
     let pitch = camera["pitch_deg"].as_float().unwrap();
     assert!((1.0..=2.0).contains(&height), "{height} m");
     assert!(pitch.abs() < 10.0, "{pitch} degrees");
+    // With their measured spreads, which the road contact is weighed by, and what
+    // was left out of the line, said.
+    let height_sd = camera["mount_height_sd_m"].as_float().unwrap();
+    let pitch_sd = camera["pitch_sd_deg"].as_float().unwrap();
+    assert!(height_sd > 0.0 && height_sd < 0.3 * height, "{camera}");
+    assert!(pitch_sd > 0.0 && pitch_sd < 3.0, "{camera}");
+    assert!(
+        err.lines()
+            .any(|l| l.contains("left out") && l.contains("narrower than tall") && l.contains("behind a nearer car")),
+        "{err}"
+    );
     assert_eq!(camera["width"].as_integer(), Some(960));
     // The camera file works for the ground estimator, which needs the height.
     let still = dir.path().join("frame.png");

@@ -71,6 +71,8 @@ impl Camera {
             height: 375,
             mount_height_m: Some(1.65),
             pitch_deg: Some(0.0),
+            mount_height_sd_m: None,
+            pitch_sd_deg: None,
         })
     }
 
@@ -122,6 +124,25 @@ P2: 7.215377e+02 0.000000e+00 6.095593e+02 4.485728e+01 0.000000e+00 7.215377e+0
         .unwrap();
         let err = Camera::from_file(&p).unwrap_err().to_string();
         assert!(err.contains("focal"), "{err}");
+    }
+
+    #[test]
+    fn measured_spreads_round_trip_and_negative_ones_are_refused() {
+        let mut c = Camera::from_hfov(1280, 720, 60.0).unwrap();
+        c.mount_height_sd_m = Some(0.04);
+        c.pitch_sd_deg = Some(0.3);
+        let text = c.to_toml();
+        assert!(
+            text.contains("mount_height_sd_m = 0.04") && text.contains("pitch_sd_deg = 0.3"),
+            "{text}"
+        );
+        assert_eq!(Camera::from_text(Path::new("cam.toml"), &text).unwrap(), c);
+        let bad = text.replace("pitch_sd_deg = 0.3", "pitch_sd_deg = -0.3");
+        let err = Camera::from_text(Path::new("cam.toml"), &bad).unwrap_err().to_string();
+        assert!(
+            err.contains("cam.toml") && err.contains("pitch_sd_deg must be zero or more"),
+            "{err}"
+        );
     }
 
     #[test]

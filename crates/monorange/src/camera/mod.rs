@@ -44,6 +44,14 @@ pub struct Camera {
     /// Downward tilt of the optical axis, degrees (positive = looking down).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pitch_deg: Option<f64>,
+    /// One standard deviation of `mount_height_m`, metres, where it was measured
+    /// (`calibrate --video`, `--self-calibrate`): the road contact of a camera known
+    /// this well counts for more than that of a guessed one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mount_height_sd_m: Option<f64>,
+    /// One standard deviation of `pitch_deg`, degrees, where it was measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pitch_sd_deg: Option<f64>,
 }
 
 /// The horizontal fields of view a pinhole model takes, degrees: the one rule for a
@@ -85,6 +93,8 @@ impl Camera {
             height,
             mount_height_m: None,
             pitch_deg: None,
+            mount_height_sd_m: None,
+            pitch_sd_deg: None,
         }
     }
 
@@ -106,6 +116,16 @@ impl Camera {
         if let Some(h) = self.mount_height_m {
             if !finite_positive(h) {
                 return Err(format!("mount_height_m must be positive, got {h}"));
+            }
+        }
+        for (name, sd) in [
+            ("mount_height_sd_m", self.mount_height_sd_m),
+            ("pitch_sd_deg", self.pitch_sd_deg),
+        ] {
+            if let Some(sd) = sd {
+                if !(sd.is_finite() && sd >= 0.0) {
+                    return Err(format!("{name} must be zero or more, got {sd}"));
+                }
             }
         }
         if let Some(p) = self.pitch_deg {

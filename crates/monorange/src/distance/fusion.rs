@@ -4,7 +4,7 @@
 //! car, whose box height may be cut off) and the other where that one is blunt (the
 //! same contact 40 m away, where a pixel is metres).
 
-use super::ground::{contact_sd_m, road_contact, FUSED_CUE_NOISE};
+use super::ground::{contact_sd_m, road_contact, ContactNoise, FUSED_CUE_NOISE};
 use crate::camera::Camera;
 use crate::footprint::Footprint;
 use crate::geometry::BBox;
@@ -42,8 +42,44 @@ pub fn fuse(cues: &[Cue]) -> Option<Cue> {
     })
 }
 
-/// Relative uncertainty of a mount height, calibrated or stated.
+/// Relative uncertainty of a mount height stated without its own spread.
 const MOUNT_SD_REL: f64 = 0.05;
+
+/// The least relative uncertainty of a measured mount height: resampling a long
+/// drive gives a spread of a centimetre, but the line's bias on a day's cars is a
+/// few per cent (0 to +7 % on KITTI's training days).
+const MIN_MEASURED_MOUNT_SD_REL: f64 = 0.05;
+
+/// The least spread of a measured pitch, degrees: resampling gives hundredths of a
+/// degree, but a day's horizon from its cars is off by more. Held out by recording
+/// day (self-calibrated), a floor of 0.3 degrees took vans further (AbsRel 0.109 /
+/// 0.211 / 0.230) and cars back (0.078 on the first day), 0.7 gave up the vans' gain;
+/// 0.5 gives cars 0.076 / 0.061 / 0.099 (0.075 / 0.071 / 0.100 with one fixed
+/// spread) and vans 0.118 / 0.220 / 0.239 (0.117 / 0.228 / 0.241).
+const MIN_MEASURED_PITCH_SD_DEG: f64 = 0.5;
+
+/// How much the road's angle to the camera moves about a measured pitch: slopes and
+/// braking, as for the ground estimator.
+const ROAD_PITCH_SD_RAD: f64 = 0.009;
+
+/// The contact's noise and the mount height's relative spread for a camera: its
+/// own measured spreads where it has them (`calibrate --video`, `--self-calibrate`),
+/// else the defaults for a stated or guessed rig.
+fn camera_noise(camera: &Camera, mount_m: f64) -> (ContactNoise, f64) {
+    let pitch_sd_rad = camera.pitch_sd_deg.map_or(FUSED_CUE_NOISE.pitch_sd_rad, |sd| {
+        ROAD_PITCH_SD_RAD.hypot(sd.max(MIN_MEASURED_PITCH_SD_DEG).to_radians())
+    });
+    let mount_rel = camera
+        .mount_height_sd_m
+        .map_or(MOUNT_SD_REL, |sd| (sd / mount_m).max(MIN_MEASURED_MOUNT_SD_REL));
+    (
+        ContactNoise {
+            pitch_sd_rad,
+            ..FUSED_CUE_NOISE
+        },
+        mount_rel,
+    )
+}
 
 /// Half the object's typical extent along the line of sight, metres, with its spread.
 /// Traffic is mostly seen from behind or ahead, a quarter turned on average. (Reading
@@ -70,8 +106,9 @@ pub fn ground_cue(bbox: &BBox, class_name: &str, camera: &Camera) -> Option<Cue>
     let mount_m = camera.mount_height_m?;
     let (offset_m, offset_sd_m) = depth_offset_m(class_name)?;
     let meters = contact.z_m + offset_m;
-    let contact_sd = contact_sd_m(&contact, mount_m, camera.fy, FUSED_CUE_NOISE);
-    let sd_m = contact_sd.hypot(offset_sd_m).hypot(contact.z_m * MOUNT_SD_REL);
+    let (noise, mount_sd_rel) = camera_noise(camera, mount_m);
+    let contact_sd = contact_sd_m(&contact, mount_m, camera.fy, noise);
+    let sd_m = contact_sd.hypot(offset_sd_m).hypot(contact.z_m * mount_sd_rel);
     Some(Cue {
         ln_m: meters.ln(),
         ln_sd: sd_m / meters,
@@ -81,6 +118,32 @@ pub fn ground_cue(bbox: &BBox, class_name: &str, camera: &Camera) -> Option<Cue>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_measured_rig_counts_for_what_it_was_measured_to() {
+        let mut camera = Camera::from_hfov(1280, 720, 60.0).unwrap();
+        camera.mount_height_m = Some(1.4);
+        camera.pitch_deg = Some(0.5);
+        let bbox = BBox::new(600.0, 380.0, 700.0, 450.0);
+        let stated = ground_cue(&bbox, "car", &camera).unwrap();
+        // calibrate --video's spreads of a long drive: the floors apply.
+        camera.mount_height_sd_m = Some(0.01);
+        camera.pitch_sd_deg = Some(0.05);
+        let measured = ground_cue(&bbox, "car", &camera).unwrap();
+        // A short drive's: worse known than a stated rig.
+        camera.mount_height_sd_m = Some(0.2);
+        camera.pitch_sd_deg = Some(1.5);
+        let rough = ground_cue(&bbox, "car", &camera).unwrap();
+        assert_eq!(stated.ln_m, measured.ln_m);
+        assert!(
+            measured.ln_sd < stated.ln_sd && stated.ln_sd < rough.ln_sd,
+            "{measured:?} {stated:?} {rough:?}"
+        );
+        // The floors: a spread of zero is no sharper than the floors' own.
+        camera.mount_height_sd_m = Some(0.0);
+        camera.pitch_sd_deg = Some(0.0);
+        assert_eq!(ground_cue(&bbox, "car", &camera).unwrap(), measured);
+    }
 
     #[test]
     fn the_sharper_cue_weighs_more_and_the_spread_shrinks() {

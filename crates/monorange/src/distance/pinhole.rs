@@ -111,6 +111,8 @@ mod tests {
             height: 375,
             mount_height_m: Some(1.65),
             pitch_deg: Some(0.0),
+            mount_height_sd_m: None,
+            pitch_sd_deg: None,
         }
     }
 

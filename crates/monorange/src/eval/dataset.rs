@@ -207,6 +207,8 @@ impl Dataset {
                     height,
                     mount_height_m: camera.and_then(|c| c.mount_height_m).or(Some(KITTI_MOUNT_HEIGHT_M)),
                     pitch_deg: camera.and_then(|c| c.pitch_deg).or(Some(0.0)),
+                    mount_height_sd_m: camera.and_then(|c| c.mount_height_sd_m),
+                    pitch_sd_deg: camera.and_then(|c| c.pitch_sd_deg),
                 }
             } else {
                 camera.cloned().ok_or_else(|| bad(line, "fx", "no camera".into()))?

@@ -36,8 +36,8 @@ pub fn self_calibrated(samples: &[&Sample], car_height_m: f64) -> (Vec<Sample>, 
         match estimate_mount(&boxes, &camera, car_height_m) {
             Ok(m) => {
                 notes.push(format!(
-                    "calibration {label}: camera {:.2} +- {:.2} m high, pitch {:.2} +- {:.2} degrees, from {} car boxes",
-                    m.mount_height_m, m.mount_height_sd_m, m.pitch_deg, m.pitch_sd_deg, m.boxes_used
+                    "calibration {label}: camera {:.2} +- {:.2} m high, pitch {:.2} +- {:.2} degrees, from {} car boxes ({} narrower than tall and {} behind a nearer car left out)",
+                    m.mount_height_m, m.mount_height_sd_m, m.pitch_deg, m.pitch_sd_deg, m.boxes_used, m.dropped.narrow, m.dropped.hidden
                 ));
                 for &i in members {
                     m.apply(&mut out[i].camera);

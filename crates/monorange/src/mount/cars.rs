@@ -62,3 +62,74 @@ pub fn car_boxes<'a>(
         .filter(move |d| &*d.class_name == "car" && d.score >= min_score && usable(&d.bbox, width, height))
         .map(move |d| CarBox { frame, bbox: d.bbox })
 }
+
+/// Boxes narrower than their height: a car seen from behind is at least as wide as
+/// it is tall (KITTI's labelled cars: 5th percentile of width over height 1.00, side
+/// views wider), a van or truck called `car` mostly is not (a quarter of KITTI's vans,
+/// two thirds of its trucks seen from behind).
+pub const MIN_CAR_ASPECT: f32 = 1.0;
+
+/// A nearer box overlapping at least this share of a box's width hides its bottom.
+const HIDING_OVERLAP: f32 = 0.25;
+
+/// What the screen of [`screen`] dropped.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Dropped {
+    /// Narrower than [`MIN_CAR_ASPECT`]: vans and trucks, mostly.
+    pub narrow: usize,
+    /// Bottom edge likely hidden by a nearer box in the same frame: its contact with
+    /// the road is not seen, so its bottom row is not its distance's.
+    pub hidden: usize,
+}
+
+/// The boxes whose bottom edge is a car's contact with the road, and counts of the
+/// others. A box is hidden when a box of the same frame reaches lower (nearer on a
+/// flat road), starts above its bottom edge, and covers a quarter of its width.
+pub fn screen(boxes: &[CarBox]) -> (Vec<CarBox>, Dropped) {
+    let mut dropped = Dropped::default();
+    let mut by_frame: std::collections::BTreeMap<u64, Vec<&CarBox>> = Default::default();
+    for b in boxes {
+        by_frame.entry(b.frame).or_default().push(b);
+    }
+    let hides = |near: &BBox, far: &BBox| {
+        let overlap = near.x2.min(far.x2) - near.x1.max(far.x1);
+        near.y2 > far.y2 + 1.0 && near.y1 < far.y2 && overlap >= HIDING_OVERLAP * far.width_px()
+    };
+    let mut kept = Vec::with_capacity(boxes.len());
+    for frame in by_frame.values() {
+        for b in frame {
+            if b.bbox.width_px() < MIN_CAR_ASPECT * b.bbox.height_px() {
+                dropped.narrow += 1;
+            } else if frame.iter().any(|o| hides(&o.bbox, &b.bbox)) {
+                dropped.hidden += 1;
+            } else {
+                kept.push(**b);
+            }
+        }
+    }
+    (kept, dropped)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn narrow_boxes_and_boxes_behind_nearer_ones_are_dropped() {
+        let at = |frame, x1, y1, x2, y2| CarBox {
+            frame,
+            bbox: BBox::new(x1, y1, x2, y2),
+        };
+        let boxes = [
+            at(0, 100.0, 300.0, 200.0, 380.0), // a car, alone in its part of the frame
+            at(0, 500.0, 250.0, 560.0, 320.0), // a van: 60 wide, 70 tall
+            at(0, 700.0, 300.0, 760.0, 350.0), // a far car...
+            at(0, 720.0, 320.0, 840.0, 420.0), // ...behind this nearer one
+            at(1, 700.0, 300.0, 760.0, 350.0), // the far car again, alone in frame 1
+        ];
+        let (kept, dropped) = screen(&boxes);
+        assert_eq!(dropped, Dropped { narrow: 1, hidden: 1 });
+        assert_eq!(kept.len(), 3);
+        assert!(kept.contains(&boxes[0]) && kept.contains(&boxes[3]) && kept.contains(&boxes[4]));
+    }
+}

@@ -12,12 +12,24 @@
 //! (Theil–Sen, then least squares without the outliers) and its uncertainty taken by resampling
 //! whole stretches of the drive: the boxes of one car in consecutive frames are not
 //! independent evidence.
+//!
+//! Two things the line does not take, because real boxes say so:
+//! - boxes that are not a car's contact with the road: narrower than tall (vans and
+//!   trucks called `car`), or behind a nearer car in the same frame (`screen`);
+//! - a correction for the roof a camera above the car sees. Boxes of real cars fit
+//!   the line as if no roof were seen (the rear window slopes down to a trunk below
+//!   the roof, and the bottom edge is the tyres' contact, behind the bumper): on
+//!   KITTI's labelled cars a roof reaching 3.9 m back put the camera 7-19 % too high
+//!   on the three recording days, none 0-4 % (1.65 m true).
 
 mod cars;
 mod line;
 mod online;
 
-pub use cars::{car_boxes, usable, CarBox, FrameSampler, MIN_BOX_HEIGHT_PX, MIN_CAR_SCORE, SAMPLES_PER_S};
+pub use cars::{
+    car_boxes, screen, usable, CarBox, Dropped, FrameSampler, MIN_BOX_HEIGHT_PX, MIN_CAR_ASPECT, MIN_CAR_SCORE,
+    SAMPLES_PER_S,
+};
 pub use online::{SelfCalibration, MAX_BOXES};
 
 use crate::camera::{Camera, MAX_PITCH_DEG};
@@ -57,6 +69,8 @@ pub struct MountEstimate {
     pub boxes_used: usize,
     /// Frames they came from.
     pub frames_used: usize,
+    /// Boxes left out before the fit, and why (see [`screen`]).
+    pub dropped: Dropped,
 }
 
 impl MountEstimate {
@@ -64,15 +78,20 @@ impl MountEstimate {
     pub fn apply(&self, camera: &mut Camera) {
         camera.mount_height_m = Some(self.mount_height_m);
         camera.pitch_deg = Some(self.pitch_deg);
+        camera.mount_height_sd_m = Some(self.mount_height_sd_m);
+        camera.pitch_sd_deg = Some(self.pitch_sd_deg);
     }
 
     /// The estimate as a camera file states it: centimetres and hundredths of a
     /// degree (finer than its own spread).
     pub fn for_camera_file(&self) -> MountEstimate {
         let hundredths = |v: f64| (v * 100.0).round() / 100.0;
+        let thousandths = |v: f64| (v * 1000.0).round() / 1000.0;
         MountEstimate {
             mount_height_m: hundredths(self.mount_height_m),
             pitch_deg: hundredths(self.pitch_deg),
+            mount_height_sd_m: thousandths(self.mount_height_sd_m),
+            pitch_sd_deg: thousandths(self.pitch_sd_deg),
             ..self.clone()
         }
     }
@@ -103,6 +122,8 @@ pub fn estimate_mount_resampled(
     car_height_m: f64,
     rounds: usize,
 ) -> Result<MountEstimate> {
+    let (boxes, dropped) = screen(boxes);
+    let boxes = &boxes[..];
     let frames = {
         let mut f: Vec<u64> = boxes.iter().map(|b| b.frame).collect();
         f.sort_unstable();
@@ -112,9 +133,12 @@ pub fn estimate_mount_resampled(
     if boxes.len() < MIN_BOXES {
         return Err(Error::TooLittleData(format!(
             "{} usable car boxes in {} frames; the camera's height and horizon need at least {MIN_BOXES} \
-             (cars not cut by the frame's edges, at least {MIN_BOX_HEIGHT_PX} px tall): give a longer drive with traffic",
+             (cars not cut by the frame's edges, at least {MIN_BOX_HEIGHT_PX} px tall, as wide as tall, not \
+             behind a nearer car; {} narrower and {} hidden were left out): give a longer drive with traffic",
             boxes.len(),
-            frames.len()
+            frames.len(),
+            dropped.narrow,
+            dropped.hidden
         )));
     }
     // Box height on bottom row: the bottom row depends on the distance alone, the
@@ -141,7 +165,7 @@ pub fn estimate_mount_resampled(
         let pitch_deg = -camera.normalized(camera.cx, horizon).y.atan().to_degrees();
         (car_height_m / slope, pitch_deg, horizon)
     };
-    let fit = |points: &[(f64, f64)]| to_mount(roof_corrected_line(points, camera.fy, car_height_m));
+    let fit = |points: &[(f64, f64)]| to_mount(robust_line(points));
     let (mount_height_m, pitch_deg, horizon_row_px) = fit(&points);
     if !(0.2..=6.0).contains(&mount_height_m) || pitch_deg.abs() > MAX_PITCH_DEG {
         return Err(Error::TooLittleData(format!(
@@ -177,35 +201,8 @@ pub fn estimate_mount_resampled(
         horizon_row_px,
         boxes_used: boxes.len(),
         frames_used: frames.len(),
+        dropped,
     })
-}
-
-/// A typical car's length, metres: how far its roof reaches back.
-const CAR_LENGTH_M: f64 = 3.9;
-
-/// The line of box height on bottom row, with each box's height corrected for the
-/// roof: a camera higher than the car sees its roof, which stretches the box by
-/// `f (h - H) L / (z (z + L))` pixels at distance `z`. Three rounds of fitting,
-/// correcting with the last fit's height and horizon, settle it.
-fn roof_corrected_line(points: &[(f64, f64)], fy: f64, car_height_m: f64) -> (f64, f64) {
-    let mut line = robust_line(points);
-    for _ in 0..3 {
-        let (slope, intercept) = line;
-        let (h, horizon) = (car_height_m / slope, -intercept / slope);
-        if h <= car_height_m {
-            break;
-        }
-        let corrected: Vec<(f64, f64)> = points
-            .iter()
-            .map(|&(bottom, height)| {
-                let z = fy * h / (bottom - horizon).max(1.0);
-                let roof = fy * (h - car_height_m) * CAR_LENGTH_M / (z * (z + CAR_LENGTH_M));
-                (bottom, height - roof)
-            })
-            .collect();
-        line = robust_line(&corrected);
-    }
-    line
 }
 
 #[cfg(test)]
@@ -252,15 +249,18 @@ mod tests {
         out
     }
 
-    /// The corners of a car's box seen from behind: its rear face at the given z.
+    /// The points of a car seen from behind that bound its box: its rear face at the
+    /// given z, from the road to its full height, and the bottom of its sides. The
+    /// roof reaching back is left out, as real cars' boxes show it (see the module's
+    /// note).
     fn corners(width: f64, height: f64, length: f64) -> Vec<(f64, f64, f64)> {
         let mut c = Vec::new();
         for sx in [-0.5, 0.5] {
-            for y in [0.0, height] {
-                for z in [0.0, length] {
-                    c.push((sx * width, y, z));
-                }
-            }
+            c.extend([
+                (sx * width, 0.0, 0.0),
+                (sx * width, height, 0.0),
+                (sx * width, 0.0, length),
+            ]);
         }
         c
     }
@@ -304,8 +304,13 @@ mod tests {
         let camera = dashcam();
         let few = synthetic(&camera, 1.5, 1.0, 40, 1.0);
         let err = estimate_mount(&few[..20], &camera, 1.53).unwrap_err().to_string();
+        // Cars a little narrower than tall are left out as vans, and said to be.
+        let (kept, dropped) = screen(&few[..20]);
+        assert!(dropped.narrow > 0, "{dropped:?}");
         assert!(
-            err.contains("20 usable car boxes") && err.contains("at least 30"),
+            err.contains(&format!("{} usable car boxes", kept.len()))
+                && err.contains("at least 30")
+                && err.contains(&format!("{} narrower and 0 hidden were left out", dropped.narrow)),
             "{err}"
         );
         let same: Vec<CarBox> = (0..50)
@@ -349,6 +354,34 @@ mod tests {
             "{:?}",
             days.iter().map(|(d, (_, b))| (d, b.len())).collect::<Vec<_>>()
         );
+    }
+
+    /// What a COCO detector calls `car` on KITTI's three training days: its labelled
+    /// cars, vans and trucks, occluded ones included (every row of the two smaller
+    /// days, a fifteenth of the largest's frames). With the vans and hidden cars
+    /// left in and a roof correction, the line put the camera 6-19 % too high; now
+    /// 0.0 / +7.4 / +2.8 % (the day at +7.4 % has the lowest cars, 1.48 m on average
+    /// against the 1.53 m the line divides by).
+    #[test]
+    fn what_a_detector_calls_car_gives_back_each_training_days_height() {
+        let csv = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/kitti/mount-days.csv");
+        let data = crate::eval::dataset::Dataset::from_csv(&csv, None).unwrap();
+        let mut days: std::collections::BTreeMap<String, (Camera, Vec<CarBox>)> = Default::default();
+        for s in &data.samples {
+            let frame: u64 = s.frame.as_deref().and_then(|f| f.parse().ok()).unwrap_or(0);
+            if usable(&s.bbox, s.camera.width, s.camera.height) {
+                let day = format!("{:.2}", s.camera.fx);
+                let entry = days.entry(day).or_insert_with(|| (s.camera.clone(), Vec::new()));
+                entry.1.push(CarBox { frame, bbox: s.bbox });
+            }
+        }
+        assert_eq!(days.len(), 3, "{:?}", days.keys().collect::<Vec<_>>());
+        for (day, (camera, boxes)) in &days {
+            let e = estimate_mount(boxes, camera, 1.53).unwrap();
+            assert!((e.mount_height_m / 1.65 - 1.0).abs() < 0.08, "day fx {day}: {e:?}");
+            assert!(e.dropped.narrow > 0 && e.dropped.hidden > 0, "day fx {day}: {e:?}");
+            assert_eq!(e.boxes_used + e.dropped.narrow + e.dropped.hidden, boxes.len());
+        }
     }
 
     #[test]

@@ -109,7 +109,8 @@ mod tests {
                 let bottom = camera.cy + camera.fy * 1.4 / z;
                 let h = camera.fy * CAR_BOX_HEIGHT_M / z;
                 let w = h * 1.1;
-                let x = camera.cx - w / 2.0 + ((i % 5) as f64 - 2.0) * 40.0;
+                // The two cars of a frame in lanes either side: neither hides the other.
+                let x = camera.cx - w / 2.0 + if i % 2 == 0 { -320.0 } else { 320.0 } + ((i % 5) as f64 - 2.0) * 10.0;
                 car(BBox::new(x as f32, (bottom - h) as f32, (x + w) as f32, bottom as f32))
             })
             .collect()

@@ -184,6 +184,10 @@ impl Calibration {
                     "{} car boxes in {} of {frames_detected} frames: camera {:.2} m above the road (± {:.2}), pitch {:.2} degrees down (± {:.2}), horizon at row {:.0}",
                     e.boxes_used, e.frames_used, e.mount_height_m, e.mount_height_sd_m, e.pitch_deg, e.pitch_sd_deg, e.horizon_row_px
                 ));
+                lines.push(format!(
+                    "left out {} car boxes narrower than tall (vans, trucks) and {} behind a nearer car (their bottom edge hidden)",
+                    e.dropped.narrow, e.dropped.hidden
+                ));
                 return lines;
             }
         }
