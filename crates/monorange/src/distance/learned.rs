@@ -54,6 +54,16 @@ pub const FEATURE_NAMES: [&str; N_FEATURES] = [
 /// pinhole estimate's 0.126 / 0.096 / 0.137 on each.
 pub const RIG_SPECIFIC_FEATURES: &[&str] = &["bottom_over_fy_per_mount", "top_over_fy"];
 
+/// Features that move when a box is scaled about the middle of its bottom edge, as
+/// an object coming nearer is, other than its height: models are trained without
+/// them for boxes clear of the frame's edges, so that the size constraint (a larger pinhole estimate never nearer, a taller
+/// box never farther) makes a box scaled up about its bottom never farther, while the
+/// aspect stays free. A free aspect lets the trees tell a van (tall for its width)
+/// from a car; constraining it as well, which made any taller box of the same width
+/// never farther, cost a sixth of the accuracy on unseen drives (Car AbsRel 0.098
+/// against 0.083, mean of five drive-disjoint folds).
+pub const SCALE_VARIANT_FEATURES: &[&str] = &["width_over_fx", "left_over_fx", "right_over_fx"];
+
 /// Whether a row's box touches an edge of the frame (its `touches_*` flags).
 pub fn touches_a_border(row: &FeatureRow) -> bool {
     row[8..12].iter().any(|&touches| touches > 0.5)
@@ -143,6 +153,11 @@ pub struct LearnedModel {
     /// models from before this field use every feature.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub left_out: Vec<String>,
+    /// Features also read as missing for a box clear of the frame's edges; for a box
+    /// the frame cuts they are kept (its scaling is not an object coming nearer, and
+    /// where its sides lie says how much of it is out of view).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub left_out_when_whole: Vec<String>,
     /// The spread of ln(true / estimated) per class by slice (whole or cut boxes, by
     /// estimated distance), on recording days the probe model did not see: what the
     /// ground cue is weighed against. Models from before this field have none.
@@ -232,6 +247,8 @@ pub struct LearnedEstimator {
     forest: Forest,
     /// Columns of `model.left_out`, found once rather than per box.
     left_out: Vec<usize>,
+    /// Columns of `model.left_out_when_whole`.
+    left_out_when_whole: Vec<usize>,
     anchors: ClassSizes,
 }
 
@@ -240,15 +257,18 @@ impl LearnedEstimator {
     pub fn new(model: LearnedModel) -> Result<Self, String> {
         model.trees.validate(N_FEATURES)?;
         let forest = Forest::new(&model.trees)?;
-        let left_out = model
-            .left_out
-            .iter()
-            .filter_map(|name| FEATURE_NAMES.iter().position(|f| f == name))
-            .collect();
+        let columns = |names: &[String]| -> Vec<usize> {
+            names
+                .iter()
+                .filter_map(|name| FEATURE_NAMES.iter().position(|f| f == name))
+                .collect()
+        };
+        let (left_out, left_out_when_whole) = (columns(&model.left_out), columns(&model.left_out_when_whole));
         Ok(LearnedEstimator {
             model,
             forest,
             left_out,
+            left_out_when_whole,
             anchors: anchor_sizes(),
         })
     }
@@ -270,6 +290,11 @@ impl LearnedEstimator {
         let mut masked = *row;
         for &i in &self.left_out {
             masked[i] = f64::NAN;
+        }
+        if !touches_a_border(row) {
+            for &i in &self.left_out_when_whole {
+                masked[i] = f64::NAN;
+            }
         }
         (row[0] + self.forest.predict(&masked)).exp()
     }
@@ -357,35 +382,37 @@ mod tests {
     }
 
     proptest::proptest! {
-        // With the road contact combined in, as without it: the same contact, the
-        // same sides and a taller box never make a box of a class farther.
+        // With the road contact combined in, as without it: a box scaled up about
+        // the middle of its bottom edge (an object coming nearer, its road contact
+        // kept) never comes out farther.
         #[test]
-        fn a_taller_box_with_the_same_road_contact_is_never_farther(
-            x1 in 10.0f32..1000.0,
-            width in 8.0f32..220.0,
+        fn a_box_scaled_up_about_its_bottom_is_never_farther(
+            centre in 60.0f32..1180.0,
+            width in 8.0f32..200.0,
             bottom in 180.0f32..370.0,
             height in 8.0f32..150.0,
-            grow in 0.5f32..40.0,
+            grow in 1.0f32..1.6,
             class in proptest::sample::select(vec!["car", "truck", "person", "bicycle"]),
             mount in proptest::option::of(1.0f64..2.5),
         ) {
             let mut cam = Camera::from_hfov(1242, 375, 81.0).unwrap();
             cam.mount_height_m = mount;
             cam.pitch_deg = mount.map(|_| 0.5);
-            let top = (bottom - height).max(20.0);
             let e = crate::distance::embedded_learned().unwrap();
-            let at = |y1: f32| {
+            let at = |scale: f32| {
+                let (w, h) = (width * scale, (height * scale).min(bottom - 1.0));
                 let det = Detection {
-                    bbox: BBox::new(x1, y1, x1 + width, bottom),
+                    bbox: BBox::new((centre - w / 2.0).max(0.0), bottom - h, (centre + w / 2.0).min(1242.0), bottom),
                     score: 0.9,
                     class_id: 0,
                     class_name: std::sync::Arc::from(class),
                 };
                 e.estimate(&det, &cam).map(|d| d.meters)
             };
-            let (short, tall) = (at(top), at((top - grow).max(10.0)));
-            if let (Some(short), Some(tall)) = (short, tall) {
-                proptest::prop_assert!(tall <= short * (1.0 + 1e-9), "{tall} m > {short} m");
+            // Boxes the frame cuts change their sides' flags and shape: not a scaling.
+            let inside = centre - width * grow / 2.0 > 30.0 && centre + width * grow / 2.0 < 1212.0 && height * grow < bottom - 30.0;
+            if let (true, Some(small), Some(large)) = (inside, at(1.0), at(grow)) {
+                proptest::prop_assert!(large <= small * (1.0 + 1e-9), "{large} m > {small} m");
             }
         }
     }

@@ -8,7 +8,7 @@ use forust_ml::{GradientBooster, Matrix};
 use super::augment::Jitter;
 use crate::distance::learned::{
     anchor_sizes, features, leave_out, sigma_band, touches_a_border, FeatureRow, LearnedEstimator, LearnedModel,
-    SliceSigmas, FEATURE_NAMES, N_FEATURES, RIG_SPECIFIC_FEATURES,
+    SliceSigmas, FEATURE_NAMES, N_FEATURES, RIG_SPECIFIC_FEATURES, SCALE_VARIANT_FEATURES,
 };
 use crate::distance::trees::{CompactTree, TreeEnsemble, LEAF};
 use crate::error::{Error, Result};
@@ -40,6 +40,9 @@ pub struct LearnParams {
     pub jitter: Jitter,
     /// Features to train without (default: `RIG_SPECIFIC_FEATURES`).
     pub leave_out: Vec<String>,
+    /// Features to train without for boxes clear of the frame's edges (default:
+    /// `SCALE_VARIANT_FEATURES`).
+    pub leave_out_when_whole: Vec<String>,
     /// Constrain the trees so that, other things equal, a taller box is never
     /// farther (see `monotone_size_constraints`).
     pub monotone_size: bool,
@@ -57,6 +60,7 @@ impl Default for LearnParams {
             augment_copies: 3,
             jitter: Jitter::default(),
             leave_out: RIG_SPECIFIC_FEATURES.iter().map(|s| s.to_string()).collect(),
+            leave_out_when_whole: SCALE_VARIANT_FEATURES.iter().map(|s| s.to_string()).collect(),
             monotone_size: true,
             ground_cue: true,
         }
@@ -69,6 +73,7 @@ impl LearnParams {
     /// constraint.
     pub fn with_rig_position(mut self) -> Self {
         self.leave_out.clear();
+        self.leave_out_when_whole.clear();
         self.monotone_size = false;
         self
     }
@@ -155,18 +160,14 @@ fn compact(booster: &GradientBooster) -> TreeEnsemble {
 
 /// The prediction is ln(pinhole) + trees, and the pinhole term already falls as the
 /// box grows; the trees may not undo that: they may only rise with the pinhole
-/// estimate (feature 0), fall with the height (1) and rise with width over height
-/// (13), which falls as the height grows. Together: a taller box of a class, other
-/// things equal, is never farther.
+/// estimate (feature 0) and fall with the height (1). With the features that move
+/// when a box is scaled about its bottom left out (`SCALE_VARIANT_FEATURES`), and the
+/// aspect unchanged by the scaling: a box of a class scaled up is never farther.
 fn monotone_size_constraints() -> forust_ml::constraints::ConstraintMap {
     use forust_ml::constraints::Constraint;
-    [
-        (0, Constraint::Positive),
-        (1, Constraint::Negative),
-        (13, Constraint::Positive),
-    ]
-    .into_iter()
-    .collect()
+    [(0, Constraint::Positive), (1, Constraint::Negative)]
+        .into_iter()
+        .collect()
 }
 
 fn fit_booster(rows: &[FeatureRow], target: &[f64], params: &LearnParams) -> Result<TreeEnsemble> {
@@ -213,8 +214,12 @@ const MIN_SLICE_ROWS: usize = 30;
 pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: &str) -> Result<LearnedModel> {
     let mut t = table(samples, params);
     let left_out = params.leave_out.clone();
+    let left_out_when_whole = params.leave_out_when_whole.clone();
     for row in &mut t.rows {
         leave_out(row, &left_out);
+        if !touches_a_border(row) {
+            leave_out(row, &left_out_when_whole);
+        }
     }
     if t.rows.len() < 50 {
         return Err(Error::InvalidArgument(format!(
@@ -242,6 +247,7 @@ pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: 
             log_sigma_by_class: BTreeMap::new(),
             trained_on: String::new(),
             left_out: left_out.clone(),
+            left_out_when_whole: left_out_when_whole.clone(),
             log_sigma_by_slice: BTreeMap::new(),
             ground_cue: false,
             trees: fit_booster(&train_rows, &train_y, params)?,
@@ -288,6 +294,7 @@ pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: 
         log_sigma_by_class,
         trained_on: trained_on.into(),
         left_out,
+        left_out_when_whole,
         log_sigma_by_slice,
         ground_cue: params.ground_cue,
         trees: fit_booster(&t.rows, &t.target, params)?,
