@@ -389,7 +389,7 @@ mod tests {
         fn a_box_scaled_up_about_its_bottom_is_never_farther(
             centre in 60.0f32..1180.0,
             width in 8.0f32..200.0,
-            bottom in 180.0f32..370.0,
+            bottom in 180.0f32..340.0,
             height in 8.0f32..150.0,
             grow in 1.0f32..1.6,
             class in proptest::sample::select(vec!["car", "truck", "person", "bicycle"]),
@@ -409,7 +409,9 @@ mod tests {
                 };
                 e.estimate(&det, &cam).map(|d| d.meters)
             };
-            // Boxes the frame cuts change their sides' flags and shape: not a scaling.
+            // Boxes the frame cuts (within 30 px of an edge here, 7.5 px counts) keep
+            // their width and sides as features and are not claimed: a cut box's scaling
+            // is not an object coming nearer.
             let inside = centre - width * grow / 2.0 > 30.0 && centre + width * grow / 2.0 < 1212.0 && height * grow < bottom - 30.0;
             if let (true, Some(small), Some(large)) = (inside, at(1.0), at(grow)) {
                 proptest::prop_assert!(large <= small * (1.0 + 1e-9), "{large} m > {small} m");
