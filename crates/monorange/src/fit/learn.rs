@@ -21,9 +21,9 @@ use crate::stats::Rng;
 /// against 0.074 / 0.070 / 0.103 with the ground cue, self-calibrated) at a seventh of
 /// the cost. Larger ensembles do not win on drive-disjoint folds either (Car AbsRel,
 /// mean of five: 50 x depth 5 0.098, 200 x 6 0.099, 400 x 6 0.099, 150 x 8 0.101,
-/// 300 x 8 0.100; Van 0.234-0.236 for all), while 300 x 8 costs ten times as much a
-/// box: the features and the size constraint, not the trees' capacity, set the
-/// error.
+/// 300 x 8 0.100; Van 0.234-0.236 for all, measured with the aspect constrained),
+/// while 300 x 8 costs ten times as much a box: the constraint, not the trees'
+/// capacity, set the error (freeing the aspect: 0.084, see `SCALE_VARIANT_FEATURES`).
 #[derive(Debug, Clone)]
 pub struct LearnParams {
     /// Boosting rounds.
