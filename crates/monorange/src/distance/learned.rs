@@ -69,11 +69,41 @@ pub fn touches_a_border(row: &FeatureRow) -> bool {
     row[8..12].iter().any(|&touches| touches > 0.5)
 }
 
-/// Sets the named features of a row to missing (the trees' missing branch).
-pub fn leave_out(row: &mut FeatureRow, names: &[String]) {
-    for name in names {
-        if let Some(i) = FEATURE_NAMES.iter().position(|f| f == name) {
+/// Which features a model reads as missing (the trees' missing branch): the one rule
+/// for training rows and for the boxes it later estimates.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FeatureMask {
+    /// Columns left out of every row.
+    always: Vec<usize>,
+    /// Columns left out too for boxes clear of the frame's edges.
+    when_whole: Vec<usize>,
+}
+
+impl FeatureMask {
+    /// The mask of feature names (names it does not know are ignored).
+    pub fn new(always: &[String], when_whole: &[String]) -> FeatureMask {
+        let columns = |names: &[String]| -> Vec<usize> {
+            names
+                .iter()
+                .filter_map(|name| FEATURE_NAMES.iter().position(|f| f == name))
+                .collect()
+        };
+        FeatureMask {
+            always: columns(always),
+            when_whole: columns(when_whole),
+        }
+    }
+
+    /// Sets a row's left-out features to missing.
+    pub fn apply(&self, row: &mut FeatureRow) {
+        let whole = !touches_a_border(row);
+        for &i in &self.always {
             row[i] = f64::NAN;
+        }
+        if whole {
+            for &i in &self.when_whole {
+                row[i] = f64::NAN;
+            }
         }
     }
 }
@@ -245,30 +275,20 @@ impl std::fmt::Debug for LearnedModel {
 pub struct LearnedEstimator {
     model: LearnedModel,
     forest: Forest,
-    /// Columns of `model.left_out`, found once rather than per box.
-    left_out: Vec<usize>,
-    /// Columns of `model.left_out_when_whole`.
-    left_out_when_whole: Vec<usize>,
+    /// The model's left-out features, found once rather than per box.
+    mask: FeatureMask,
     anchors: ClassSizes,
 }
 
 impl LearnedEstimator {
     /// The estimator of a trained model; an error when its trees are not trees.
     pub fn new(model: LearnedModel) -> Result<Self, String> {
-        model.trees.validate(N_FEATURES)?;
-        let forest = Forest::new(&model.trees)?;
-        let columns = |names: &[String]| -> Vec<usize> {
-            names
-                .iter()
-                .filter_map(|name| FEATURE_NAMES.iter().position(|f| f == name))
-                .collect()
-        };
-        let (left_out, left_out_when_whole) = (columns(&model.left_out), columns(&model.left_out_when_whole));
+        let forest = model.trees.forest(N_FEATURES)?;
+        let mask = FeatureMask::new(&model.left_out, &model.left_out_when_whole);
         Ok(LearnedEstimator {
             model,
             forest,
-            left_out,
-            left_out_when_whole,
+            mask,
             anchors: anchor_sizes(),
         })
     }
@@ -288,14 +308,7 @@ impl LearnedEstimator {
     /// trained without are read as missing).
     pub fn predict(&self, row: &FeatureRow) -> f64 {
         let mut masked = *row;
-        for &i in &self.left_out {
-            masked[i] = f64::NAN;
-        }
-        if !touches_a_border(row) {
-            for &i in &self.left_out_when_whole {
-                masked[i] = f64::NAN;
-            }
-        }
+        self.mask.apply(&mut masked);
         (row[0] + self.forest.predict(&masked)).exp()
     }
 }

@@ -73,11 +73,16 @@ impl TreeEnsemble {
     /// Checks every tree's indices, and that each is a tree (every node reached once
     /// from the root), which is what `Forest` needs.
     pub fn validate(&self, n_features: usize) -> Result<(), String> {
+        self.forest(n_features).map(|_| ())
+    }
+
+    /// The checked ensemble laid out for walking (see `validate`).
+    pub fn forest(&self, n_features: usize) -> Result<Forest, String> {
         self.trees
             .iter()
             .enumerate()
             .try_for_each(|(k, t)| t.validate(n_features).map_err(|e| format!("tree {k}: {e}")))?;
-        Forest::new(self).map(|_| ())
+        Forest::new(self)
     }
 }
 

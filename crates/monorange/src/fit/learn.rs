@@ -7,7 +7,7 @@ use forust_ml::{GradientBooster, Matrix};
 
 use super::augment::Jitter;
 use crate::distance::learned::{
-    anchor_sizes, features, leave_out, sigma_band, touches_a_border, FeatureRow, LearnedEstimator, LearnedModel,
+    anchor_sizes, features, sigma_band, touches_a_border, FeatureMask, FeatureRow, LearnedEstimator, LearnedModel,
     SliceSigmas, FEATURE_NAMES, N_FEATURES, RIG_SPECIFIC_FEATURES, SCALE_VARIANT_FEATURES,
 };
 use crate::distance::trees::{CompactTree, TreeEnsemble, LEAF};
@@ -215,11 +215,9 @@ pub fn train(samples: &[&Sample], params: &LearnParams, name: &str, trained_on: 
     let mut t = table(samples, params);
     let left_out = params.leave_out.clone();
     let left_out_when_whole = params.leave_out_when_whole.clone();
+    let mask = FeatureMask::new(&left_out, &left_out_when_whole);
     for row in &mut t.rows {
-        leave_out(row, &left_out);
-        if !touches_a_border(row) {
-            leave_out(row, &left_out_when_whole);
-        }
+        mask.apply(row);
     }
     if t.rows.len() < 50 {
         return Err(Error::InvalidArgument(format!(
