@@ -44,6 +44,10 @@ pub struct EvalArgs {
     /// assuming KITTI's 1.65 m and a level camera.
     #[arg(long)]
     pub self_calibrate: bool,
+    /// Also write every scored object, one CSV row per estimator and object (box,
+    /// truth, estimate, its spread), for error analysis and plots of one's own.
+    #[arg(long, value_name = "FILE")]
+    pub objects: Option<PathBuf>,
 }
 
 pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
@@ -77,6 +81,17 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
     for note in &e.notes {
         eprintln!("monorange: {note}");
     }
+    // A file that cannot be written fails the command, but after the figures: they
+    // are the work done.
+    let objects_failed = args.objects.as_ref().is_some_and(|path| {
+        let written = std::fs::File::create(path)
+            .map(std::io::BufWriter::new)
+            .and_then(|file| monorange::eval::write_objects_csv(file, &e.names, &e.reports));
+        if let Err(err) = &written {
+            eprintln!("monorange: --objects {}: cannot write it: {err}", path.display());
+        }
+        written.is_err()
+    });
     if args.json {
         println!(
             "{}",
@@ -85,5 +100,9 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
     } else {
         print!("{}", e.to_text(&request));
     }
-    Ok(std::process::ExitCode::SUCCESS)
+    Ok(if objects_failed {
+        std::process::ExitCode::FAILURE
+    } else {
+        std::process::ExitCode::SUCCESS
+    })
 }

@@ -180,6 +180,61 @@ fn eval_without_an_estimator_scores_the_default_and_the_shipped_model_is_accurat
 }
 
 #[test]
+fn eval_writes_every_scored_object_and_still_prints_its_figures_when_it_cannot() {
+    let dir = tempfile::tempdir().unwrap();
+    let objects = dir.path().join("objects.csv");
+    let o = monorange(&[
+        "eval",
+        &sample_csv(),
+        "--estimator",
+        "learned",
+        "--estimator",
+        "pinhole",
+        "--objects",
+        objects.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let text = std::fs::read_to_string(&objects).unwrap();
+    let mut rows = text.lines();
+    assert_eq!(
+        rows.next(),
+        Some("estimator,frame,class,x1,y1,x2,y2,clean,truth_m,estimate_m,sigma_m")
+    );
+    let rows: Vec<Vec<&str>> = rows.map(|r| r.split(',').collect()).collect();
+    for name in ["learned", "pinhole"] {
+        let mine: Vec<&Vec<&str>> = rows.iter().filter(|r| r[0] == name).collect();
+        let report = &j["estimators"][name];
+        assert_eq!(mine.len() as u64, report["scored"].as_u64().unwrap(), "{name}");
+        // The file's Car rows give back the table's Car AbsRel.
+        let cars: Vec<(f64, f64)> = mine
+            .iter()
+            .filter(|r| r[2] == "Car" && !r[9].is_empty())
+            .map(|r| (r[8].parse().unwrap(), r[9].parse().unwrap()))
+            .collect();
+        let abs_rel = cars.iter().map(|(t, e)| (e - t).abs() / t).sum::<f64>() / cars.len() as f64;
+        let want = report["by_class"]["Car"]["abs_rel"].as_f64().unwrap();
+        assert!((abs_rel - want).abs() < 1e-3, "{name}: {abs_rel} against {want}");
+    }
+    // A folder where the file should be: the figures still come, then a failure.
+    let o = monorange(&[
+        "eval",
+        &sample_csv(),
+        "--objects",
+        dir.path().to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(!o.status.success());
+    assert!(stdout(&o).contains("\"by_class\""), "the figures are printed first");
+    assert!(
+        stderr(&o).contains("--objects") && stderr(&o).contains("cannot write"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
 fn eval_on_labelled_photos_scores_the_detectors_own_boxes() {
     let j = eval_json(&[&fixture("kitti"), "--estimator", "learned", "--estimator", "pinhole"]);
     let recall = &j["detection"]["by_class"]["Car"];

@@ -1,5 +1,6 @@
 //! The standard monocular-distance metrics, and reports grouped by class and range.
 
+use crate::geometry::BBox;
 use crate::stats::median;
 use std::collections::BTreeMap;
 
@@ -90,12 +91,18 @@ pub fn range_band(distance_m: f64) -> &'static str {
 /// One scored object: its class, its truth, the estimate (if any), whether it is clean.
 #[derive(Debug, Clone)]
 pub struct Scored {
+    /// The frame id, when the dataset has one.
+    pub frame: Option<String>,
+    /// The box scored, pixels (the label's, or the matched detection's on photos).
+    pub bbox: BBox,
     /// The dataset's class.
     pub class: String,
     /// True distance, metres.
     pub truth_m: f64,
     /// The estimate, metres, when the estimator gave one.
     pub estimate_m: Option<f64>,
+    /// The estimate's one-sigma spread, metres, when the estimator gave one.
+    pub sigma_m: Option<f64>,
     /// Not truncated and fully visible.
     pub clean: bool,
     /// |estimated − true| position right of the axis, metres, where both are known.
@@ -187,6 +194,9 @@ pub struct Report {
     /// The same within 30 m: the traffic whose lane matters.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lateral_within_30m: Option<LateralErrors>,
+    /// Every object scored, for `eval --objects` (not part of the JSON figures).
+    #[serde(skip)]
+    pub objects: Vec<Scored>,
 }
 
 /// How near the traffic is whose lane a driver needs to know, metres.
@@ -222,6 +232,7 @@ impl Report {
                     .filter_map(|s| s.lateral_error_m)
                     .collect(),
             ),
+            objects: items.to_vec(),
         }
     }
 }
@@ -270,6 +281,9 @@ mod tests {
         assert_eq!(range_band(55.0), "40+");
         let items = vec![
             Scored {
+                frame: None,
+                bbox: BBox::new(0.0, 0.0, 10.0, 10.0),
+                sigma_m: None,
                 class: "Car".into(),
                 truth_m: 5.0,
                 estimate_m: Some(5.0),
@@ -277,6 +291,9 @@ mod tests {
                 lateral_error_m: None,
             },
             Scored {
+                frame: None,
+                bbox: BBox::new(0.0, 0.0, 10.0, 10.0),
+                sigma_m: None,
                 class: "Car".into(),
                 truth_m: 25.0,
                 estimate_m: Some(30.0),
@@ -284,6 +301,9 @@ mod tests {
                 lateral_error_m: None,
             },
             Scored {
+                frame: None,
+                bbox: BBox::new(0.0, 0.0, 10.0, 10.0),
+                sigma_m: None,
                 class: "Van".into(),
                 truth_m: 15.0,
                 estimate_m: None,

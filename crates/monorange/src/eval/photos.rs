@@ -80,6 +80,9 @@ pub fn evaluate_photos(
             for (e, estimator) in estimators.iter().enumerate() {
                 let estimate = estimator.estimate(&detections[d], &camera);
                 scored[e].push(Scored {
+                    frame: label.frame.clone(),
+                    bbox: detections[d].bbox,
+                    sigma_m: estimate.as_ref().and_then(|x| x.sigma_m),
                     class: label.dataset_class.clone(),
                     truth_m: label.distance_m,
                     estimate_m: estimate.as_ref().map(|x| x.meters),

@@ -39,6 +39,9 @@ pub fn score(estimator: &dyn DistanceEstimator, samples: &[&Sample]) -> Report {
             let detection = detection_of(s, class);
             let estimate = estimator.estimate(&detection, &s.camera);
             Some(Scored {
+                frame: s.frame.clone(),
+                bbox: s.bbox,
+                sigma_m: estimate.as_ref().and_then(|d| d.sigma_m),
                 class: s.dataset_class.clone(),
                 truth_m: s.distance_m,
                 estimate_m: estimate.as_ref().map(|d| d.meters),
