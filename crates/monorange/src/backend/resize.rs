@@ -127,7 +127,7 @@ impl Grid {
 /// Why a size cannot be used with a model that otherwise rewrites.
 pub fn check_size(height: usize, width: usize) -> Result<(), String> {
     let stride = STRIDES[STRIDES.len() - 1];
-    if height == 0 || width == 0 || height % stride != 0 || width % stride != 0 {
+    if height == 0 || width == 0 || !height.is_multiple_of(stride) || !width.is_multiple_of(stride) {
         return Err(format!(
             "{height}x{width} is not a multiple of the stride {stride} on both sides"
         ));
@@ -312,7 +312,7 @@ fn resized_shape(shape: &[i64], old: &Grid, new: &Grid) -> Result<Option<Vec<i64
         // Area attention: [area, tokens / area, heads, channels].
         if a > 0 && b > 0 && (a * b) as usize == old.tokens(s) {
             let tokens = new.tokens(s);
-            if tokens % a as usize != 0 {
+            if !tokens.is_multiple_of(a as usize) {
                 return Err(format!(
                     "its area attention at stride {s} splits {tokens} tokens into {a} areas, which does not divide"
                 ));

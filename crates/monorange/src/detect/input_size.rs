@@ -49,7 +49,7 @@ impl InputSize {
     }
 
     fn check(self) -> Result<Self, String> {
-        let ok = |v: u32| v >= STRIDE_PX && v % STRIDE_PX == 0 && v <= 4096;
+        let ok = |v: u32| v >= STRIDE_PX && v.is_multiple_of(STRIDE_PX) && v <= 4096;
         let fine = match self {
             InputSize::Fit { long_side_px } => ok(long_side_px),
             InputSize::Exact { height_px, width_px } => ok(height_px) && ok(width_px),
