@@ -185,11 +185,17 @@ impl PyRanger {
     }
 
     /// Runs a file, folder or camera through its own pipeline on a thread of its
-    /// own; the iterator yields each frame record as JSON.
-    fn run(&self, path: &str) -> PyResult<PyRun> {
+    /// own; the iterator yields each frame record as JSON. With `mcap` (or the
+    /// settings' `output.mcap`) the run is also recorded there; the other outputs
+    /// are the caller's to write from the records.
+    #[pyo3(signature = (path, mcap=None))]
+    fn run(&self, path: &str, mcap: Option<std::path::PathBuf>) -> PyResult<PyRun> {
         let input = Input::from_path(path.as_ref()).map_err(to_py)?;
         let mut settings = self.settings.clone();
-        settings.output = Default::default();
+        settings.output = monorange::settings::OutputSettings {
+            mcap: mcap.or(settings.output.mcap),
+            ..Default::default()
+        };
         let (tx, rx) = mpsc::sync_channel::<Result<String, monorange::Error>>(16);
         std::thread::spawn(move || {
             let built = Pipeline::builder(&settings)

@@ -1,5 +1,6 @@
 """The Python bindings against the command line, on the committed fixtures."""
 
+import json
 import threading
 
 import numpy as np
@@ -106,3 +107,21 @@ def test_self_calibration_is_a_keyword_and_its_mount_reaches_the_records():
     mounts = [r["camera_mount"] for r in records if "camera_mount" in r]
     assert mounts and 1.0 <= mounts[-1]["height_m"] <= 2.0
     assert "camera_mount" not in records[0]
+
+
+def test_a_run_is_recorded_as_mcap_with_one_image_and_record_per_frame(ranger, tmp_path):
+    from mcap.reader import make_reader
+
+    video = FIXTURES / "udacity" / "test_video.mp4"
+    path = tmp_path / "run.mcap"
+    records = list(ranger.run(str(video), mcap=str(path)))
+    by_topic = {}
+    with open(path, "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages():
+            by_topic.setdefault(channel.topic, []).append((schema.name, message))
+    assert len(records) == 38
+    assert {name for name, _ in by_topic["/camera/image"]} == {"foxglove.CompressedImage"}
+    assert len(by_topic["/camera/image"]) == len(by_topic["/scene"]) == len(records)
+    recorded = [json.loads(m.data) for _, m in by_topic["/monorange/frame"]]
+    assert [objects_of(r) for r in recorded] == [objects_of(r) for r in records]
+    assert [m.log_time for _, m in by_topic["/camera/image"]] == [round(r["ts_ms"] * 1e6) for r in records]

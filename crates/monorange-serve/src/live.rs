@@ -60,7 +60,11 @@ impl Live {
         let mut s = settings.clone();
         s.tracking.enabled = true;
         s.run.realtime = true;
-        s.output = Default::default();
+        // A recording of the live source is the one output it writes itself.
+        s.output = monorange::settings::OutputSettings {
+            mcap: s.output.mcap.take(),
+            ..Default::default()
+        };
         // The dashboard shows the latest scene description: the template's every
         // two seconds unless the settings say otherwise.
         s.describe.every_s = s.describe.every_s.or(Some(2.0));

@@ -360,6 +360,9 @@ pub struct OutputSettings {
     pub out: Option<PathBuf>,
     /// JSON lines, one object per frame; `-` is standard output; unset: none.
     pub json: Option<PathBuf>,
+    /// An MCAP recording (Foxglove schemas): image, annotations, scene, frame
+    /// records; unset: none.
+    pub mcap: Option<PathBuf>,
 }
 
 /// Settings that are unset by default, with what unset means: `--print-config`
@@ -374,6 +377,7 @@ const UNSET: &[(&str, &str, &str)] = &[
     ("describe", "prompt", "the built-in prompt"),
     ("output", "out", "none"),
     ("output", "json", "none"),
+    ("output", "mcap", "none"),
     ("serve", "source", "none: the API only, no live view"),
     (
         "serve",
@@ -705,6 +709,7 @@ max_frames = 10
 [output]
 out = "out"
 json = "-"
+mcap = "run.mcap"
 [serve]
 bind = "0.0.0.0:9000"
 source = "drive.mp4"

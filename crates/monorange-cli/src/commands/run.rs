@@ -24,6 +24,11 @@ pub struct RunArgs {
     /// Write one JSON object per frame to this file, or `-` for standard output.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Also record the run as MCAP (Foxglove, Lichtblick, Rerun open it): the
+    /// camera image, boxes and labels, the objects on the road in metres, each
+    /// frame's JSON record and warnings, on the source's own time line.
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
     #[command(flatten)]
     pub pipeline: PipelineArgs,
     /// Play video files in real time, like a camera: frames the pipeline cannot keep up
@@ -46,6 +51,9 @@ impl RunArgs {
         }
         if let Some(json) = &self.json {
             s.output.json = Some(json.clone());
+        }
+        if let Some(mcap) = &self.mcap {
+            s.output.mcap = Some(mcap.clone());
         }
         Ok(())
     }

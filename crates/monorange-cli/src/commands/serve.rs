@@ -21,6 +21,10 @@ pub struct ServeArgs {
     /// doubling to 30 s) when it fails.
     #[arg(long = "loop")]
     pub loop_source: bool,
+    /// Record the live source as MCAP, as `run --mcap` does (a looped file's passes
+    /// one after another on one time line).
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
     /// Address to listen on [default: 127.0.0.1:8080]. Anything but loopback needs
     /// MONORANGE_TOKEN.
     #[arg(long)]
@@ -70,6 +74,7 @@ impl ServeArgs {
         self.pipeline.apply(s, f)?;
         flag!(f.set_path, s.serve.source, &self.source);
         s.serve.loop_source |= self.loop_source;
+        flag!(f.set_path, s.output.mcap, &self.mcap);
         flag!(f.set, s.serve.bind, &self.bind);
         flag!(f.set, s.serve.max_body_mb, &self.max_body_mb);
         flag!(f.set, s.serve.max_pixels, &self.max_pixels);
@@ -93,6 +98,12 @@ pub fn serve_command(args: ServeArgs) -> anyhow::Result<ExitCode> {
     let (settings, flags) = settings(args.config.config.as_deref(), |s, f| args.apply(s, f))?;
     if args.config.printed(&settings, &[]) {
         return Ok(ExitCode::SUCCESS);
+    }
+    if let (Some(mcap), None) = (&settings.output.mcap, &settings.serve.source) {
+        anyhow::bail!(
+            "--mcap {}: a server records its live source, and none is given (--source)",
+            mcap.display()
+        );
     }
     let config = ServeConfig {
         settings,

@@ -9,6 +9,7 @@ mod describe;
 mod distance;
 mod input_size;
 mod perf;
+mod recording;
 mod road;
 mod run;
 mod serve;

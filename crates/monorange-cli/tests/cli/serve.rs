@@ -291,6 +291,72 @@ fn the_event_stream_delivers_frame_records_and_the_video_stream_jpegs() {
 }
 
 /// Sends a request's head (no body) and returns what the server answers.
+#[test]
+fn a_looped_live_source_is_recorded_pass_after_pass_and_closed_on_shutdown() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = dir.path().join("live.mcap");
+    let mut server = start(
+        &[
+            "--source",
+            &fixture("udacity/test_video.mp4"),
+            "--loop",
+            "--mcap",
+            mcap.to_str().unwrap(),
+        ],
+        None,
+    );
+    // Watch the events until the clip has started again and gone on a little.
+    let mut r = agent().get(&format!("{}/v1/events", server.url)).call().unwrap();
+    let mut lines = BufReader::new(r.body_mut().as_reader()).lines();
+    let (mut last, mut second_pass) = (None, 0);
+    while second_pass < 5 {
+        let line = lines.next().unwrap().unwrap();
+        let Some(frame) = line
+            .strip_prefix("data: ")
+            .and_then(|d| serde_json::from_str::<Value>(d).ok())
+            .and_then(|v| v["frame"].as_u64())
+        else {
+            continue;
+        };
+        if second_pass > 0 || last.is_some_and(|l| frame < l) {
+            second_pass += 1;
+        }
+        last = Some(frame);
+    }
+    server.signal("TERM");
+    assert!(server.wait_exit(Duration::from_secs(20)).is_some_and(|s| s.success()));
+
+    let bytes = std::fs::read(&mcap).unwrap();
+    let mut frames = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).expect("a closed MCAP file") {
+        let m = m.expect("every message reads");
+        if m.channel.topic == "/monorange/frame" {
+            let v: Value = serde_json::from_slice(&m.data).unwrap();
+            frames.push((m.log_time, v["frame"].as_u64().unwrap()));
+        }
+    }
+    let restart = frames.windows(2).position(|w| w[1].1 < w[0].1).expect("a second pass") + 1;
+    // A live source drops the frames the pipeline cannot keep up with: fewer than 38 a pass.
+    assert!(
+        restart >= 5 && frames.len() >= restart + 5,
+        "{restart} of {}",
+        frames.len()
+    );
+    assert!(frames.windows(2).all(|w| w[0].0 <= w[1].0), "time never goes back");
+    assert!(
+        frames[restart].0 >= frames[restart - 1].0 + 1_000_000_000,
+        "the next pass comes after the last"
+    );
+}
+
+#[test]
+fn a_recording_needs_a_live_source() {
+    let o = monorange(&["serve", "--bind", "127.0.0.1:0", "--mcap", "x.mcap"]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--mcap x.mcap") && err.contains("--source"), "{err}");
+}
+
 fn raw_request(url: &str, line: &str, headers: &[(&str, &str)]) -> String {
     use std::io::Write;
     let addr = url.trim_start_matches("http://");

@@ -92,10 +92,12 @@ class Ranger:
         pixels = np.ascontiguousarray(array)  # no copy when it already is
         return json.loads(self._native.measure_rgb(pixels, array.shape[0], array.shape[1], ts_ms, source))
 
-    def run(self, path: str) -> Iterator[Dict[str, Any]]:
+    def run(self, path: str, mcap: Optional[str] = None) -> Iterator[Dict[str, Any]]:
         """Every frame record of a file, folder or camera, as it is processed. An
-        input or item that cannot be read raises InputError (after the good frames)."""
-        for line in self._native.run(str(path)):
+        input or item that cannot be read raises InputError (after the good frames).
+        ``mcap="run.mcap"`` (or the ``mcap`` setting) also records the run there, as
+        `run --mcap` does; the file is complete once the iterator is exhausted."""
+        for line in self._native.run(str(path), None if mcap is None else str(mcap)):
             yield json.loads(line)
 
     def reset(self) -> None:

@@ -13,12 +13,12 @@ use crate::describe::prompt::DEFAULT_TEMPLATE;
 use crate::describe::worker::DescribeStage;
 use crate::describe::{VlmClient, VlmConfig};
 use crate::detect::{Detector, YoloDetector};
-use crate::distance::{EstimatorName, EstimatorSpec};
+use crate::distance::{ClassSizes, EstimatorName, EstimatorSpec};
 use crate::error::{Error, Result};
 use crate::mount::SelfCalibration;
 use crate::road::LaneStage;
 use crate::settings::{CameraSettings, DescribeSettings, DetectorSettings, OutputSettings, Settings, TrackingSettings};
-use crate::sink::{AnnotatedDir, JsonLines, Outputs, Sink, VideoEncoder};
+use crate::sink::{AnnotatedDir, JsonLines, McapRecorder, Outputs, Sink, VideoEncoder};
 use crate::source::Input;
 use crate::track::{ByteTracker, EgoSpeed, TrackerConfig, TrackingStage, WarningConfig};
 use crate::units::kmh_to_mps;
@@ -131,7 +131,7 @@ impl PipelineBuilder {
             true => describe_stage(&s.describe, &s.tracking)?,
             false => None,
         };
-        let mut outputs = output_sinks(&s.output)?;
+        let mut outputs = output_sinks(&s.output, &camera, &s.distance.class_sizes())?;
         for sink in self.sinks {
             outputs.push(sink);
         }
@@ -235,7 +235,7 @@ fn is_video_path(path: &Path) -> bool {
 /// The outputs the settings name. One that cannot be opened is reported when the
 /// first frame comes, and the others go on; when none of them can be opened, the run
 /// would write nothing, so that is an error now.
-fn output_sinks(s: &OutputSettings) -> Result<Outputs> {
+fn output_sinks(s: &OutputSettings, camera: &CameraChoice, sizes: &ClassSizes) -> Result<Outputs> {
     let mut opened: Vec<(PathBuf, Result<Box<dyn Sink + Send>>)> = Vec::new();
     if let Some(out) = &s.out {
         // Any image file name, and a GIF, which sources do not read but people name.
@@ -258,6 +258,10 @@ fn output_sinks(s: &OutputSettings) -> Result<Outputs> {
             json.clone(),
             JsonLines::create(json).map(|j| Box::new(j) as Box<dyn Sink + Send>),
         ));
+    }
+    if let Some(mcap) = &s.mcap {
+        let recorder = McapRecorder::create(mcap, camera.clone(), sizes.clone());
+        opened.push((mcap.clone(), recorder.map(|r| Box::new(r) as Box<dyn Sink + Send>)));
     }
     if !opened.is_empty() && opened.iter().all(|(_, o)| o.is_err()) {
         if let Some((_, Err(e))) = opened.into_iter().next() {

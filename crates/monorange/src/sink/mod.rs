@@ -1,9 +1,10 @@
-//! Where results go: JSON lines, annotated images, annotated videos.
+//! Where results go: JSON lines, annotated images, annotated videos, MCAP recordings.
 
 mod annotate;
 mod font;
 mod images;
 mod json;
+mod mcap;
 mod outputs;
 mod road_overlay;
 mod routed;
@@ -13,6 +14,7 @@ mod yuv;
 pub use annotate::{draw_frame, label_text};
 pub use images::AnnotatedImages;
 pub use json::{FrameRecord, JsonLines, ObjectRecord};
+pub use mcap::{topics as mcap_topics, McapRecorder, CAMERA_FRAME, ROAD_FRAME};
 pub use outputs::{OutputFate, Outputs, Unopened};
 pub use routed::AnnotatedDir;
 pub use video::{VideoEncoder, IMAGE_SEQUENCE_FPS};
