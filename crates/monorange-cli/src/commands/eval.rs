@@ -48,6 +48,11 @@ pub struct EvalArgs {
     /// truth, estimate, its spread), for error analysis and plots of one's own.
     #[arg(long, value_name = "FILE")]
     pub objects: Option<PathBuf>,
+    /// Also write the figures as a page to look at, DIR/index.html: estimate against
+    /// truth by class, AbsRel by distance band, the log error's distribution, and
+    /// whether the reported one-sigma spreads hold (plots inline as SVG).
+    #[arg(long, value_name = "DIR")]
+    pub report: Option<PathBuf>,
 }
 
 pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
@@ -100,7 +105,20 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
     } else {
         print!("{}", e.to_text(&request));
     }
-    Ok(if objects_failed {
+    let report_failed = args.report.as_ref().is_some_and(|dir| {
+        let title = format!("monorange eval: {}", args.dataset.display());
+        let page = monorange::eval::report_page(&title, &e.names, &e.reports, &e.to_text(&request));
+        let written = page.map_err(|e| e.to_string()).and_then(|page| {
+            std::fs::create_dir_all(dir)
+                .and_then(|()| std::fs::write(dir.join("index.html"), page))
+                .map_err(|e| e.to_string())
+        });
+        if let Err(err) = &written {
+            eprintln!("monorange: --report {}: cannot write it: {err}", dir.display());
+        }
+        written.is_err()
+    });
+    Ok(if objects_failed || report_failed {
         std::process::ExitCode::FAILURE
     } else {
         std::process::ExitCode::SUCCESS

@@ -235,6 +235,40 @@ fn eval_writes_every_scored_object_and_still_prints_its_figures_when_it_cannot()
 }
 
 #[test]
+fn the_report_page_loads_in_a_real_browser_with_every_plot_drawn() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report");
+    let o = monorange(&[
+        "eval",
+        &sample_csv(),
+        "--estimator",
+        "learned",
+        "--estimator",
+        "pinhole",
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let page = report.join("index.html");
+    let dom = std::process::Command::new("chromium")
+        .args(["--headless=new", "--no-sandbox", "--disable-gpu", "--dump-dom"])
+        .arg(format!("file://{}", page.display()))
+        .output()
+        .expect("chromium runs (scripts/setup installs Debian's chromium)");
+    let dom = String::from_utf8_lossy(&dom.stdout);
+    // Two estimators, three plots each, every one with its marks and axis titles.
+    let plots: Vec<&str> = dom.split("<svg").skip(1).collect();
+    assert_eq!(plots.len(), 6, "{}", &dom[..dom.len().min(2000)]);
+    for plot in &plots {
+        let marks = plot.matches("<circle").count() + plot.matches("<rect").count() + plot.matches("<polyline").count();
+        assert!(marks > 5, "a plot without marks: {}", &plot[..plot.len().min(500)]);
+    }
+    assert_eq!(dom.matches("true distance, m").count(), 2);
+    assert_eq!(dom.matches("class=\"sigma\"").count(), 2, "a sigma table per estimator");
+    assert!(dom.contains("within 1 sigma"));
+}
+
+#[test]
 fn eval_on_labelled_photos_scores_the_detectors_own_boxes() {
     let j = eval_json(&[&fixture("kitti"), "--estimator", "learned", "--estimator", "pinhole"]);
     let recall = &j["detection"]["by_class"]["Car"];
