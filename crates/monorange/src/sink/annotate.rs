@@ -6,7 +6,8 @@ use super::font::{draw_text, line_height, text_width};
 use super::{FrameResult, MeasuredObject};
 use crate::frame::RgbImage;
 
-fn class_color(class_name: &str) -> Rgb<u8> {
+/// A class's colour in every drawing of it (the video, the recordings' annotations).
+pub(super) fn class_color(class_name: &str) -> Rgb<u8> {
     match class_name {
         "car" => Rgb([0, 200, 255]),
         "truck" => Rgb([255, 160, 0]),

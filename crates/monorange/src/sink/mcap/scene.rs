@@ -38,14 +38,9 @@ fn color(rgb: [u8; 3], a: f64) -> Color {
     }
 }
 
-/// The colours of the drawn video, by class, so both read alike.
+/// A class's colour as the drawn video has it.
 fn class_rgb(class_name: &str) -> [u8; 3] {
-    match class_name {
-        "person" => [255, 64, 64],
-        "bicycle" | "motorcycle" => [255, 160, 0],
-        "truck" | "bus" => [64, 160, 255],
-        _ => [0, 220, 120],
-    }
+    crate::sink::annotate::class_color(class_name).0
 }
 
 /// The pinhole model as `foxglove.CameraCalibration` (no distortion: frames are
