@@ -86,16 +86,11 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
     for note in &e.notes {
         eprintln!("monorange: {note}");
     }
-    // A file that cannot be written fails the command, but after the figures: they
-    // are the work done.
     let objects_failed = args.objects.as_ref().is_some_and(|path| {
         let written = std::fs::File::create(path)
             .map(std::io::BufWriter::new)
             .and_then(|file| monorange::eval::write_objects_csv(file, &e.names, &e.reports));
-        if let Err(err) = &written {
-            eprintln!("monorange: --objects {}: cannot write it: {err}", path.display());
-        }
-        written.is_err()
+        failed("--objects", path, written.map_err(|e| e.to_string()))
     });
     if args.json {
         println!(
@@ -108,19 +103,25 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
     let report_failed = args.report.as_ref().is_some_and(|dir| {
         let title = format!("monorange eval: {}", args.dataset.display());
         let page = monorange::eval::report_page(&title, &e.names, &e.reports, &e.to_text(&request));
-        let written = page.map_err(|e| e.to_string()).and_then(|page| {
+        let written = page.and_then(|page| {
             std::fs::create_dir_all(dir)
                 .and_then(|()| std::fs::write(dir.join("index.html"), page))
                 .map_err(|e| e.to_string())
         });
-        if let Err(err) = &written {
-            eprintln!("monorange: --report {}: cannot write it: {err}", dir.display());
-        }
-        written.is_err()
+        failed("--report", dir, written)
     });
     Ok(if objects_failed || report_failed {
         std::process::ExitCode::FAILURE
     } else {
         std::process::ExitCode::SUCCESS
     })
+}
+
+/// Says why an extra output could not be written, and whether it failed. Such a file
+/// fails the command, but only after the figures are printed: they are the work done.
+fn failed(flag: &str, path: &std::path::Path, written: Result<(), String>) -> bool {
+    if let Err(err) = &written {
+        eprintln!("monorange: {flag} {}: cannot write it: {err}", path.display());
+    }
+    written.is_err()
 }

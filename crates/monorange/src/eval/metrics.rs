@@ -203,8 +203,8 @@ pub struct Report {
 pub const LANE_RANGE_M: f64 = 30.0;
 
 impl Report {
-    /// The report of these scored rows.
-    pub fn of(items: &[Scored]) -> Report {
+    /// The report of these scored rows, which it keeps.
+    pub fn of(items: Vec<Scored>) -> Report {
         let all = Breakdown::of(items.iter());
         Report {
             overall: all.overall,
@@ -232,7 +232,7 @@ impl Report {
                     .filter_map(|s| s.lateral_error_m)
                     .collect(),
             ),
-            objects: items.to_vec(),
+            objects: items,
         }
     }
 }
@@ -311,7 +311,7 @@ mod tests {
                 lateral_error_m: None,
             },
         ];
-        let r = Report::of(&items);
+        let r = Report::of(items);
         assert_eq!((r.scored, r.estimated), (3, 2));
         assert_eq!(r.by_class["Car"].n, 2);
         assert!(!r.by_class.contains_key("Van"));

@@ -63,7 +63,7 @@ mod tests {
             clean: true,
             lateral_error_m: None,
         };
-        let reports = [Report::of(&[scored(Some(12.5))]), Report::of(&[scored(None)])];
+        let reports = [Report::of(vec![scored(Some(12.5))]), Report::of(vec![scored(None)])];
         let names = ["learned".to_string(), "models/a,b.json".to_string()];
         let mut out = Vec::new();
         write_csv(&mut out, &names, &reports).unwrap();

@@ -43,6 +43,45 @@ fn plot_error(e: impl std::fmt::Display) -> String {
     format!("a plot: {e}")
 }
 
+type Root<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
+
+/// One plot as SVG: `draw` on a white area of `PLOT_PX`.
+fn svg_plot(draw: impl FnOnce(&Root<'_>) -> Result<(), String>) -> Result<String, String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, PLOT_PX).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_error)?;
+        draw(&root)?;
+        root.present().map_err(plot_error)?;
+    }
+    Ok(svg)
+}
+
+/// The chart of every plot here: its caption, margins and room for the axes' labels.
+fn titled<'a, 'b>(root: &'a Root<'b>, caption: String) -> ChartBuilder<'a, 'b, SVGBackend<'b>> {
+    let mut builder = ChartBuilder::on(root);
+    builder
+        .caption(caption, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50);
+    builder
+}
+
+/// The series' legend, framed, at `position`.
+fn legend<'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, SVGBackend<'a>, CT>,
+    position: SeriesLabelPosition,
+) -> Result<(), String> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .draw()
+        .map_err(plot_error)
+}
+
 /// Estimate against truth, log-log, one colour per class, with the line of no error.
 fn scatter_svg(name: &str, report: &Report) -> Result<String, String> {
     let classes = by_class(report);
@@ -54,15 +93,8 @@ fn scatter_svg(name: &str, report: &Report) -> Result<String, String> {
         .collect();
     let lo = all.iter().copied().fold(f64::INFINITY, f64::min).max(0.5) * 0.9;
     let hi = all.iter().copied().fold(0.0, f64::max).max(lo * 2.0) * 1.1;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, PLOT_PX).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_error)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(format!("{name}: estimate against truth"), ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
+    svg_plot(|root| {
+        let mut chart = titled(root, format!("{name}: estimate against truth"))
             .build_cartesian_2d((lo..hi).log_scale(), (lo..hi).log_scale())
             .map_err(plot_error)?;
         chart
@@ -88,16 +120,9 @@ fn scatter_svg(name: &str, report: &Report) -> Result<String, String> {
                 .label(format!("{class} ({})", objects.len()))
                 .legend(move |(x, y)| Circle::new((x, y), 4, color.filled()));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .draw()
-            .map_err(plot_error)?;
-        root.present().map_err(plot_error)?;
-    }
-    Ok(svg)
+        legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
+        Ok(())
+    })
 }
 
 /// AbsRel of each class in each band of true distance (a line per class).
@@ -122,16 +147,9 @@ fn bands_svg(name: &str, report: &Report) -> Result<String, String> {
         }
         lines.push((*class, line));
     }
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, PLOT_PX).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_error)?;
+    svg_plot(|root| {
         let last = (bands.len() - 1) as f64;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(format!("{name}: AbsRel by true distance"), ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
+        let mut chart = titled(root, format!("{name}: AbsRel by true distance"))
             .build_cartesian_2d(-0.3..last + 0.3, 0.0..top * 1.15)
             .map_err(plot_error)?;
         let label = |x: &f64| {
@@ -161,16 +179,9 @@ fn bands_svg(name: &str, report: &Report) -> Result<String, String> {
                 .draw_series(line.iter().map(|&p| Circle::new(p, 4, color.filled())))
                 .map_err(plot_error)?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .draw()
-            .map_err(plot_error)?;
-        root.present().map_err(plot_error)?;
-    }
-    Ok(svg)
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        Ok(())
+    })
 }
 
 /// The distribution of ln(estimate / truth), bins of 0.05.
@@ -190,15 +201,8 @@ fn residuals_svg(name: &str, report: &Report) -> Result<String, String> {
     }
     let share = |c: usize| c as f64 / n.max(1) as f64;
     let top = counts.iter().map(|&c| share(c)).fold(0.01, f64::max);
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, PLOT_PX).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_error)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(format!("{name}: ln(estimate / truth), every class"), ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
+    svg_plot(|root| {
+        let mut chart = titled(root, format!("{name}: ln(estimate / truth), every class"))
             .build_cartesian_2d(-EDGE..EDGE, 0.0..top * 1.1)
             .map_err(plot_error)?;
         chart
@@ -216,9 +220,8 @@ fn residuals_svg(name: &str, report: &Report) -> Result<String, String> {
                 )
             }))
             .map_err(plot_error)?;
-        root.present().map_err(plot_error)?;
-    }
-    Ok(svg)
+        Ok(())
+    })
 }
 
 /// Shares of objects whose truth lies within one and two of the reported sigmas, by
@@ -317,7 +320,7 @@ mod tests {
             scored("Car", 10.0, 11.5, 1.0),
             scored("Car", 10.0, 13.0, 1.0),
         ];
-        let c = sigma_coverage(&Report::of(&items));
+        let c = sigma_coverage(&Report::of(items.to_vec()));
         let (n, one, two) = c["Car"];
         assert_eq!(n, 3);
         assert!((one - 1.0 / 3.0).abs() < 1e-12 && (two - 2.0 / 3.0).abs() < 1e-12);
@@ -328,7 +331,7 @@ mod tests {
         let items: Vec<Scored> = (1..60)
             .map(|i| scored(if i % 3 == 0 { "Van" } else { "Car" }, i as f64, i as f64 * 1.1, 1.0))
             .collect();
-        let report = Report::of(&items);
+        let report = Report::of(items);
         let names = ["learned".to_string(), "<b>".to_string()];
         let page = html("t", &names, &[report.clone(), report], "Car 0.1").unwrap();
         assert_eq!(page.matches("<svg").count(), 6);

@@ -93,7 +93,7 @@ pub fn evaluate_photos(
         }
     }
     Ok(PhotoEvaluation {
-        reports: scored.iter().map(|s| Report::of(s)).collect(),
+        reports: scored.into_iter().map(Report::of).collect(),
         recall,
         photos: photos.len(),
     })

@@ -50,5 +50,5 @@ pub fn score(estimator: &dyn DistanceEstimator, samples: &[&Sample]) -> Report {
             })
         })
         .collect();
-    Report::of(&items)
+    Report::of(items)
 }

@@ -121,7 +121,8 @@ impl PipelineBuilder {
                 "ground needs the camera's height above the road: a camera file with mount_height_m",
             ));
         }
-        let estimator = s.distance.estimator.build(&s.distance.class_sizes())?;
+        let sizes = s.distance.class_sizes();
+        let estimator = s.distance.estimator.build(&sizes)?;
         let tracking = s
             .tracking
             .enabled
@@ -131,7 +132,7 @@ impl PipelineBuilder {
             true => describe_stage(&s.describe, &s.tracking)?,
             false => None,
         };
-        let mut outputs = output_sinks(&s.output, &camera, &s.distance.class_sizes())?;
+        let mut outputs = output_sinks(&s.output, &camera, &sizes)?;
         for sink in self.sinks {
             outputs.push(sink);
         }
