@@ -14,7 +14,7 @@ mod yuv;
 pub use annotate::{draw_frame, label_text};
 pub use images::AnnotatedImages;
 pub use json::{FrameRecord, JsonLines, ObjectRecord};
-pub use mcap::{topics as mcap_topics, McapRecorder, CAMERA_FRAME, ROAD_FRAME};
+pub use mcap::{topics as mcap_topics, McapRecorder, Publisher as FoxglovePublisher, CAMERA_FRAME, ROAD_FRAME};
 pub use outputs::{OutputFate, Outputs, Unopened};
 pub use routed::AnnotatedDir;
 pub use video::{VideoEncoder, IMAGE_SEQUENCE_FPS};

@@ -1,73 +1,32 @@
 //! `--mcap FILE`: a recording that robotics tools open (Foxglove, Lichtblick, Rerun),
-//! written with the Foxglove SDK's own schemas. Per frame: the camera image as JPEG
-//! (the frame as it came, not the drawn one), the boxes and labels over it, the
-//! camera's calibration and its place above the road, every object as a box of its
-//! real size on the road, the frame record of `run --json` (JSON encoding, so
-//! nothing in the JSON is missing from the recording) and each warning as a log
-//! line. Messages are stamped with the source's own time line (`ts_ms`), so a video
-//! scrubs as it plays.
+//! written with the Foxglove SDK's own schemas: the channels of [`Publisher`] (the
+//! camera image, boxes and labels over it, calibration, the camera above the road,
+//! the objects on the road, the frame record and warnings), with an MCAP file as
+//! their one sink. A live server (`serve --foxglove-port`) puts its own sink on a
+//! publisher instead.
 
+mod publish;
 mod scene;
 mod timeline;
 
-use std::io::{BufWriter, Cursor};
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
-use foxglove::messages::{log, CameraCalibration, CompressedImage, FrameTransform, ImageAnnotations, Log, SceneUpdate};
-use foxglove::{Channel, Context, McapWriterHandle, PartialMetadata, RawChannel, Schema};
+use foxglove::{Context, McapWriterHandle};
 
-use super::{FrameRecord, FrameResult, Sink};
+use super::{FrameResult, Sink};
 use crate::camera::CameraChoice;
 use crate::distance::ClassSizes;
 use crate::error::{Error, Result};
 use crate::frame::Frame;
+pub use publish::{topics, Publisher};
 pub use scene::{CAMERA_FRAME, ROAD_FRAME};
-use timeline::Timeline;
-
-/// The recording's topics.
-pub mod topics {
-    /// The frame as it came, JPEG (`foxglove.CompressedImage`).
-    pub const IMAGE: &str = "/camera/image";
-    /// Boxes, labels and lane lines over it (`foxglove.ImageAnnotations`).
-    pub const ANNOTATIONS: &str = "/camera/annotations";
-    /// The pinhole model (`foxglove.CameraCalibration`).
-    pub const CALIBRATION: &str = "/camera/calibration";
-    /// The camera above the road (`foxglove.FrameTransform`, road to camera).
-    pub const TRANSFORMS: &str = "/tf";
-    /// Objects and lane lines on the road, metres (`foxglove.SceneUpdate`).
-    pub const SCENE: &str = "/scene";
-    /// The `run --json` record of the frame, JSON.
-    pub const FRAMES: &str = "/monorange/frame";
-    /// Each warning of the frame (`foxglove.Log`).
-    pub const LOG: &str = "/monorange/log";
-}
-
-/// JPEG quality of the recorded images: near what the eye cannot tell, a fifth of
-/// the size of PNG.
-const JPEG_QUALITY: u8 = 85;
-
-/// The frame record's schema, as JSON Schema: its top-level fields (the README's
-/// JSON contract has the whole).
-const FRAME_SCHEMA: &str = r#"{"title":"monorange.Frame","type":"object","properties":{"source":{"type":"string"},"frame":{"type":"integer"},"ts_ms":{"type":"number"},"width":{"type":"integer"},"height":{"type":"integer"},"objects":{"type":"array"},"warnings":{"type":"array"}}}"#;
 
 /// Writes a run's frames into one MCAP file.
 pub struct McapRecorder {
     path: PathBuf,
-    /// Held for the recording's life: channels and the writer only refer to it.
-    _context: Arc<Context>,
+    publisher: Publisher,
     writer: Option<McapWriterHandle<BufWriter<std::fs::File>>>,
-    camera: CameraChoice,
-    sizes: ClassSizes,
-    timeline: Timeline,
-    image: Channel<CompressedImage>,
-    annotations: Channel<ImageAnnotations>,
-    calibration: Channel<CameraCalibration>,
-    transforms: Channel<FrameTransform>,
-    scene: Channel<SceneUpdate>,
-    frames: Arc<RawChannel>,
-    log: Channel<Log>,
-    jpeg: Vec<u8>,
 }
 
 impl McapRecorder {
@@ -86,32 +45,15 @@ impl McapRecorder {
         // A context of its own: channels and sinks of other recordings in the same
         // process (a server's, a test's) stay apart.
         let ctx = Context::new();
-        let failed = |e: foxglove::FoxgloveError| Error::Output {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        };
-        let writer = ctx.mcap_writer().create(BufWriter::new(file)).map_err(failed)?;
-        let frames = ctx
-            .channel_builder(topics::FRAMES)
-            .message_encoding("json")
-            .schema(Schema::new("monorange.Frame", "jsonschema", FRAME_SCHEMA.as_bytes()))
-            .build_raw()
-            .map_err(failed)?;
+        let writer = ctx
+            .mcap_writer()
+            .create(BufWriter::new(file))
+            .map_err(|e| cannot(e.to_string()))?;
+        let publisher = Publisher::new(ctx, camera, sizes).map_err(|e| cannot(e.to_string()))?;
         Ok(McapRecorder {
             path: path.to_path_buf(),
+            publisher,
             writer: Some(writer),
-            camera,
-            sizes,
-            timeline: Timeline::default(),
-            image: ctx.channel_builder(topics::IMAGE).build(),
-            annotations: ctx.channel_builder(topics::ANNOTATIONS).build(),
-            calibration: ctx.channel_builder(topics::CALIBRATION).build(),
-            transforms: ctx.channel_builder(topics::TRANSFORMS).build(),
-            scene: ctx.channel_builder(topics::SCENE).build(),
-            frames,
-            log: ctx.channel_builder(topics::LOG).build(),
-            _context: ctx,
-            jpeg: Vec::new(),
         })
     }
 
@@ -128,46 +70,10 @@ impl Sink for McapRecorder {
         if self.writer.is_none() {
             return Err(self.failed("the recording is already closed"));
         }
-        let ns = self.timeline.stamp(&frame.source, frame.index, frame.ts_ms);
-        let ts = scene::timestamp(ns);
-        let camera = self.camera.for_frame(frame.width(), frame.height())?;
-        self.jpeg.clear();
-        image::codecs::jpeg::JpegEncoder::new_with_quality(Cursor::new(&mut self.jpeg), JPEG_QUALITY)
-            .encode_image(&frame.image)
-            .map_err(|e| self.failed(format!("frame {}: JPEG: {e}", frame.index)))?;
-        let at = || PartialMetadata::with_log_time(ns);
-        self.image.log_with_meta(
-            &CompressedImage {
-                timestamp: Some(ts),
-                frame_id: CAMERA_FRAME.into(),
-                data: foxglove::bytes::Bytes::copy_from_slice(&self.jpeg),
-                format: "jpeg".into(),
-            },
-            at(),
-        );
-        self.calibration.log_with_meta(&scene::calibration(&camera, ts), at());
-        self.annotations.log_with_meta(&scene::annotations(result, ts), at());
-        let (height_m, pitch_deg) = scene::mount_of(&camera, result);
-        self.transforms
-            .log_with_meta(&scene::camera_transform(height_m, pitch_deg, ts), at());
-        self.scene.log_with_meta(&scene::scene(result, &self.sizes, ts), at());
-        let record = serde_json::to_vec(&FrameRecord::new(frame, result)).map_err(|e| self.failed(e))?;
-        self.frames.log_with_meta(&record, at());
-        for w in &result.warnings {
-            // The words, as a log panel shows them; the figures are in the frame record.
-            self.log.log_with_meta(
-                &Log {
-                    timestamp: Some(ts),
-                    level: log::Level::Warning as i32,
-                    message: w.message.clone(),
-                    name: "monorange".into(),
-                    file: frame.source.clone(),
-                    line: 0,
-                },
-                at(),
-            );
-        }
-        Ok(())
+        self.publisher
+            .publish(frame, result)
+            .map(drop)
+            .map_err(|e| self.failed(e))
     }
 
     /// Flushes what was written: a run's end is not the recording's when the
@@ -194,9 +100,12 @@ impl McapRecorder {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::sync::Arc;
+
     use crate::frame::{Detection, Distance, DistanceMethod, MeasuredObject, RgbImage, SourceKind, TrackId};
     use crate::frame::{Warning, WarningKind};
     use crate::geometry::BBox;
+    use foxglove::messages::{log, Log};
     use foxglove::Decode;
 
     fn frame(source: &str, index: u64, ts_ms: f64) -> Frame {
