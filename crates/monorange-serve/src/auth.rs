@@ -49,6 +49,15 @@ impl Auth {
         bool::from(self.session.as_bytes().ct_eq(given.as_bytes()))
     }
 
+    /// Whether a request's headers alone prove the token, as a program's
+    /// `Authorization: Bearer` or a signed-in browser's session cookie: the rule
+    /// for connections that are not routes of the API (the Foxglove WebSocket).
+    pub fn admits(&self, headers: &HeaderMap) -> bool {
+        !self.required()
+            || bearer(headers).is_some_and(|t| self.is_token(t))
+            || session_cookie(headers).any(|c| self.is_session(c))
+    }
+
     /// The `Set-Cookie` value that signs a browser in.
     fn cookie(&self) -> String {
         format!("{COOKIE}={}; HttpOnly; SameSite=Strict; Path=/", self.session)
@@ -196,6 +205,18 @@ mod tests {
     fn the_session_cookie_is_found_among_others() {
         let h = headers(&[(header::COOKIE, "x=1; monorange_session=abc; y=2")]);
         assert_eq!(session_cookie(&h).collect::<Vec<_>>(), ["abc"]);
+    }
+
+    #[test]
+    fn headers_admit_with_the_token_or_the_session_only() {
+        let auth = Auth::new(Some("s3cret".into())).unwrap();
+        let cookie = format!("{COOKIE}={}", auth.session);
+        assert!(auth.admits(&headers(&[(header::AUTHORIZATION, "Bearer s3cret")])));
+        assert!(auth.admits(&headers(&[(header::COOKIE, &cookie)])));
+        assert!(!auth.admits(&headers(&[(header::AUTHORIZATION, "Bearer s3cre")])));
+        assert!(!auth.admits(&headers(&[(header::COOKIE, "monorange_session=s3cret")])));
+        assert!(!auth.admits(&HeaderMap::new()));
+        assert!(Auth::new(None).unwrap().admits(&HeaderMap::new()), "no token, no check");
     }
 
     #[test]

@@ -9,11 +9,15 @@
 //! - [`live`]: the live source's pipeline, supervised ([`supervise`]), whose frame
 //!   records and annotated JPEGs go to every subscriber of `/v1/events` and
 //!   `/v1/video.mjpg`;
+//! - [`foxglove`]: the live source's channels over the Foxglove WebSocket protocol,
+//!   behind the [`gate`] that holds its clients to the same rules;
 //! - [`routes`]: the endpoints and the dashboard's files; [`api_error`]: every
 //!   error as `{"error", "detail"}` with its status.
 
 pub mod api_error;
 pub mod auth;
+pub mod foxglove;
+pub mod gate;
 pub mod guard;
 pub mod listen;
 pub mod live;
@@ -50,6 +54,8 @@ pub enum ServeError {
     Insecure(String),
     #[error(transparent)]
     Pipeline(#[from] monorange::Error),
+    #[error("{0}")]
+    Setting(String),
     #[error("cannot listen on {addr}: {source}")]
     Bind {
         addr: SocketAddr,
@@ -74,13 +80,22 @@ fn seconds(s: f64) -> Duration {
     Duration::from_secs_f64(s.clamp(0.0, 1e9))
 }
 
+/// Where a started server listens.
+#[derive(Debug, Clone, Copy)]
+pub struct Bound {
+    /// The HTTP API and the dashboard.
+    pub http: SocketAddr,
+    /// The Foxglove WebSocket, when there is one.
+    pub foxglove: Option<SocketAddr>,
+}
+
 /// Starts the workers and the live source, then serves until `shutdown` resolves.
 /// Then it accepts no more connections, ends the streams, lets requests in flight
 /// finish for up to `shutdown_grace_s`, stops the source and returns.
-/// `on_ready` hears the address actually bound (port 0 picks a free one).
+/// `on_ready` hears the addresses actually bound (port 0 picks a free one).
 pub async fn serve(
     config: ServeConfig,
-    on_ready: impl FnOnce(SocketAddr),
+    on_ready: impl FnOnce(Bound),
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> Result<(), ServeError> {
     let s = config.settings.serve.clone();
@@ -88,9 +103,24 @@ pub async fn serve(
     check_security(&s.bind, token.as_deref())?;
     // A source that is not there is refused before the models load.
     let source = s.source.as_deref().map(Input::from_path).transpose()?;
+    if let (Some(port), None) = (s.foxglove_port, &source) {
+        return Err(ServeError::Setting(format!(
+            "--foxglove-port {port}: the Foxglove WebSocket publishes the live source, and none is given (--source)"
+        )));
+    }
     let pool = pool::MeasurePool::start(&config.settings, s.workers, s.queue, s.max_pixels)?;
+    let channels = s
+        .foxglove_port
+        .map(|_| foxglove::channels(&config.settings))
+        .transpose()?;
+    let foxglove_context = channels.as_ref().map(foxglove::LiveChannels::context);
     let live = match source {
-        Some(input) => Some(Arc::new(live::Live::start(&config.settings, input, s.loop_source)?)),
+        Some(input) => Some(Arc::new(live::Live::start(
+            &config.settings,
+            input,
+            s.loop_source,
+            channels.map(|c| Box::new(c) as Box<dyn monorange::sink::Sink + Send>),
+        )?)),
         None => None,
     };
     let (down, down_rx) = watch::channel(false);
@@ -106,18 +136,34 @@ pub async fn serve(
         max_body_bytes,
         event_clients: Arc::new(Semaphore::new(s.max_stream_clients)),
         video_clients: Arc::new(Semaphore::new(s.max_stream_clients)),
-        shutdown: down_rx,
+        shutdown: down_rx.clone(),
     };
     let limits = routes::RouterLimits {
         auth: auth::Auth::new(token)?,
         hosts: guard::Hosts::new(&s.allow_hosts),
         body_timeout: seconds(s.body_timeout_s),
     };
-    let app = routes::router(state, limits);
+    let app = routes::router(state, limits.clone());
     let listener = tokio::net::TcpListener::bind(s.bind)
         .await
         .map_err(|source| ServeError::Bind { addr: s.bind, source })?;
-    on_ready(listener.local_addr()?);
+    let foxglove_server = match (&foxglove_context, s.foxglove_port) {
+        (Some(context), Some(port)) => {
+            let rules = gate::Rules {
+                auth: limits.auth.clone(),
+                hosts: limits.hosts.clone(),
+                origins: s.foxglove_origins.clone(),
+                header_timeout: seconds(s.header_timeout_s),
+            };
+            let at = SocketAddr::new(s.bind.ip(), port);
+            Some(foxglove::FoxgloveServer::start(context, at, rules, s.max_stream_clients, down_rx.clone()).await?)
+        }
+        _ => None,
+    };
+    on_ready(Bound {
+        http: listener.local_addr()?,
+        foxglove: foxglove_server.as_ref().map(|f| f.addr),
+    });
     let listen_limits = listen::ListenLimits {
         max_connections: s.max_connections,
         header_timeout: seconds(s.header_timeout_s),
@@ -130,6 +176,9 @@ pub async fn serve(
             "monorange: {} s of grace are over: closing the requests still open",
             s.shutdown_grace_s
         );
+    }
+    if let Some(server) = foxglove_server {
+        server.stop().await;
     }
     if let Some(live) = live {
         tokio::task::spawn_blocking(move || live.stop(Duration::from_secs(5)))

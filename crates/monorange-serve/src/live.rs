@@ -56,7 +56,13 @@ const JPEG_QUALITY: u8 = 80;
 pub const BOUNDARY: &str = "monorange-frame";
 
 impl Live {
-    pub fn start(settings: &Settings, input: Input, loop_source: bool) -> monorange::Result<Live> {
+    /// The live pipeline, whose frames also go to `also` (the Foxglove channels).
+    pub fn start(
+        settings: &Settings,
+        input: Input,
+        loop_source: bool,
+        also: Option<Box<dyn Sink + Send>>,
+    ) -> monorange::Result<Live> {
         let mut s = settings.clone();
         s.tracking.enabled = true;
         s.run.realtime = true;
@@ -81,10 +87,13 @@ impl Live {
             last_ts_ms: 0.0,
         };
         // Planned for its input: a live source plays in real time, one inference in flight.
-        let pipeline = Pipeline::builder(&s)
+        let mut builder = Pipeline::builder(&s)
             .for_inputs(std::slice::from_ref(&input))
-            .with_sink(Box::new(sink))
-            .build()?;
+            .with_sink(Box::new(sink));
+        if let Some(also) = also {
+            builder = builder.with_sink(also);
+        }
+        let pipeline = builder.build()?;
         let (status_tx, status) = watch::channel(SourceStatus::new(SourceState::Starting, None));
         let stop = Arc::new(StopFlag::default());
         let pipeline_stop = pipeline.stop_handle();

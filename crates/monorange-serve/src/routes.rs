@@ -45,6 +45,7 @@ pub struct AppState {
 }
 
 /// What the router is built with besides the state.
+#[derive(Clone)]
 pub struct RouterLimits {
     pub auth: Auth,
     pub hosts: Hosts,

@@ -1,9 +1,7 @@
 //! How a deployed server stops: the first SIGTERM or SIGINT the orderly way (no new
 //! connections, requests in flight finish, streams end), a second one at once.
 
-use std::net::SocketAddr;
-
-use crate::{serve, ServeConfig, ServeError};
+use crate::{serve, Bound, ServeConfig, ServeError};
 
 /// Resolves on the first SIGTERM or SIGINT; a second one ends the process at once
 /// (128 + its number).
@@ -29,7 +27,7 @@ pub async fn first_signal() -> std::io::Result<impl std::future::Future<Output =
 }
 
 /// Serves on a runtime of its own until the first signal (see [`serve`]).
-pub fn serve_until_signalled(config: ServeConfig, on_ready: impl FnOnce(SocketAddr)) -> Result<(), ServeError> {
+pub fn serve_until_signalled(config: ServeConfig, on_ready: impl FnOnce(Bound)) -> Result<(), ServeError> {
     let runtime = tokio::runtime::Runtime::new()?;
     runtime.block_on(async {
         let stop = first_signal().await?;

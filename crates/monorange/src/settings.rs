@@ -384,6 +384,7 @@ const UNSET: &[(&str, &str, &str)] = &[
         "camera_dir",
         "none: requests give hfov_deg or use the server's camera",
     ),
+    ("serve", "foxglove_port", "none: no Foxglove WebSocket"),
 ];
 
 /// Top-level keys of the first settings files, before there were sections.
@@ -725,6 +726,8 @@ body_timeout_s = 20.0
 max_connections = 64
 max_stream_clients = 4
 shutdown_grace_s = 3.0
+foxglove_port = 8765
+foxglove_origins = ["https://studio.example"]
 "#;
 
     #[test]
@@ -791,6 +794,14 @@ shutdown_grace_s = 3.0
             ("[serve]\nworkers = 0\n", "serve.workers"),
             ("[serve]\nheader_timeout_s = -1.0\n", "serve.header_timeout_s"),
             ("[serve]\nallow_hosts = [\"http://car.local/\"]\n", "serve.allow_hosts"),
+            (
+                "[serve]\nfoxglove_origins = [\"app.foxglove.dev\"]\n",
+                "serve.foxglove_origins",
+            ),
+            (
+                "[serve]\nfoxglove_origins = [\"https://a.dev/path\"]\n",
+                "serve.foxglove_origins",
+            ),
         ] {
             let e = Settings::from_toml(text).unwrap_err().to_string();
             assert!(e.contains(key), "{e}");

@@ -25,6 +25,15 @@ pub struct ServeArgs {
     /// one after another on one time line).
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
+    /// Publish the live source's channels (those --mcap records) over the Foxglove
+    /// WebSocket protocol on this port of the bound address, for Foxglove or
+    /// Lichtblick; the same token and Host rules as the HTTP API.
+    #[arg(long, value_name = "PORT")]
+    pub foxglove_port: Option<u16>,
+    /// A web page's origin that may open the Foxglove WebSocket besides this
+    /// server's own (repeatable) [default: https://app.foxglove.dev].
+    #[arg(long = "foxglove-origin", value_name = "ORIGIN")]
+    pub foxglove_origins: Vec<String>,
     /// Address to listen on [default: 127.0.0.1:8080]. Anything but loopback needs
     /// MONORANGE_TOKEN.
     #[arg(long)]
@@ -75,6 +84,13 @@ impl ServeArgs {
         flag!(f.set_path, s.serve.source, &self.source);
         s.serve.loop_source |= self.loop_source;
         flag!(f.set_path, s.output.mcap, &self.mcap);
+        flag!(f.set_some, s.serve.foxglove_port, &self.foxglove_port);
+        if !self.foxglove_origins.is_empty() {
+            for origin in &self.foxglove_origins {
+                f.note("serve.foxglove_origins", "foxglove-origin", origin);
+            }
+            s.serve.foxglove_origins = self.foxglove_origins.clone();
+        }
         flag!(f.set, s.serve.bind, &self.bind);
         flag!(f.set, s.serve.max_body_mb, &self.max_body_mb);
         flag!(f.set, s.serve.max_pixels, &self.max_pixels);
@@ -109,13 +125,19 @@ pub fn serve_command(args: ServeArgs) -> anyhow::Result<ExitCode> {
         settings,
         token: std::env::var(TOKEN_ENV).ok().filter(|t| !t.is_empty()),
     };
-    serve_until_signalled(config, |addr| {
-        eprintln!("monorange: serving on http://{addr}/ (the dashboard), POST /v1/measure, GET /v1/events, GET /v1/video.mjpg");
+    serve_until_signalled(config, |bound| {
+        eprintln!(
+            "monorange: serving on http://{}/ (the dashboard), POST /v1/measure, GET /v1/events, GET /v1/video.mjpg",
+            bound.http
+        );
+        if let Some(addr) = bound.foxglove {
+            eprintln!("monorange: Foxglove WebSocket on ws://{addr}/");
+        }
     })
     .map_err(|e| match e {
-            monorange_serve::ServeError::Pipeline(e) => flags.explain(e),
-            other => other.into(),
-        })?;
+        monorange_serve::ServeError::Pipeline(e) => flags.explain(e),
+        other => other.into(),
+    })?;
     eprintln!("monorange: stopped");
     Ok(ExitCode::SUCCESS)
 }

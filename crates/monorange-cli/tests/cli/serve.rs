@@ -10,6 +10,7 @@ use serde_json::Value;
 
 use super::common::{fixture, monorange};
 
+mod foxglove;
 mod network;
 
 /// A running server, stopped when dropped.
@@ -79,8 +80,13 @@ impl Server {
 }
 
 fn start(args: &[&str], token: Option<&str>) -> Server {
+    start_at("127.0.0.1:0", args, token)
+}
+
+/// A server listening on `bind`.
+fn start_at(bind: &str, args: &[&str], token: Option<&str>) -> Server {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_monorange"));
-    cmd.args(["serve", "--bind", "127.0.0.1:0"]).args(args);
+    cmd.args(["serve", "--bind", bind]).args(args);
     match token {
         Some(t) => cmd.env("MONORANGE_TOKEN", t),
         None => cmd.env_remove("MONORANGE_TOKEN"),

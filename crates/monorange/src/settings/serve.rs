@@ -46,7 +46,17 @@ pub struct ServeSettings {
     pub max_stream_clients: usize,
     /// On SIGTERM or SIGINT, how long requests in flight may take to finish, seconds.
     pub shutdown_grace_s: f64,
+    /// Port on the bound address where the live source's channels are published
+    /// over the Foxglove WebSocket protocol (as `--mcap` records them); unset: none.
+    pub foxglove_port: Option<u16>,
+    /// Web pages (origins) that may open the Foxglove WebSocket besides this
+    /// server's own: the Foxglove web app by default. A page of any other site is
+    /// refused, so that no site a browser visits can watch the camera.
+    pub foxglove_origins: Vec<String>,
 }
+
+/// The Foxglove web app's origin.
+pub const FOXGLOVE_APP_ORIGIN: &str = "https://app.foxglove.dev";
 
 impl Default for ServeSettings {
     fn default() -> Self {
@@ -65,6 +75,8 @@ impl Default for ServeSettings {
             max_connections: 256,
             max_stream_clients: 16,
             shutdown_grace_s: 10.0,
+            foxglove_port: None,
+            foxglove_origins: vec![FOXGLOVE_APP_ORIGIN.to_string()],
         }
     }
 }
@@ -91,6 +103,16 @@ impl ServeSettings {
             "serve.shutdown_grace_s",
             "must be zero or more seconds",
         )?;
+        for origin in &self.foxglove_origins {
+            let authority = origin
+                .strip_prefix("https://")
+                .or_else(|| origin.strip_prefix("http://"));
+            check(
+                authority.is_some_and(|a| !a.is_empty() && !a.contains(['/', ' ', '@'])),
+                "serve.foxglove_origins",
+                "give origins as scheme://host[:port], such as https://app.foxglove.dev",
+            )?;
+        }
         for host in &self.allow_hosts {
             check(
                 !host.is_empty() && !host.contains(['/', ' ', '@']),
