@@ -12,6 +12,11 @@ setting (``conf=0.3``, ``ego_speed_kmh=90``), as ``section={...}``
 A few keywords follow the command line's flags: ``camera`` (a camera file), ``hfov``,
 ``track``, ``describe_every``. ``self_calibrate=True`` finds the camera's height and pitch
 from the cars it sees, as `run --self-calibrate` does (records then carry ``camera_mount``).
+
+The runtimes come with the package (the ``onnxruntime`` and ``openvino`` wheels); the
+detector is the one thing to give: ``model="yolov12n.onnx"``, ``MONORANGE_MODEL``, or a
+checkout's ``.monorange/`` (``scripts/setup``). ``monorange.runtime_libraries()`` says
+which libraries will be loaded.
 """
 
 from __future__ import annotations
@@ -19,10 +24,17 @@ from __future__ import annotations
 import json
 from typing import Any, Dict, Iterator, Optional
 
-from . import _native
-from ._native import Error, InputError, RuntimeMissingError, Settings
+from . import _runtimes
 
-__all__ = ["Ranger", "Settings", "Error", "InputError", "RuntimeMissingError", "read_image"]
+# Before the native module reads the environment: the runtimes pip installed.
+_runtimes.point_at_installed()
+
+from . import _native  # noqa: E402
+from ._native import Error, InputError, RuntimeMissingError, Settings  # noqa: E402
+
+__all__ = ["Ranger", "Settings", "Error", "InputError", "RuntimeMissingError", "read_image", "runtime_libraries"]
+
+runtime_libraries = _runtimes.libraries
 
 # Keywords named after the command line's flags.
 _FLAG_KEYS = {
