@@ -52,6 +52,7 @@ pub mod geometry;
 pub mod latency;
 pub mod mount;
 pub mod pipeline;
+pub(crate) mod plots;
 pub mod road;
 pub mod settings;
 pub mod sink;

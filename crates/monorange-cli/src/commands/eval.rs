@@ -8,6 +8,7 @@ use clap::Args;
 use monorange::distance::EstimatorSpec;
 use monorange::tasks::{evaluate, EvalRequest};
 
+use super::extra::{failed, write_page};
 use crate::args::{dataset_error, settings, ConfigArgs, DetectorArgs, FoldArgs};
 
 #[derive(Args, Debug)]
@@ -103,25 +104,11 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<std::process::ExitCode> {
     let report_failed = args.report.as_ref().is_some_and(|dir| {
         let title = format!("monorange eval: {}", args.dataset.display());
         let page = monorange::eval::report_page(&title, &e.names, &e.reports, &e.to_text(&request));
-        let written = page.and_then(|page| {
-            std::fs::create_dir_all(dir)
-                .and_then(|()| std::fs::write(dir.join("index.html"), page))
-                .map_err(|e| e.to_string())
-        });
-        failed("--report", dir, written)
+        failed("--report", dir, page.and_then(|page| write_page(dir, &page)))
     });
     Ok(if objects_failed || report_failed {
         std::process::ExitCode::FAILURE
     } else {
         std::process::ExitCode::SUCCESS
     })
-}
-
-/// Says why an extra output could not be written, and whether it failed. Such a file
-/// fails the command, but only after the figures are printed: they are the work done.
-fn failed(flag: &str, path: &std::path::Path, written: Result<(), String>) -> bool {
-    if let Err(err) = &written {
-        eprintln!("monorange: {flag} {}: cannot write it: {err}", path.display());
-    }
-    written.is_err()
 }

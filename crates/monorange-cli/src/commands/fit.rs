@@ -7,6 +7,7 @@ use monorange::fit::LearnParams;
 use monorange::settings::class_list;
 use monorange::tasks::{fit, FitForm, FitRequest, LearnedOptions};
 
+use super::extra::{failed, write_page};
 use crate::args::{dataset_error, Flags, FoldArgs};
 
 #[derive(Args, Debug)]
@@ -47,6 +48,11 @@ pub struct FitArgs {
     /// ground-contact cue (which needs the camera's mount height).
     #[arg(long)]
     pub without_ground_cue: bool,
+    /// Also write the fit as a page to look at, DIR/index.html: each regression
+    /// form's coefficients with their standard errors and its residuals plotted
+    /// against the fitted values and each regressor (with `--form all`, the ranking too).
+    #[arg(long, value_name = "DIR")]
+    pub report: Option<PathBuf>,
     /// Learning rate of the learned form.
     #[arg(long, default_value_t = LearnParams::default().learning_rate)]
     pub learning_rate: f32,
@@ -69,6 +75,10 @@ pub fn fit_command(args: FitArgs) -> anyhow::Result<std::process::ExitCode> {
             args.out.is_some(),
             "--form learned needs --out FILE for the trained model"
         );
+        anyhow::ensure!(
+            args.report.is_none(),
+            "--report draws a regression's coefficients and residuals, which --form learned has not: score the model with eval --report"
+        );
     }
     let request = FitRequest {
         dataset: args.dataset.clone(),
@@ -82,9 +92,18 @@ pub fn fit_command(args: FitArgs) -> anyhow::Result<std::process::ExitCode> {
     for note in notes {
         eprintln!("monorange: {note}");
     }
-    print!("{}", outcome.to_text(&request.classes));
+    let text = outcome.to_text(&request.classes);
+    print!("{text}");
     if let Some(out) = request.out.as_ref().filter(|_| !matches!(request.form, FitForm::All)) {
         println!("wrote {}", out.display());
+    }
+    if let Some(dir) = &args.report {
+        let title = format!("monorange fit: {} ({})", args.dataset.display(), args.form);
+        let page = outcome.report_page(&title, &text);
+        // The fit is printed (and its model written) before: the work is not lost.
+        if failed("--report", dir, page.and_then(|page| write_page(dir, &page))) {
+            return Ok(std::process::ExitCode::FAILURE);
+        }
     }
     Ok(std::process::ExitCode::SUCCESS)
 }

@@ -234,38 +234,125 @@ fn eval_writes_every_scored_object_and_still_prints_its_figures_when_it_cannot()
     );
 }
 
+/// A page as headless Chromium builds it: the DOM after its scripts and styles.
+fn browser_dom(page: &Path) -> String {
+    let dom = std::process::Command::new("chromium")
+        .args(["--headless=new", "--no-sandbox", "--disable-gpu", "--dump-dom"])
+        .arg(format!("file://{}", page.display()))
+        .output()
+        .expect("chromium runs (scripts/setup installs Debian's chromium)");
+    String::from_utf8_lossy(&dom.stdout).into_owned()
+}
+
+/// The page's SVG plots, each checked to have marks drawn on it.
+fn drawn_plots(dom: &str) -> usize {
+    let plots: Vec<&str> = dom.split("<svg").skip(1).collect();
+    for plot in &plots {
+        let marks = plot.matches("<circle").count() + plot.matches("<rect").count() + plot.matches("<polyline").count();
+        assert!(marks > 5, "a plot without marks: {}", &plot[..plot.len().min(500)]);
+    }
+    plots.len()
+}
+
 #[test]
 fn the_report_page_loads_in_a_real_browser_with_every_plot_drawn() {
     let dir = tempfile::tempdir().unwrap();
     let report = dir.path().join("report");
-    let o = monorange(&[
+    let args = [
         "eval",
         &sample_csv(),
         "--estimator",
         "learned",
         "--estimator",
         "pinhole",
+    ];
+    let o = monorange(&[&args[..], &["--report", report.to_str().unwrap()]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let dom = browser_dom(&report.join("index.html"));
+    // Two estimators, three plots each, every one with its marks and axis titles.
+    assert_eq!(drawn_plots(&dom), 6, "{}", &dom[..dom.len().min(2000)]);
+    assert_eq!(dom.matches("true distance, m").count(), 2);
+    assert_eq!(dom.matches("class=\"sigma\"").count(), 2, "a sigma table per estimator");
+    assert!(dom.contains("within 1 sigma"));
+    // The tables' numbers are eval --json's.
+    let j = eval_json(&args[1..]);
+    for name in ["learned", "pinhole"] {
+        let figures = &j["estimators"][name];
+        for (class, c) in figures["sigma_coverage"].as_object().unwrap() {
+            let row = format!(
+                "<td>{class}</td><td>{}</td><td>{:.1} %</td><td>{:.1} %</td>",
+                c["n"],
+                c["within_1_sigma"].as_f64().unwrap() * 100.0,
+                c["within_2_sigma"].as_f64().unwrap() * 100.0
+            );
+            assert!(dom.contains(&row), "{name} {class}: {row}");
+        }
+        let days = figures["by_day"].as_object().unwrap();
+        assert!(!days.is_empty());
+        for (day, m) in days {
+            let cell = format!(
+                "{:.3} / {:.2} ({})",
+                m["abs_rel"].as_f64().unwrap(),
+                m["delta1"].as_f64().unwrap(),
+                m["n"]
+            );
+            assert!(
+                dom.contains(day.as_str()) && dom.contains(&cell),
+                "{name} {day}: {cell}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_fit_page_shows_the_coefficients_printed_and_the_residual_plots() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("fit");
+    let o = monorange(&[
+        "fit",
+        &sample_csv(),
+        "--form",
+        "interaction",
         "--report",
         report.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let page = report.join("index.html");
-    let dom = std::process::Command::new("chromium")
-        .args(["--headless=new", "--no-sandbox", "--disable-gpu", "--dump-dom"])
-        .arg(format!("file://{}", page.display()))
-        .output()
-        .expect("chromium runs (scripts/setup installs Debian's chromium)");
-    let dom = String::from_utf8_lossy(&dom.stdout);
-    // Two estimators, three plots each, every one with its marks and axis titles.
-    let plots: Vec<&str> = dom.split("<svg").skip(1).collect();
-    assert_eq!(plots.len(), 6, "{}", &dom[..dom.len().min(2000)]);
-    for plot in &plots {
-        let marks = plot.matches("<circle").count() + plot.matches("<rect").count() + plot.matches("<polyline").count();
-        assert!(marks > 5, "a plot without marks: {}", &plot[..plot.len().min(500)]);
+    let dom = browser_dom(&report.join("index.html"));
+    // Against the fitted values, against h, w and h*w, and the distribution.
+    assert_eq!(drawn_plots(&dom), 5, "{}", &dom[..dom.len().min(2000)]);
+    assert!(dom.contains("residuals against fitted values") && dom.contains("residuals against height*width"));
+    // Every coefficient and standard error printed is in the page's table.
+    let printed = stdout(&o);
+    let mut rows = 0;
+    for line in printed.lines().filter(|l| {
+        l.starts_with("const ") || l.starts_with("height ") || l.starts_with("width ") || l.starts_with("height*width ")
+    }) {
+        let cells: Vec<&str> = line.split_whitespace().collect();
+        let row = format!("<td>{}</td><td>{}</td><td>{}</td>", cells[0], cells[1], cells[2]);
+        assert!(dom.contains(&row), "{row} not in the page");
+        rows += 1;
     }
-    assert_eq!(dom.matches("true distance, m").count(), 2);
-    assert_eq!(dom.matches("class=\"sigma\"").count(), 2, "a sigma table per estimator");
-    assert!(dom.contains("within 1 sigma"));
+    assert_eq!(rows, 4, "{printed}");
+
+    let all = dir.path().join("all");
+    let o = monorange(&["fit", &sample_csv(), "--form", "all", "--report", all.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let dom = browser_dom(&all.join("index.html"));
+    assert!(dom.contains("class=\"ranking\""));
+    // Five forms: each its fitted-value and distribution plots, and one per regressor.
+    assert_eq!(drawn_plots(&dom), 5 * 2 + (2 + 3 + 1 + 1 + 2));
+
+    let o = monorange(&[
+        "fit",
+        &sample_csv(),
+        "--form",
+        "learned",
+        "--out",
+        "/dev/null",
+        "--report",
+        all.to_str().unwrap(),
+    ]);
+    assert_clear_failure(&o, "--report");
 }
 
 #[test]

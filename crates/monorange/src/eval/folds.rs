@@ -68,6 +68,11 @@ pub fn calibration_key(camera: &Camera) -> (i64, i64, i64) {
     (tenth(camera.fx), tenth(camera.cx), tenth(camera.cy))
 }
 
+/// A recording day's name: its calibration, as [`calibration_key`] tells days apart.
+pub fn day_label(camera: &Camera) -> String {
+    format!("fx {:.1} cx {:.1} cy {:.1}", camera.fx, camera.cx, camera.cy)
+}
+
 /// The fold of each item: by frame block; by calibration (the calibrations in
 /// sorted order, dealt round the folds, so N folds of N calibrations hold out one
 /// each); or by drive (see [`drives`]).

@@ -93,6 +93,8 @@ pub fn range_band(distance_m: f64) -> &'static str {
 pub struct Scored {
     /// The frame id, when the dataset has one.
     pub frame: Option<String>,
+    /// The recording day, told by its calibration (see [`super::folds::day_label`]).
+    pub day: Option<String>,
     /// The box scored, pixels (the label's, or the matched detection's on photos).
     pub bbox: BBox,
     /// The dataset's class.
@@ -194,9 +196,44 @@ pub struct Report {
     /// The same within 30 m: the traffic whose lane matters.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lateral_within_30m: Option<LateralErrors>,
+    /// The same by recording day (each calibration of the dataset): a day is held
+    /// out only for a model fitted without it (`fit --fold K/N --group-by calibration`).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub by_day: BTreeMap<String, Metrics>,
+    /// Whether the reported one-sigma spreads hold, by class.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub sigma_coverage: BTreeMap<String, SigmaCoverage>,
     /// Every object scored, for `eval --objects` (not part of the JSON figures).
     #[serde(skip)]
     pub objects: Vec<Scored>,
+}
+
+/// The share of objects whose truth lies within one and two of their reported
+/// sigmas: about 68 % and 95 % when the spreads are honest.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SigmaCoverage {
+    /// Objects with an estimate and a sigma.
+    pub n: usize,
+    pub within_1_sigma: f64,
+    pub within_2_sigma: f64,
+}
+
+impl SigmaCoverage {
+    fn of<'a>(items: impl Iterator<Item = &'a Scored>) -> Option<SigmaCoverage> {
+        let with: Vec<(f64, f64)> = items
+            .filter_map(|o| Some(((o.estimate_m? - o.truth_m).abs(), o.sigma_m.filter(|s| *s > 0.0)?)))
+            .collect();
+        if with.is_empty() {
+            return None;
+        }
+        let n = with.len() as f64;
+        let within = |k: f64| with.iter().filter(|(e, s)| *e <= k * s).count() as f64 / n;
+        Some(SigmaCoverage {
+            n: with.len(),
+            within_1_sigma: within(1.0),
+            within_2_sigma: within(2.0),
+        })
+    }
 }
 
 /// How near the traffic is whose lane a driver needs to know, metres.
@@ -232,9 +269,34 @@ impl Report {
                     .filter_map(|s| s.lateral_error_m)
                     .collect(),
             ),
+            by_day: grouped(&items, |s| s.day.clone())
+                .into_iter()
+                .filter_map(|(day, group)| {
+                    let pairs: Vec<(f64, f64)> = group
+                        .iter()
+                        .filter_map(|s| s.estimate_m.map(|e| (s.truth_m, e)))
+                        .collect();
+                    Metrics::of(&pairs).map(|m| (day, m))
+                })
+                .collect(),
+            sigma_coverage: grouped(&items, |s| Some(s.class.clone()))
+                .into_iter()
+                .filter_map(|(class, group)| SigmaCoverage::of(group.into_iter()).map(|c| (class, c)))
+                .collect(),
             objects: items,
         }
     }
+}
+
+/// The items by a key, those without one left out.
+fn grouped(items: &[Scored], key: impl Fn(&Scored) -> Option<String>) -> BTreeMap<String, Vec<&Scored>> {
+    let mut out: BTreeMap<String, Vec<&Scored>> = BTreeMap::new();
+    for s in items {
+        if let Some(k) = key(s) {
+            out.entry(k).or_default().push(s);
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -282,6 +344,7 @@ mod tests {
         let items = vec![
             Scored {
                 frame: None,
+                day: None,
                 bbox: BBox::new(0.0, 0.0, 10.0, 10.0),
                 sigma_m: None,
                 class: "Car".into(),
@@ -292,6 +355,7 @@ mod tests {
             },
             Scored {
                 frame: None,
+                day: None,
                 bbox: BBox::new(0.0, 0.0, 10.0, 10.0),
                 sigma_m: None,
                 class: "Car".into(),
@@ -302,6 +366,7 @@ mod tests {
             },
             Scored {
                 frame: None,
+                day: None,
                 bbox: BBox::new(0.0, 0.0, 10.0, 10.0),
                 sigma_m: None,
                 class: "Van".into(),

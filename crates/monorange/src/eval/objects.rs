@@ -55,6 +55,7 @@ mod tests {
     fn one_row_per_estimator_and_object_with_missing_fields_empty() {
         let scored = |estimate_m: Option<f64>| Scored {
             frame: Some("000003".into()),
+            day: None,
             bbox: BBox::new(614.24, 181.78, 727.31, 284.77),
             class: "Car".into(),
             truth_m: 13.22,

@@ -1,34 +1,18 @@
 //! `eval --report DIR`: the figures as a page to look at, one self-contained HTML file
 //! with its plots inline as SVG (drawn with `plotters`, text left to the browser's
 //! fonts): estimate against truth by class, AbsRel by distance band and class, the
-//! distribution of the log error, and whether the reported one-sigma spreads are
-//! honest.
+//! distribution of the log error, whether the reported one-sigma spreads are
+//! honest, and the figures of each recording day.
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 
 use plotters::prelude::*;
 
-use super::metrics::{range_band, Report, Scored, RANGE_BANDS};
-
-/// The most points one scatter plot draws: a page of a whole dataset stays light
-/// (every nth object, the same ones each time).
-const MAX_POINTS: usize = 4000;
-
-const PLOT_PX: (u32, u32) = (720, 480);
-
-/// Class colours, in a fixed order so every plot reads alike.
-fn class_color(i: usize) -> RGBColor {
-    const COLORS: [RGBColor; 6] = [
-        RGBColor(0, 114, 178),
-        RGBColor(230, 159, 0),
-        RGBColor(0, 158, 115),
-        RGBColor(204, 121, 167),
-        RGBColor(213, 94, 0),
-        RGBColor(86, 180, 233),
-    ];
-    COLORS[i % COLORS.len()]
-}
+use super::metrics::{range_band, Metrics, Report, Scored, RANGE_BANDS};
+use crate::plots::{
+    escape, figures, histogram_svg, legend, page_end, page_start, plot_error, series_color as class_color, svg_plot,
+    table, titled, MAX_POINTS,
+};
 
 /// The estimated objects of a report, by class (classes in name order).
 fn by_class(report: &Report) -> BTreeMap<&str, Vec<&Scored>> {
@@ -37,49 +21,6 @@ fn by_class(report: &Report) -> BTreeMap<&str, Vec<&Scored>> {
         out.entry(o.class.as_str()).or_default().push(o);
     }
     out
-}
-
-fn plot_error(e: impl std::fmt::Display) -> String {
-    format!("a plot: {e}")
-}
-
-type Root<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
-
-/// One plot as SVG: `draw` on a white area of `PLOT_PX`.
-fn svg_plot(draw: impl FnOnce(&Root<'_>) -> Result<(), String>) -> Result<String, String> {
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, PLOT_PX).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_error)?;
-        draw(&root)?;
-        root.present().map_err(plot_error)?;
-    }
-    Ok(svg)
-}
-
-/// The chart of every plot here: its caption, margins and room for the axes' labels.
-fn titled<'a, 'b>(root: &'a Root<'b>, caption: String) -> ChartBuilder<'a, 'b, SVGBackend<'b>> {
-    let mut builder = ChartBuilder::on(root);
-    builder
-        .caption(caption, ("sans-serif", 18))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(50);
-    builder
-}
-
-/// The series' legend, framed, at `position`.
-fn legend<'a, CT: plotters::coord::CoordTranslate>(
-    chart: &mut ChartContext<'a, SVGBackend<'a>, CT>,
-    position: SeriesLabelPosition,
-) -> Result<(), String> {
-    chart
-        .configure_series_labels()
-        .position(position)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .draw()
-        .map_err(plot_error)
 }
 
 /// Estimate against truth, log-log, one colour per class, with the line of no error.
@@ -186,111 +127,90 @@ fn bands_svg(name: &str, report: &Report) -> Result<String, String> {
 
 /// The distribution of ln(estimate / truth), bins of 0.05.
 fn residuals_svg(name: &str, report: &Report) -> Result<String, String> {
-    const BIN: f64 = 0.05;
-    const EDGE: f64 = 1.0;
-    let n_bins = (2.0 * EDGE / BIN).round() as usize;
-    let mut counts = vec![0usize; n_bins];
-    let mut n = 0usize;
-    for o in &report.objects {
-        let Some(e) = o.estimate_m.filter(|e| *e > 0.0) else {
-            continue;
-        };
-        let r = (e / o.truth_m).ln().clamp(-EDGE, EDGE - 1e-9);
-        counts[((r + EDGE) / BIN) as usize] += 1;
-        n += 1;
-    }
-    let share = |c: usize| c as f64 / n.max(1) as f64;
-    let top = counts.iter().map(|&c| share(c)).fold(0.01, f64::max);
-    svg_plot(|root| {
-        let mut chart = titled(root, format!("{name}: ln(estimate / truth), every class"))
-            .build_cartesian_2d(-EDGE..EDGE, 0.0..top * 1.1)
-            .map_err(plot_error)?;
-        chart
-            .configure_mesh()
-            .x_desc("ln(estimate / truth) (ends: beyond)")
-            .y_desc("share of objects")
-            .draw()
-            .map_err(plot_error)?;
-        chart
-            .draw_series(counts.iter().enumerate().map(|(i, &c)| {
-                let x0 = -EDGE + i as f64 * BIN;
-                Rectangle::new(
-                    [(x0, 0.0), (x0 + BIN * 0.92, share(c))],
-                    class_color(0).mix(0.8).filled(),
-                )
-            }))
-            .map_err(plot_error)?;
-        Ok(())
-    })
+    let errors: Vec<f64> = report
+        .objects
+        .iter()
+        .filter_map(|o| Some((o.estimate_m.filter(|e| *e > 0.0)? / o.truth_m).ln()))
+        .collect();
+    histogram_svg(
+        format!("{name}: ln(estimate / truth), every class"),
+        "ln(estimate / truth) (ends: beyond)",
+        &errors,
+        (-1.0, 1.0),
+        0.05,
+    )
 }
 
-/// Shares of objects whose truth lies within one and two of the reported sigmas, by
-/// class: about 68 % and 95 % when the spreads are honest.
-pub fn sigma_coverage(report: &Report) -> BTreeMap<String, (usize, f64, f64)> {
-    let mut out = BTreeMap::new();
-    for (class, objects) in by_class(report) {
-        let with: Vec<(f64, f64)> = objects
-            .iter()
-            .filter_map(|o| Some(((o.estimate_m? - o.truth_m).abs(), o.sigma_m.filter(|s| *s > 0.0)?)))
-            .collect();
-        if with.is_empty() {
-            continue;
-        }
-        let n = with.len() as f64;
-        let within = |k: f64| with.iter().filter(|(e, s)| *e <= k * s).count() as f64 / n;
-        out.insert(class.to_string(), (with.len(), within(1.0), within(2.0)));
-    }
-    out
+fn percent(share: f64) -> String {
+    format!("{:.1} %", share * 100.0)
 }
 
-fn escape(text: &str) -> String {
-    text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+/// AbsRel / δ<1.25 (n) of a set, or a dash.
+fn cell(m: Option<&Metrics>) -> String {
+    m.map_or("-".into(), |m| format!("{:.3} / {:.2} ({})", m.abs_rel, m.delta1, m.n))
 }
 
-/// The page of an evaluation: for each estimator its plots and its sigma table, then
-/// the text tables. `title` names what was scored.
+/// The recording days (calibrations) scored, a row each, an estimator a column.
+fn days_table(names: &[String], reports: &[Report]) -> String {
+    let mut days: Vec<&String> = reports.iter().flat_map(|r| r.by_day.keys()).collect();
+    days.sort();
+    days.dedup();
+    let mut header = vec!["recording day (calibration)"];
+    header.extend(names.iter().map(String::as_str));
+    let rows: Vec<Vec<String>> = days
+        .iter()
+        .map(|day| {
+            let mut row = vec![escape(day)];
+            row.extend(reports.iter().map(|r| cell(r.by_day.get(*day))));
+            row
+        })
+        .collect();
+    table("days", &header, &rows)
+}
+
+/// The page of an evaluation: for each estimator its plots and its sigma table, the
+/// table by recording day, then the text tables. `title` names what was scored.
 pub fn html(title: &str, names: &[String], reports: &[Report], tables: &str) -> Result<String, String> {
-    let mut page = String::new();
-    let _ = write!(
-        page,
-        "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{t}</title>\n\
-         <style>body{{font-family:sans-serif;margin:24px;max-width:1500px}} .plots{{display:flex;flex-wrap:wrap;gap:12px}}\
-         table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:4px 8px;text-align:right}}\
-         pre{{background:#f6f6f6;padding:12px;overflow:auto}}</style></head><body>\n<h1>{t}</h1>\n",
-        t = escape(title)
-    );
+    let mut page = page_start(title);
     for (name, report) in names.iter().zip(reports) {
-        let _ = write!(
-            page,
-            "<section class=\"estimator\"><h2>{}</h2>\n<div class=\"plots\">\n",
-            escape(name)
-        );
-        for svg in [
+        page.push_str(&format!("<section class=\"estimator\"><h2>{}</h2>\n", escape(name)));
+        page.push_str(&figures(&[
             scatter_svg(name, report)?,
             bands_svg(name, report)?,
             residuals_svg(name, report)?,
-        ] {
-            page.push_str("<figure class=\"plot\">");
-            page.push_str(&svg);
-            page.push_str("</figure>\n");
-        }
-        page.push_str("</div>\n<h3>Are the reported spreads honest?</h3>\n<table class=\"sigma\"><tr><th>class</th><th>objects with a sigma</th><th>within 1 sigma (68 % if honest)</th><th>within 2 sigma (95 %)</th></tr>\n");
-        for (class, (n, one, two)) in sigma_coverage(report) {
-            let _ = writeln!(
-                page,
-                "<tr><td>{}</td><td>{n}</td><td>{:.1} %</td><td>{:.1} %</td></tr>",
-                escape(&class),
-                one * 100.0,
-                two * 100.0
-            );
-        }
-        page.push_str("</table></section>\n");
+        ]));
+        page.push_str("<h3>Are the reported spreads honest?</h3>\n");
+        let rows: Vec<Vec<String>> = report
+            .sigma_coverage
+            .iter()
+            .map(|(class, c)| {
+                vec![
+                    escape(class),
+                    c.n.to_string(),
+                    percent(c.within_1_sigma),
+                    percent(c.within_2_sigma),
+                ]
+            })
+            .collect();
+        page.push_str(&table(
+            "sigma",
+            &[
+                "class",
+                "objects with a sigma",
+                "within 1 sigma (68 % if honest)",
+                "within 2 sigma (95 %)",
+            ],
+            &rows,
+        ));
+        page.push_str("</section>\n");
     }
-    let _ = write!(
-        page,
-        "<h2>The figures</h2>\n<pre>{}</pre>\n</body></html>\n",
-        escape(tables)
+    page.push_str(
+        "<h2>By recording day</h2>\n<p>AbsRel / δ&lt;1.25 (objects) on each calibration of the dataset. A day is \
+         unseen only by a model fitted without it (<code>fit --fold K/N --group-by calibration</code>, as \
+         <code>scripts/eval-kitti</code> does); the geometric estimators have seen none.</p>\n",
     );
+    page.push_str(&days_table(names, reports));
+    page.push_str(&page_end(tables));
     Ok(page)
 }
 
@@ -302,6 +222,7 @@ mod tests {
     fn scored(class: &str, truth_m: f64, estimate_m: f64, sigma_m: f64) -> Scored {
         Scored {
             frame: None,
+            day: None,
             bbox: BBox::new(0.0, 0.0, 10.0, 10.0),
             class: class.into(),
             truth_m,
@@ -320,10 +241,9 @@ mod tests {
             scored("Car", 10.0, 11.5, 1.0),
             scored("Car", 10.0, 13.0, 1.0),
         ];
-        let c = sigma_coverage(&Report::of(items.to_vec()));
-        let (n, one, two) = c["Car"];
-        assert_eq!(n, 3);
-        assert!((one - 1.0 / 3.0).abs() < 1e-12 && (two - 2.0 / 3.0).abs() < 1e-12);
+        let c = Report::of(items.to_vec()).sigma_coverage["Car"];
+        assert_eq!(c.n, 3);
+        assert!((c.within_1_sigma - 1.0 / 3.0).abs() < 1e-12 && (c.within_2_sigma - 2.0 / 3.0).abs() < 1e-12);
     }
 
     #[test]

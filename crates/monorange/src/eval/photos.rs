@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use super::dataset::Sample;
+use super::folds::day_label;
 use super::labelled_images::LabelledImage;
 use super::metrics::{Report, Scored};
 use super::score::lateral_error_m;
@@ -81,6 +82,7 @@ pub fn evaluate_photos(
                 let estimate = estimator.estimate(&detections[d], &camera);
                 scored[e].push(Scored {
                     frame: label.frame.clone(),
+                    day: Some(day_label(&camera)),
                     bbox: detections[d].bbox,
                     sigma_m: estimate.as_ref().and_then(|x| x.sigma_m),
                     class: label.dataset_class.clone(),

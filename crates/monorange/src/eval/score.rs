@@ -3,6 +3,7 @@
 use std::sync::Arc;
 
 use super::dataset::Sample;
+use super::folds::day_label;
 use super::metrics::{Report, Scored};
 use crate::distance::DistanceEstimator;
 use crate::frame::Detection;
@@ -40,6 +41,7 @@ pub fn score(estimator: &dyn DistanceEstimator, samples: &[&Sample]) -> Report {
             let estimate = estimator.estimate(&detection, &s.camera);
             Some(Scored {
                 frame: s.frame.clone(),
+                day: Some(day_label(&s.camera)),
                 bbox: s.bbox,
                 sigma_m: estimate.as_ref().and_then(|d| d.sigma_m),
                 class: s.dataset_class.clone(),

@@ -5,6 +5,7 @@ pub(crate) mod calibrate;
 pub(crate) mod learn;
 pub(crate) mod mount;
 pub(crate) mod ols;
+pub(crate) mod page;
 pub(crate) mod regress;
 pub(crate) mod report;
 

@@ -4,10 +4,37 @@ use crate::distance::regression::{RegressionForm, RegressionModel};
 use crate::eval::dataset::Sample;
 use crate::fit::ols::{ols, OlsFit};
 
-/// Fits `form` to the samples of `classes`. Box sizes are taken in pixels of the
-/// samples' median focal length (all of KITTI's are within 2 % of 721.5 px).
-/// `None` when fewer rows than coefficients remain or the design is degenerate.
-pub fn fit_form(form: RegressionForm, samples: &[&Sample], classes: &[String]) -> Option<(RegressionModel, OlsFit)> {
+/// The rows a form was fitted on, for the residual plots: each regressor's values,
+/// the response (distance, or ln distance for the power forms) and the fitted values.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Design {
+    /// A column per regressor, in the form's order.
+    pub columns: Vec<Vec<f64>>,
+    pub response: Vec<f64>,
+    pub fitted: Vec<f64>,
+}
+
+impl Design {
+    /// Response minus fitted value, row by row.
+    pub fn residuals(&self) -> Vec<f64> {
+        self.response.iter().zip(&self.fitted).map(|(y, f)| y - f).collect()
+    }
+}
+
+/// A form, its fit and the rows it was fitted on.
+#[derive(Debug, Clone)]
+pub struct FormFit {
+    pub form: RegressionForm,
+    pub model: RegressionModel,
+    pub fit: OlsFit,
+    pub design: Design,
+}
+
+/// Fits `form` to the samples of `classes`, keeping the rows. Box sizes are taken
+/// in pixels of the samples' median focal length (all of KITTI's are within 2 % of
+/// 721.5 px). `None` when fewer rows than coefficients remain or the design is
+/// degenerate.
+pub fn fit_form(form: RegressionForm, samples: &[&Sample], classes: &[String]) -> Option<FormFit> {
     let rows: Vec<&&Sample> = samples
         .iter()
         .filter(|s| s.class.is_some_and(|c| classes.iter().any(|k| k == c)))
@@ -34,6 +61,10 @@ pub fn fit_form(form: RegressionForm, samples: &[&Sample], classes: &[String]) -
         });
     }
     let fit = ols(form.regressor_names(), &columns, &y)?;
+    let b = fit.estimates();
+    let fitted = (0..y.len())
+        .map(|i| b[0] + columns.iter().zip(&b[1..]).map(|(c, bj)| c[i] * bj).sum::<f64>())
+        .collect();
     let model = RegressionModel {
         name: format!("fit-{}", form.as_str()),
         form,
@@ -43,7 +74,17 @@ pub fn fit_form(form: RegressionForm, samples: &[&Sample], classes: &[String]) -
         classes: classes.to_vec(),
         residual_se_m: (!form.log_response()).then_some(fit.residual_se),
     };
-    Some((model, fit))
+    let design = Design {
+        columns,
+        response: y,
+        fitted,
+    };
+    Some(FormFit {
+        form,
+        model,
+        fit,
+        design,
+    })
 }
 
 #[cfg(test)]
@@ -89,7 +130,7 @@ mod tests {
         let truth = [60.0, -0.2, -0.05, 0.0004];
         let samples = synthetic(2000, truth, 0.5, 42);
         let refs: Vec<&Sample> = samples.iter().collect();
-        let (model, fit) = fit_form(RegressionForm::Interaction, &refs, &["car".into()]).unwrap();
+        let FormFit { model, fit, design, .. } = fit_form(RegressionForm::Interaction, &refs, &["car".into()]).unwrap();
         for (c, t) in fit.coefficients.iter().zip(truth) {
             assert!(
                 (c.estimate - t).abs() < 3.0 * c.std_error,
@@ -101,6 +142,11 @@ mod tests {
         }
         assert!((fit.residual_se - 0.5).abs() < 0.05);
         assert_eq!(model.meters_per_unit, 1.0);
+        // The rows kept for the plots: their residuals are the fit's.
+        let r = design.residuals();
+        let se = (r.iter().map(|e| e * e).sum::<f64>() / (r.len() - 4) as f64).sqrt();
+        assert!((se - fit.residual_se).abs() < 1e-9, "{se} against {}", fit.residual_se);
+        assert_eq!(design.columns.len(), 3);
         // Applied through the estimator, it reproduces the generating equation.
         let s = &samples[0];
         let (h, w) = (s.bbox.height_px() as f64, s.bbox.width_px() as f64);
@@ -131,7 +177,9 @@ mod tests {
             })
             .collect();
         let refs: Vec<&Sample> = samples.iter().collect();
-        let (_, fit) = fit_form(RegressionForm::HeightPower, &refs, &["car".into()]).unwrap();
+        let fit = fit_form(RegressionForm::HeightPower, &refs, &["car".into()])
+            .unwrap()
+            .fit;
         let b = fit.estimates();
         assert!((b[0] - 1000f64.ln()).abs() < 1e-4 && (b[1] + 1.0).abs() < 1e-4, "{b:?}");
     }

@@ -4,7 +4,7 @@
 use std::fmt::Write;
 
 use super::ols::OlsFit;
-use super::regress::fit_form;
+use super::regress::{fit_form, FormFit};
 use crate::distance::RegressionForm;
 use crate::eval::dataset::Sample;
 
@@ -18,7 +18,7 @@ fn stars(p: f64) -> &'static str {
 }
 
 /// A p value as text; below what a double can resolve, say so.
-fn p_text(p: f64) -> String {
+pub(super) fn p_text(p: f64) -> String {
     if p < 1e-16 {
         "< 1e-16".to_string()
     } else {
@@ -78,27 +78,26 @@ pub fn fit_table(form: RegressionForm, fit: &OlsFit) -> String {
 }
 
 /// Every regression form that can be fitted, best adjusted R² first.
-pub fn rank_forms(samples: &[&Sample], classes: &[String]) -> Vec<(RegressionForm, OlsFit)> {
-    let mut fits: Vec<(RegressionForm, OlsFit)> = RegressionForm::ALL
+pub fn rank_forms(samples: &[&Sample], classes: &[String]) -> Vec<FormFit> {
+    let mut fits: Vec<FormFit> = RegressionForm::ALL
         .iter()
-        .copied()
-        .filter_map(|form| fit_form(form, samples, classes).map(|(_, f)| (form, f)))
+        .filter_map(|form| fit_form(*form, samples, classes))
         .collect();
-    fits.sort_by(|a, b| b.1.adj_r2.total_cmp(&a.1.adj_r2));
+    fits.sort_by(|a, b| b.fit.adj_r2.total_cmp(&a.fit.adj_r2));
     fits
 }
 
 /// The ranking as a table.
-pub fn ranking_table(fits: &[(RegressionForm, OlsFit)], classes: &[String]) -> String {
+pub fn ranking_table(fits: &[FormFit], classes: &[String]) -> String {
     let mut out = String::new();
-    let n = fits.first().map_or(0, |f| f.1.n);
+    let n = fits.first().map_or(0, |f| f.fit.n);
     let _ = writeln!(out, "Forms ranked by adjusted R² ({n} rows of {})", classes.join(","));
     let _ = writeln!(
         out,
         "{:<14} {:<32} {:>8} {:>8} {:>10} {:>9}",
         "form", "equation", "R²", "adj. R²", "resid. SE", "BP p"
     );
-    for (form, f) in fits {
+    for FormFit { form, fit: f, .. } in fits {
         let bp = f.breusch_pagan.map(|b| format!("{:.1e}", b.p)).unwrap_or_default();
         let _ = writeln!(
             out,

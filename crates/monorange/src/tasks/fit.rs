@@ -4,12 +4,11 @@
 use std::path::PathBuf;
 
 use crate::distance::model_file::{save, StoredModel};
-use crate::distance::{RegressionForm, RegressionModel};
+use crate::distance::RegressionForm;
 use crate::error::{Error, Result};
 use crate::eval::folds::{select, Fold};
 use crate::fit::learn::{train, LearnParams};
-use crate::fit::ols::OlsFit;
-use crate::fit::regress::fit_form;
+use crate::fit::regress::{fit_form, FormFit};
 use crate::fit::report::{fit_table, rank_forms, ranking_table};
 
 /// Which model to fit.
@@ -97,17 +96,11 @@ pub struct FitRequest {
 /// What was fitted.
 #[derive(Debug, Clone)]
 pub enum FitOutcome {
-    /// A regression form, with its statistics.
-    Regression {
-        /// The form.
-        form: RegressionForm,
-        /// The model (written when the request had an output).
-        model: RegressionModel,
-        /// Coefficients, errors and R².
-        fit: OlsFit,
-    },
+    /// A regression form: the model (written when the request had an output), its
+    /// statistics and the rows it was fitted on.
+    Regression(Box<FormFit>),
     /// Every form that could be fitted, best adjusted R² first.
-    Ranked(Vec<(RegressionForm, OlsFit)>),
+    Ranked(Vec<FormFit>),
     /// The learned model, written to the request's output.
     Learned {
         /// Rows trained on.
@@ -168,25 +161,34 @@ pub fn fit(request: &FitRequest) -> Result<(FitOutcome, Vec<String>)> {
             FitOutcome::Ranked(fits)
         }
         FitForm::Regression(form) => {
-            let (model, fit) = fit_form(*form, &samples, &request.classes).ok_or_else(|| {
+            let fitted = fit_form(*form, &samples, &request.classes).ok_or_else(|| {
                 Error::TooLittleData(format!(
                     "cannot fit {form} (too few rows of class {classes}, or a degenerate design)"
                 ))
             })?;
             if let Some(out) = &request.out {
-                save(out, &StoredModel::Regression(model.clone()))?;
+                save(out, &StoredModel::Regression(fitted.model.clone()))?;
             }
-            FitOutcome::Regression {
-                form: *form,
-                model,
-                fit,
-            }
+            FitOutcome::Regression(Box::new(fitted))
         }
     };
     Ok((outcome, notes))
 }
 
 impl FitOutcome {
+    /// The page of `fit --report`: each regression form's tables and residual plots
+    /// (the ranking first for several); `text` is what the command printed. The
+    /// learned form has no coefficients or residuals to draw: `eval --report` is its page.
+    pub fn report_page(&self, title: &str, text: &str) -> std::result::Result<String, String> {
+        match self {
+            FitOutcome::Regression(f) => crate::fit::page::html(title, std::slice::from_ref(f), text),
+            FitOutcome::Ranked(fits) => crate::fit::page::html(title, fits, text),
+            FitOutcome::Learned { .. } => Err("the learned form has no coefficients or residuals to draw: \
+                 score it with eval --report"
+                .into()),
+        }
+    }
+
     /// What was fitted, as text: the learned model's held-out spreads, the ranking
     /// of the forms, or one form's coefficients with their statistics.
     pub fn to_text(&self, classes: &[String]) -> String {
@@ -204,10 +206,10 @@ impl FitOutcome {
                 out
             }
             FitOutcome::Ranked(fits) => ranking_table(fits, classes),
-            FitOutcome::Regression { form, model, fit } => format!(
+            FitOutcome::Regression(f) => format!(
                 "{}Box sizes in pixels of a {:.1} px focal length; distance in metres.\n",
-                fit_table(*form, fit),
-                model.focal_px
+                fit_table(f.form, &f.fit),
+                f.model.focal_px
             ),
         }
     }
