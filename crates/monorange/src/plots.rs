@@ -10,7 +10,8 @@ use plotters::prelude::*;
 /// (every nth point, the same ones each time).
 pub const MAX_POINTS: usize = 4000;
 
-const PLOT_PX: (u32, u32) = (720, 480);
+// Two side by side in the page's width.
+const PLOT_PX: (u32, u32) = (680, 450);
 
 /// Series colours (colour-blind safe), in a fixed order so every plot reads alike.
 pub fn series_color(i: usize) -> RGBColor {
@@ -118,7 +119,7 @@ pub fn escape(text: &str) -> String {
 pub fn page_start(title: &str) -> String {
     format!(
         "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{t}</title>\n\
-         <style>body{{font-family:sans-serif;margin:24px;max-width:1500px}} .plots{{display:flex;flex-wrap:wrap;gap:12px}}\
+         <style>body{{font-family:sans-serif;margin:24px;max-width:1500px}} .plots{{display:flex;flex-wrap:wrap;gap:12px}} figure{{margin:0}}\
          table{{border-collapse:collapse;margin:8px 0}} td,th{{border:1px solid #ccc;padding:4px 8px;text-align:right}}\
          pre{{background:#f6f6f6;padding:12px;overflow:auto}}</style></head><body>\n<h1>{t}</h1>\n",
         t = escape(title)
