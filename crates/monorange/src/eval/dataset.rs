@@ -62,6 +62,29 @@ pub fn size_cm(h_m: f64, w_m: f64, l_m: f64) -> Option<[u32; 3]> {
 }
 
 impl Sample {
+    /// A clean car row of `bbox` at `distance_m` seen by `camera`, for tests.
+    #[cfg(test)]
+    pub(crate) fn car(
+        line: usize,
+        bbox: crate::geometry::BBox,
+        distance_m: f64,
+        camera: &crate::camera::Camera,
+    ) -> Sample {
+        Sample {
+            line,
+            frame: None,
+            dataset_class: "Car".into(),
+            class: Some("car"),
+            bbox,
+            distance_m,
+            x_m: None,
+            truncated: None,
+            occluded: None,
+            size_cm: None,
+            camera: camera.clone(),
+        }
+    }
+
     /// Not truncated and fully visible (rows without the flags count as clean).
     pub fn is_clean(&self) -> bool {
         self.truncated.is_none_or(|t| t <= 0.0) && self.occluded.is_none_or(|o| o == 0)

@@ -228,19 +228,8 @@ mod tests {
                 let h = 20.0 + (i % 200) as f64;
                 let d = 1000.0 / h;
                 let noise = if i % 2 == 0 { 0.05 } else { -0.05 } * d;
-                Sample {
-                    line: i + 2,
-                    frame: None,
-                    dataset_class: "Car".into(),
-                    class: Some("car"),
-                    bbox: BBox::new(0.0, 0.0, (h * (1.2 + 0.05 * ((i * 7) % 10) as f64)) as f32, h as f32),
-                    distance_m: d + noise,
-                    x_m: None,
-                    truncated: None,
-                    occluded: None,
-                    size_cm: None,
-                    camera: camera.clone(),
-                }
+                let w = h * (1.2 + 0.05 * ((i * 7) % 10) as f64);
+                Sample::car(i + 2, BBox::new(0.0, 0.0, w as f32, h as f32), d + noise, &camera)
             })
             .collect()
     }

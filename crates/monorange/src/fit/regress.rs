@@ -108,18 +108,10 @@ mod tests {
                 // Box-Muller for Gaussian noise.
                 let g = (-2.0 * uniform().max(1e-12).ln()).sqrt() * (2.0 * std::f64::consts::PI * uniform()).cos();
                 let d = b[0] + b[1] * h + b[2] * w + b[3] * h * w + noise_m * g;
+                let bbox = BBox::new(100.0, 100.0, 100.0 + w as f32, 100.0 + h as f32);
                 Sample {
-                    line: i + 2,
                     frame: Some(format!("{i:06}")),
-                    dataset_class: "Car".into(),
-                    class: Some("car"),
-                    bbox: BBox::new(100.0, 100.0, 100.0 + w as f32, 100.0 + h as f32),
-                    distance_m: d,
-                    x_m: None,
-                    truncated: None,
-                    occluded: None,
-                    size_cm: None,
-                    camera: camera.clone(),
+                    ..Sample::car(i + 2, bbox, d, &camera)
                 }
             })
             .collect()
@@ -161,19 +153,7 @@ mod tests {
         let samples: Vec<Sample> = (0..50)
             .map(|i| {
                 let h = 20.0 + i as f64 * 3.0;
-                Sample {
-                    line: i + 2,
-                    frame: None,
-                    dataset_class: "Car".into(),
-                    class: Some("car"),
-                    bbox: BBox::new(0.0, 0.0, 50.0, h as f32),
-                    distance_m: 1000.0 / h,
-                    x_m: None,
-                    truncated: None,
-                    occluded: None,
-                    size_cm: None,
-                    camera: camera.clone(),
-                }
+                Sample::car(i + 2, BBox::new(0.0, 0.0, 50.0, h as f32), 1000.0 / h, &camera)
             })
             .collect();
         let refs: Vec<&Sample> = samples.iter().collect();
