@@ -336,6 +336,9 @@ pub struct TrackingArgs {
     /// Following-distance warning below this time headway, seconds (the two-second rule).
     #[arg(long, value_name = "S")]
     pub min_headway_s: Option<f64>,
+    /// Headway alert (the chime) below this time headway, seconds [default: 0.6].
+    #[arg(long, value_name = "S")]
+    pub hmw_alert_s: Option<f64>,
     /// Our own speed in km/h, for the following-distance check.
     #[arg(long, value_name = "KMH")]
     pub ego_speed_kmh: Option<f64>,
@@ -356,6 +359,7 @@ impl TrackingArgs {
         flag!(f.set, s.tracking.lane_width_m, &self.lane_width_m);
         flag!(f.set, s.tracking.fcw_ttc_s, &self.fcw_ttc_s);
         flag!(f.set, s.tracking.min_headway_s, &self.min_headway_s);
+        flag!(f.set, s.tracking.hmw_alert_s, &self.hmw_alert_s);
         flag!(f.set_some, s.tracking.ego_speed_kmh, &self.ego_speed_kmh);
         if self.ego_speed_csv.is_some() {
             s.tracking.ego_speed_kmh = None;

@@ -380,4 +380,10 @@ pub struct FrameResult {
     pub camera_mount: Option<CameraMount>,
     /// The lanes, when the lane finder ran.
     pub road: Option<RoadReading>,
+    /// The headway to the lead vehicle, when it and our speed are known (tracking).
+    pub headway: Option<crate::alert::Headway>,
+    /// The driver alerts on at this frame (tracking).
+    pub alerts: Vec<crate::alert::Alert>,
+    /// The alerts that start, change level or end at this frame.
+    pub alert_events: Vec<crate::alert::AlertEvent>,
 }

@@ -35,6 +35,7 @@
 #[macro_use]
 mod macros;
 
+pub mod alert;
 pub(crate) mod assets;
 pub mod backend;
 pub mod camera;

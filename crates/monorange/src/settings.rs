@@ -241,8 +241,15 @@ pub struct TrackingSettings {
     pub lane_width_m: f64,
     /// Forward collision warning below this time to collision, seconds.
     pub fcw_ttc_s: f64,
-    /// Following-distance warning below this time headway, seconds.
+    /// Following-distance warning below this time headway, seconds; the headway
+    /// advisory too.
     pub min_headway_s: f64,
+    /// Headway alert (the chime) below this time headway, seconds.
+    pub hmw_alert_s: f64,
+    /// A started alert stays on at least this long, seconds.
+    pub alert_hold_s: f64,
+    /// No lane departure alerts below this speed, when our speed is known, km/h.
+    pub ldw_min_speed_kmh: f64,
     /// Our own speed, km/h; unset: unknown (no headway check).
     pub ego_speed_kmh: Option<f64>,
     /// Our own speed per frame: a CSV with ts_ms and speed_mps (or speed_kmh).
@@ -259,6 +266,9 @@ impl Default for TrackingSettings {
             lane_width_m: crate::road::DEFAULT_LANE_WIDTH_M,
             fcw_ttc_s: w.fcw_ttc_s,
             min_headway_s: w.min_headway_s,
+            hmw_alert_s: w.hmw_alert_s,
+            alert_hold_s: w.alert_hold_s,
+            ldw_min_speed_kmh: crate::units::mps_to_kmh(w.ldw_min_speed_mps),
             ego_speed_kmh: None,
             ego_speed_csv: None,
         }
@@ -512,8 +522,15 @@ impl Settings {
             ("tracking.lane_width_m", t.lane_width_m),
             ("tracking.fcw_ttc_s", t.fcw_ttc_s),
             ("tracking.min_headway_s", t.min_headway_s),
+            ("tracking.hmw_alert_s", t.hmw_alert_s),
         ] {
             check(positive(v), key, "must be a positive number")?;
+        }
+        for (key, v) in [
+            ("tracking.alert_hold_s", t.alert_hold_s),
+            ("tracking.ldw_min_speed_kmh", t.ldw_min_speed_kmh),
+        ] {
+            check(v.is_finite() && v >= 0.0, key, "must be zero or more")?;
         }
         if let Some(kmh) = t.ego_speed_kmh {
             check(
@@ -691,6 +708,9 @@ max_age_s = 2.0
 lane_width_m = 3.0
 fcw_ttc_s = 3.0
 min_headway_s = 1.5
+hmw_alert_s = 0.8
+alert_hold_s = 2.0
+ldw_min_speed_kmh = 60.0
 ego_speed_csv = "speed.csv"
 [road]
 lanes = false

@@ -57,6 +57,31 @@ fn tracked_cars_keep_their_ids_and_carry_closing_speed_and_ttc_fields() {
             .any(|w| w["kind"] == "following_distance" && w["headway_s"].as_f64().unwrap() < 2.0),
         "{warned:?}"
     );
+    // The lead's headway on the frames that have one, an alert starting for it, and
+    // every alert on since a time no later than its frame's.
+    let headways: Vec<&Value> = frames.iter().map(|f| &f["headway"]).filter(|h| !h.is_null()).collect();
+    assert!(headways.len() > 20, "{} frames with a headway", headways.len());
+    for h in &headways {
+        assert_eq!(
+            h["shown"].as_bool(),
+            Some(h["headway_s"].as_f64().unwrap() <= 2.5),
+            "{h}"
+        );
+    }
+    let events: Vec<&Value> = frames
+        .iter()
+        .flat_map(|f| f["alert_events"].as_array().unwrap())
+        .collect();
+    assert!(
+        events.iter().any(|e| e["kind"] == "headway" && e["event"] == "start"),
+        "{events:?}"
+    );
+    for f in &frames {
+        for a in f["alerts"].as_array().unwrap() {
+            assert!(a["since_ms"].as_f64().unwrap() <= f["ts_ms"].as_f64().unwrap(), "{a}");
+            assert!(a["level"] == "advisory" || a["level"] == "alert", "{a}");
+        }
+    }
     assert!(out.exists());
 }
 
@@ -112,6 +137,10 @@ fn a_video_played_in_real_time_accounts_for_every_frame() {
 fn bad_tracking_settings_are_refused() {
     let video = fixture("udacity/test_video.mp4");
     assert_clear_failure(&monorange(&["run", &video, "--track", "--fcw-ttc-s=-1"]), "fcw-ttc-s");
+    assert_clear_failure(
+        &monorange(&["run", &video, "--track", "--hmw-alert-s=0"]),
+        "hmw-alert-s",
+    );
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("speed.csv");
     std::fs::write(&csv, "ts_ms,speed\n0,10\n").unwrap();

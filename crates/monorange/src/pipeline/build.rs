@@ -191,6 +191,10 @@ fn tracking_stage(s: &TrackingSettings, shown_conf: f64) -> Result<TrackingStage
     let warnings = WarningConfig {
         fcw_ttc_s: s.fcw_ttc_s,
         min_headway_s: s.min_headway_s,
+        hmw_alert_s: s.hmw_alert_s,
+        alert_hold_s: s.alert_hold_s,
+        ldw_min_speed_mps: crate::units::kmh_to_mps(s.ldw_min_speed_kmh),
+        ..WarningConfig::default()
     };
     Ok(TrackingStage::new(Box::new(tracker), warnings, ego_speed(s)?).with_min_untracked_score(shown_conf as f32))
 }

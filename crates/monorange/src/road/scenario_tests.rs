@@ -218,3 +218,31 @@ fn on_a_bend_the_lead_is_the_car_in_our_lane_where_the_corridor_picks_the_one_be
         );
     }
 }
+
+#[test]
+fn a_drift_towards_the_right_line_is_a_lane_departure_when_the_side_reaches_it() {
+    use crate::track::departure::DepartureWatch;
+    use crate::track::DepartureSide;
+    // Drifting right at 0.5 m/s from the lane's centre at 90 km/h: the car's side
+    // (0.9 m from the camera) comes within 0.2 m of the line (1.8 m) at 0.7 m, 1.4 s in.
+    let mut road = Road::straight();
+    road.heading_rad = (0.5f64 / SPEED_MPS).atan();
+    let mut stage = LaneStage::default();
+    let mut watch = DepartureWatch::default();
+    let mut called = None;
+    for k in 0..50 {
+        road.ego_offset_m = k as f64 * 0.5 / FPS;
+        road.travelled_m = k as f64 * SPEED_MPS / FPS;
+        road.seed = k as u64 + 7;
+        let reading = stage.find(&frame(&road, k as u64), &road.camera, &objects(&road));
+        if let Some(side) = watch.update(k as f64 / FPS, Some(&reading), Some(SPEED_MPS)) {
+            called.get_or_insert((road.ego_offset_m, side));
+        }
+    }
+    let (offset, side) = called.expect("a departure");
+    assert_eq!(side, DepartureSide::Right);
+    assert!(
+        (0.55..0.85).contains(&offset),
+        "called at {offset:.2} m right of the centre"
+    );
+}

@@ -234,6 +234,7 @@ pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
         );
         draw_text(image, pad as f32, (y + pad) as f32, &text, px, Rgb([255, 255, 255]));
     }
+    super::alerts_overlay::draw_alerts(image, result);
 }
 
 #[cfg(test)]

@@ -98,6 +98,13 @@ pub struct FrameRecord {
     /// What decided each object's `lane`: `"lanes"` or `"corridor"` (a straight
     /// band of `tracking.lane_width_m` around the camera's axis).
     pub path_from: crate::frame::PathSource,
+    /// With tracking and our speed: the headway to the lead vehicle, its level,
+    /// and whether a driver's display shows it (2.5 s or less); `null` otherwise.
+    pub headway: Option<crate::alert::Headway>,
+    /// The driver alerts on at this frame (headway, forward collision, lane departure).
+    pub alerts: Vec<crate::alert::Alert>,
+    /// The alerts that start, change level or end at this frame.
+    pub alert_events: Vec<crate::alert::AlertEvent>,
 }
 
 /// One lane boundary of a frame record (the JSON contract).
@@ -181,6 +188,26 @@ impl FrameRecord {
             height: frame.height(),
             objects,
             warnings: result.warnings.clone(),
+            headway: result.headway.map(|h| crate::alert::Headway {
+                headway_s: round(h.headway_s, 2),
+                ..h
+            }),
+            alerts: result
+                .alerts
+                .iter()
+                .map(|a| crate::alert::Alert {
+                    since_ms: round(a.since_ms, 3),
+                    ..a.clone()
+                })
+                .collect(),
+            alert_events: result
+                .alert_events
+                .iter()
+                .map(|e| crate::alert::AlertEvent {
+                    ts_ms: round(e.ts_ms, 3),
+                    ..e.clone()
+                })
+                .collect(),
             description: result.description.as_ref().map(|d| d.text.clone()),
             description_source: result.description.as_ref().map(|d| d.source),
             description_of_frame: result.description.as_ref().map(|d| d.of_frame),

@@ -1,5 +1,6 @@
 //! Where results go: JSON lines, annotated images, annotated videos, MCAP recordings.
 
+mod alerts_overlay;
 mod annotate;
 mod font;
 mod images;

@@ -2,6 +2,8 @@
 //! its closing speed and time to collision per track, and warnings for the object
 //! in our path.
 
+pub(crate) mod alerts;
+pub(crate) mod departure;
 pub(crate) mod ego;
 pub(crate) mod kalman;
 pub(crate) mod range;
@@ -9,6 +11,8 @@ pub(crate) mod tracker;
 pub(crate) mod warn;
 
 pub use crate::frame::{TrackInfo, Warning, WarningKind};
+pub use alerts::{Alert, AlertEvent, AlertKind, AlertLevel, EventKind, Headway, LatchTimes, HEADWAY_SHOWN_S};
+pub use departure::{DepartureConfig, DepartureSide};
 pub use ego::EgoSpeed;
 pub use range::{RangeEstimate, RangeFilter};
 pub use tracker::{ByteTracker, Track, TrackId, Tracker, TrackerConfig};
@@ -48,6 +52,83 @@ pub struct TrackingStage {
     min_untracked_score: f32,
     /// Consecutive frames each warning kind has held, per track.
     streaks: Vec<(TrackId, WarningKind, u32)>,
+    alerts: AlertMonitor,
+}
+
+/// The alerts' states over a drive.
+#[derive(Debug, Clone)]
+struct AlertMonitor {
+    times: LatchTimes,
+    headway: alerts::Latch,
+    collision: alerts::Latch,
+    departure: alerts::Latch,
+    watch: departure::DepartureWatch,
+    /// The track or side each alert on concerns.
+    headway_track: Option<TrackId>,
+    collision_track: Option<TrackId>,
+    departure_side: Option<DepartureSide>,
+}
+
+impl AlertMonitor {
+    fn new(times: LatchTimes, departure: DepartureConfig) -> AlertMonitor {
+        AlertMonitor {
+            times,
+            headway: Default::default(),
+            collision: Default::default(),
+            departure: Default::default(),
+            watch: departure::DepartureWatch::new(departure),
+            headway_track: None,
+            collision_track: None,
+            departure_side: None,
+        }
+    }
+
+    fn reset(&mut self) {
+        *self = AlertMonitor::new(self.times, self.watch.config());
+    }
+
+    /// Updates every alert at `ts_s` from the frame's headway, warnings and road.
+    fn update(&mut self, ts_s: f64, ego_mps: Option<f64>, result: &mut FrameResult) {
+        let collision = result.warnings.iter().find(|w| w.kind == WarningKind::ForwardCollision);
+        let side = self.watch.update(ts_s, result.road.as_ref(), ego_mps);
+        let headway = result.headway;
+        // Who each alert concerns: the latest known, kept while it holds.
+        self.headway_track = headway.map(|h| h.track_id).or(self.headway_track);
+        self.collision_track = collision.map(|w| w.track_id).or(self.collision_track);
+        self.departure_side = side.or(self.departure_side);
+        let conditions = [
+            (AlertKind::Headway, headway.and_then(|h| h.level)),
+            (AlertKind::ForwardCollision, collision.map(|_| AlertLevel::Alert)),
+            (AlertKind::LaneDeparture, side.map(|_| AlertLevel::Alert)),
+        ];
+        for (kind, condition) in conditions {
+            let (latch, track_id, side) = match kind {
+                AlertKind::Headway => (&mut self.headway, self.headway_track, None),
+                AlertKind::ForwardCollision => (&mut self.collision, self.collision_track, None),
+                AlertKind::LaneDeparture => (&mut self.departure, None, self.departure_side),
+            };
+            let (level, event) = latch.update(ts_s, condition, self.times);
+            if let Some((event, level)) = event {
+                result.alert_events.push(AlertEvent {
+                    kind,
+                    event,
+                    level,
+                    ts_ms: ts_s * 1000.0,
+                    track_id,
+                    side,
+                });
+            }
+            if let (Some(level), Some(since)) = (level, latch.since_s()) {
+                result.alerts.push(Alert {
+                    kind,
+                    level,
+                    since_ms: since * 1000.0,
+                    track_id,
+                    side,
+                });
+            }
+        }
+    }
 }
 
 /// A warning is raised once its condition has held this many frames in a row, so a
@@ -57,12 +138,22 @@ const WARNING_PERSISTENCE_FRAMES: u32 = 3;
 impl TrackingStage {
     /// Tracking with this tracker, these warnings and our speed.
     pub fn new(tracker: Box<dyn Tracker>, warnings: WarningConfig, ego: EgoSpeed) -> Self {
+        let times = LatchTimes {
+            onset_s: warnings.alert_onset_s,
+            hold_s: warnings.alert_hold_s,
+            release_s: warnings.alert_release_s,
+        };
+        let departure = DepartureConfig {
+            min_speed_mps: warnings.ldw_min_speed_mps,
+            ..DepartureConfig::default()
+        };
         TrackingStage {
             tracker,
             warnings,
             ego,
             min_untracked_score: 0.0,
             streaks: Vec::new(),
+            alerts: AlertMonitor::new(times, departure),
         }
     }
 
@@ -77,6 +168,7 @@ impl TrackingStage {
     pub fn reset(&mut self) {
         self.tracker.reset();
         self.streaks.clear();
+        self.alerts.reset();
     }
 
     /// The warnings whose condition has held long enough. Each kind keeps its own
@@ -145,11 +237,17 @@ impl TrackingStage {
             };
             Some((t.id, range))
         });
+        let ego_mps = self.ego.at(ts_s);
         let candidates = match lead {
-            Some((id, r)) => self.warnings.warnings(id, &r, self.ego.at(ts_s)),
+            Some((id, r)) => self.warnings.warnings(id, &r, ego_mps),
             None => Vec::new(),
         };
         result.warnings.extend(self.persistent(candidates));
+        let w = &self.warnings;
+        result.headway = lead.zip(ego_mps).and_then(|((id, r), v)| {
+            alerts::headway(id, r.distance_m, r.closing_speed_mps, v, w.min_headway_s, w.hmw_alert_s)
+        });
+        self.alerts.update(ts_s, ego_mps, result);
     }
 }
 

@@ -11,6 +11,7 @@ use crate::frame::Detection;
 use crate::frame::MeasuredObject;
 use crate::geometry::BBox;
 use crate::stats::Rng;
+use crate::track::alerts::{AlertEvent, AlertKind, AlertLevel, EventKind, Headway};
 
 const FPS: f64 = 25.0;
 const CAR_HEIGHT_M: f64 = 1.50;
@@ -61,16 +62,42 @@ struct Step {
     raw_m: Option<f64>,
     object: Option<MeasuredObject>,
     warnings: Vec<Warning>,
+    headway: Option<Headway>,
+    events: Vec<AlertEvent>,
 }
 
 /// Runs a car from `start_m` at `closing_mps` for `seconds`, missing `miss` of the frames.
 fn approach(start_m: f64, closing_mps: f64, seconds: f64, noise_px: f64, miss: f64, seed: u64) -> Vec<Step> {
+    approach_at(
+        EgoSpeed::Unknown,
+        f64::INFINITY,
+        start_m,
+        closing_mps,
+        seconds,
+        noise_px,
+        miss,
+        seed,
+    )
+}
+
+/// The same at our speed `ego`, the car gone after `gone_s`.
+#[allow(clippy::too_many_arguments)]
+fn approach_at(
+    ego: EgoSpeed,
+    gone_s: f64,
+    start_m: f64,
+    closing_mps: f64,
+    seconds: f64,
+    noise_px: f64,
+    miss: f64,
+    seed: u64,
+) -> Vec<Step> {
     let c = camera();
     let estimator = PinholeEstimator::new(SizeCue::Height, Default::default());
     let mut stage = TrackingStage::new(
         Box::new(ByteTracker::new(TrackerConfig::default())),
         WarningConfig::default(),
-        EgoSpeed::Unknown,
+        ego,
     );
     let mut rng = Rng::new(seed);
     let mut out = Vec::new();
@@ -78,7 +105,7 @@ fn approach(start_m: f64, closing_mps: f64, seconds: f64, noise_px: f64, miss: f
         let t = k as f64 / FPS;
         let truth = start_m - closing_mps * t;
         let mut result = FrameResult::default();
-        if rng.uniform() >= miss {
+        if rng.uniform() >= miss && t < gone_s {
             let detection = Detection {
                 bbox: car_box(&c, truth, 0.2, noise_px, &mut rng),
                 score: 0.9,
@@ -99,6 +126,8 @@ fn approach(start_m: f64, closing_mps: f64, seconds: f64, noise_px: f64, miss: f
             raw_m: raw,
             object: result.objects.pop(),
             warnings: result.warnings,
+            headway: result.headway,
+            events: result.alert_events,
         });
     }
     out
@@ -254,4 +283,94 @@ fn a_car_beside_us_is_not_in_our_path() {
     };
     assert_eq!(lane(0.5, &mut rng), (Some(0), true));
     assert_eq!(lane(3.5, &mut rng), (Some(1), false));
+}
+
+/// The headway events of a run: (time, event, level).
+fn headway_events(steps: &[Step]) -> Vec<(f64, EventKind, AlertLevel)> {
+    steps
+        .iter()
+        .flat_map(|s| s.events.iter().map(move |e| (s.t_s, e)))
+        .filter(|(_, e)| e.kind == AlertKind::Headway)
+        .map(|(t, e)| (t, e.event, e.level))
+        .collect()
+}
+
+#[test]
+fn headway_goes_through_its_levels_on_an_approach() {
+    for seed in 1..=6 {
+        // 72 km/h behind a car closing at 4 m/s from 50 m: the headway falls through
+        // 2.5 s (shown) at 0 s, 2 s (advisory) at 2.5 s and 0.6 s (alert) at 9.5 s.
+        let steps = approach_at(
+            EgoSpeed::Constant { mps: 20.0 },
+            f64::INFINITY,
+            50.0,
+            4.0,
+            10.4,
+            1.0,
+            0.1,
+            seed,
+        );
+        let events = headway_events(&steps);
+        let start = events.first().expect("an advisory");
+        assert_eq!(
+            (start.1, start.2),
+            (EventKind::Start, AlertLevel::Advisory),
+            "seed {seed}: {events:?}"
+        );
+        assert!(
+            (2.2..3.2).contains(&start.0),
+            "seed {seed}: advisory at {:.2} s",
+            start.0
+        );
+        let alert = events.iter().find(|e| e.2 == AlertLevel::Alert).expect("an alert");
+        assert_eq!(alert.1, EventKind::Level, "seed {seed}: {events:?}");
+        assert!((9.2..10.2).contains(&alert.0), "seed {seed}: alert at {:.2} s", alert.0);
+        // Shown from 2.5 s down, its figure near the truth once settled.
+        for s in steps.iter().filter(|s| s.t_s > 3.0 && s.object.is_some()) {
+            let h = s.headway.expect("a headway");
+            assert!(
+                h.shown && (h.headway_s / (s.truth_m / 20.0) - 1.0).abs() < 0.1,
+                "{h:?} at {:.2}",
+                s.t_s
+            );
+        }
+    }
+}
+
+#[test]
+fn a_car_that_cuts_in_close_and_pulls_away_raises_no_alert() {
+    for seed in 1..=6 {
+        // It appears 9 m ahead (0.45 s at 72 km/h) and is 4 m/s faster than us.
+        let steps = approach_at(
+            EgoSpeed::Constant { mps: 20.0 },
+            f64::INFINITY,
+            9.0,
+            -4.0,
+            4.0,
+            1.0,
+            0.0,
+            seed,
+        );
+        let events = headway_events(&steps);
+        assert!(
+            events.iter().all(|e| e.2 != AlertLevel::Alert),
+            "seed {seed}: {events:?}"
+        );
+        assert!(steps.iter().all(|s| s.warnings.is_empty()), "seed {seed}");
+    }
+}
+
+#[test]
+fn a_headway_alert_holds_its_minimum_time_and_then_ends() {
+    // Closing from 14 m to 10 m (0.7 to 0.5 s) in a second, then the car is gone
+    // (it turned off): the alert holds a second from its last rise, then ends.
+    let steps = approach_at(EgoSpeed::Constant { mps: 20.0 }, 1.0, 14.0, 4.0, 3.0, 0.5, 0.0, 3);
+    let events = headway_events(&steps);
+    let alert = events
+        .iter()
+        .find(|e| e.2 == AlertLevel::Alert && e.1 != EventKind::End)
+        .expect("an alert");
+    let end = events.iter().find(|e| e.1 == EventKind::End).expect("it ends");
+    assert!(alert.0 < 1.0, "{events:?}");
+    assert!(end.0 - alert.0 >= 1.0 - 1e-9 && end.0 < 2.5, "{events:?}");
 }

@@ -9,8 +9,19 @@ use crate::frame::{TrackId, Warning, WarningKind};
 pub struct WarningConfig {
     /// Forward collision warning below this time to collision, seconds.
     pub fcw_ttc_s: f64,
-    /// Following-distance warning below this time headway, seconds (the two-second rule).
+    /// Following-distance warning below this time headway, seconds (the two-second
+    /// rule); the headway advisory too.
     pub min_headway_s: f64,
+    /// Headway alert below this, seconds.
+    pub hmw_alert_s: f64,
+    /// An alert's condition must hold this long before it starts, seconds.
+    pub alert_onset_s: f64,
+    /// A started alert stays on at least this long, seconds.
+    pub alert_hold_s: f64,
+    /// Then it falls once its condition has been lower this long, seconds.
+    pub alert_release_s: f64,
+    /// No lane departure alerts below this speed when our speed is known, m/s.
+    pub ldw_min_speed_mps: f64,
 }
 
 impl Default for WarningConfig {
@@ -18,6 +29,11 @@ impl Default for WarningConfig {
         WarningConfig {
             fcw_ttc_s: 2.5,
             min_headway_s: 2.0,
+            hmw_alert_s: 0.6,
+            alert_onset_s: 0.1,
+            alert_hold_s: 1.0,
+            alert_release_s: 0.3,
+            ldw_min_speed_mps: 55.0 / 3.6,
         }
     }
 }
@@ -37,7 +53,9 @@ impl WarningConfig {
                 message: format!("brake: collision in {ttc:.1} s at {:.1} m", range.distance_m),
             });
         }
-        if let Some(v) = ego_speed_mps.filter(|v| *v > 1.0) {
+        // A car pulling away (one that cut in, faster than us) is no danger.
+        let opening = range.closing_speed_mps < -super::alerts::OPENING_MPS;
+        if let Some(v) = ego_speed_mps.filter(|v| *v > 1.0 && !opening) {
             let headway = range.distance_m / v;
             if headway < self.min_headway_s {
                 out.push(Warning {
