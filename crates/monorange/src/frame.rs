@@ -288,6 +288,38 @@ pub struct RoadReading {
     pub ego_offset_m: Option<f64>,
     /// Lanes or the corridor.
     pub path: PathSource,
+    /// Our speed from the dashes sliding past, when they say.
+    pub ego_speed: Option<EgoSpeedReading>,
+}
+
+/// Where our speed came from; the JSON `ego_speed_source`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EgoSpeedSource {
+    /// `--ego-speed-kmh` or `--ego-speed-csv`.
+    Given,
+    /// The lane markings' dashes sliding past.
+    LaneDashes,
+}
+
+/// Our speed as a frame used it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EgoSpeedUsed {
+    /// Metres per second.
+    pub mps: f64,
+    /// One standard deviation, when measured, metres per second.
+    pub sigma_mps: Option<f64>,
+    /// Given or measured.
+    pub source: EgoSpeedSource,
+}
+
+/// Our own speed as the road's dashes tell it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EgoSpeedReading {
+    /// Metres per second.
+    pub mps: f64,
+    /// One standard deviation, metres per second.
+    pub sigma_mps: f64,
 }
 
 impl RoadReading {
@@ -380,6 +412,8 @@ pub struct FrameResult {
     pub camera_mount: Option<CameraMount>,
     /// The lanes, when the lane finder ran.
     pub road: Option<RoadReading>,
+    /// Our speed: given, or from the road's dashes.
+    pub ego_speed: Option<EgoSpeedUsed>,
     /// The headway to the lead vehicle, when it and our speed are known (tracking).
     pub headway: Option<crate::alert::Headway>,
     /// The driver alerts on at this frame (tracking).

@@ -70,6 +70,27 @@ fn the_ego_lane_holds_through_the_highway_drive_and_the_short_clip() {
         dashed_left * 10 >= drive.len() * 9 && solid_right * 10 >= drive.len() * 9,
         "{dashed_left} {solid_right}"
     );
+    // With no speed given, ours from the dashes: a highway's, and steady.
+    let kmh: Vec<f64> = drive
+        .iter()
+        .filter_map(|f| f["ego_speed_mps"].as_f64())
+        .map(|v| v * 3.6)
+        .collect();
+    assert!(
+        kmh.len() * 10 >= drive.len() * 9,
+        "a speed in {} of {} frames",
+        kmh.len(),
+        drive.len()
+    );
+    assert!(drive
+        .iter()
+        .all(|f| f["ego_speed_mps"].is_null() || f["ego_speed_source"] == "lane_dashes"));
+    let mean = kmh.iter().sum::<f64>() / kmh.len() as f64;
+    let sd = (kmh.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / kmh.len() as f64).sqrt();
+    assert!(
+        (60.0..130.0).contains(&mean) && sd < 0.1 * mean,
+        "{mean:.1} ± {sd:.1} km/h"
+    );
     assert_lane_held(
         "test_video",
         &lanes_of("udacity/test_video.mp4", "udacity/test_video.camera.toml"),

@@ -111,6 +111,7 @@ mod tests {
             lane_width_m: Some(3.6),
             ego_offset_m: Some(0.0),
             path: PathSource::Lanes,
+            ego_speed: None,
         };
         let bend = |z: f64| z * z / 300.0;
         let at = |x: f64, z: f64| lane_of(Some(&road), 3.5, x + bend(z), z);

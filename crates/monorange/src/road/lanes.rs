@@ -5,6 +5,7 @@ use super::birdseye::BirdsEye;
 use super::boundaries::find_boundaries;
 use super::lane_filter::{KeptLine, LaneFilter};
 use super::marking::{find_marks, hidden, Marks};
+use super::speed::DashSpeed;
 use crate::camera::Camera;
 use crate::frame::{BoundarySide, Frame, LaneBoundary, MeasuredObject, PathSource, RoadReading, SourceKind};
 use crate::geometry::BBox;
@@ -28,12 +29,14 @@ pub struct LaneStage {
     cells: Vec<Option<u8>>,
     marks: Marks,
     filter: LaneFilter,
+    speed: DashSpeed,
 }
 
 impl LaneStage {
     /// Forgets the lines (a new source).
     pub fn reset(&mut self) {
         self.filter.reset();
+        self.speed.reset();
     }
 
     /// The road in `frame` seen by `camera`, with `objects` hiding the paint under
@@ -56,7 +59,15 @@ impl LaneStage {
         let hidden = |r: usize, x: f64| hidden(grid, r, x, &occluders);
         let observed = find_boundaries(grid, &self.marks, &self.filter.predicted(), &hidden);
         let lines = self.filter.step(observed);
-        reading(lines, camera, grid)
+        // Our speed is read between a video's frames only.
+        let ego_speed = match frame.kind {
+            SourceKind::Image => None,
+            _ => self.speed.observe(frame.ts_ms / 1000.0, grid, &self.cells, lines),
+        };
+        RoadReading {
+            ego_speed,
+            ..reading(lines, camera, grid)
+        }
     }
 }
 
@@ -69,6 +80,7 @@ impl RoadReading {
             lane_width_m: None,
             ego_offset_m: None,
             path: PathSource::Corridor,
+            ego_speed: None,
         }
     }
 }
@@ -135,6 +147,7 @@ fn reading(lines: &[KeptLine], camera: &Camera, grid: &BirdsEye) -> RoadReading 
         lane_width_m: both.map(|(l, r)| (at0(r) - at0(l)) / (1.0 + usable[l].curve.coeffs[1].powi(2)).sqrt()),
         ego_offset_m: both.map(|(l, r)| -(at0(l) + at0(r)) / 2.0),
         path: PathSource::Lanes,
+        ego_speed: None,
     }
 }
 

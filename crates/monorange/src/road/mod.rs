@@ -9,6 +9,7 @@ mod lane_filter;
 mod lanes;
 pub(crate) mod marking;
 mod position;
+mod speed;
 #[cfg(test)]
 pub(crate) mod synthetic;
 

@@ -246,3 +246,27 @@ fn a_drift_towards_the_right_line_is_a_lane_departure_when_the_side_reaches_it()
         "called at {offset:.2} m right of the centre"
     );
 }
+
+#[test]
+fn our_speed_from_the_dashes_is_within_ten_percent_on_synthetic_roads() {
+    // 54, 90 and 126 km/h, straight and on a 300 m bend, with noise: two seconds each.
+    for (speed_mps, radius_m) in [(15.0, None), (25.0, None), (35.0, None), (25.0, Some(300.0))] {
+        let mut road = Road::straight();
+        road.radius_m = radius_m;
+        let mut stage = LaneStage::default();
+        let mut last = None;
+        for k in 0..50 {
+            road.travelled_m = k as f64 * speed_mps / FPS;
+            road.seed = k as u64 + 7;
+            let reading = stage.find(&frame(&road, k as u64), &road.camera, &objects(&road));
+            last = reading.ego_speed.or(last);
+        }
+        let got = last.expect("a speed from the dashes");
+        eprintln!(
+            "{speed_mps} m/s on {radius_m:?}: {:.2} ± {:.2} m/s",
+            got.mps, got.sigma_mps
+        );
+        assert!((got.mps / speed_mps - 1.0).abs() < 0.1, "{speed_mps} m/s: {got:?}");
+        assert!(got.sigma_mps < 0.1 * speed_mps, "{got:?}");
+    }
+}

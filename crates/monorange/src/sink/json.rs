@@ -98,6 +98,15 @@ pub struct FrameRecord {
     /// What decided each object's `lane`: `"lanes"` or `"corridor"` (a straight
     /// band of `tracking.lane_width_m` around the camera's axis).
     pub path_from: crate::frame::PathSource,
+    /// Our speed, m/s: given (`--ego-speed-*`), or measured from the lane markings'
+    /// dashes sliding past; `null` when neither.
+    pub ego_speed_mps: Option<f64>,
+    /// Its one-sigma spread, m/s, when measured.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ego_speed_sigma_mps: Option<f64>,
+    /// `given` or `lane_dashes`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ego_speed_source: Option<crate::frame::EgoSpeedSource>,
     /// With tracking and our speed: the headway to the lead vehicle, its level,
     /// and whether a driver's display shows it (2.5 s or less); `null` otherwise.
     pub headway: Option<crate::alert::Headway>,
@@ -154,6 +163,14 @@ impl FrameRecord {
     /// The record of a processed frame.
     pub fn new(frame: &Frame, result: &FrameResult) -> Self {
         let road = result.road.as_ref();
+        // Tracking says which speed it used; without it, the dashes' reading.
+        let ego_speed = result.ego_speed.or_else(|| {
+            road.and_then(|r| r.ego_speed).map(|s| crate::frame::EgoSpeedUsed {
+                mps: s.mps,
+                sigma_mps: Some(s.sigma_mps),
+                source: crate::frame::EgoSpeedSource::LaneDashes,
+            })
+        });
         let objects = result
             .objects
             .iter()
@@ -188,6 +205,9 @@ impl FrameRecord {
             height: frame.height(),
             objects,
             warnings: result.warnings.clone(),
+            ego_speed_mps: ego_speed.map(|s| round(s.mps, 2)),
+            ego_speed_sigma_mps: ego_speed.and_then(|s| s.sigma_mps).map(|v| round(v, 2)),
+            ego_speed_source: ego_speed.map(|s| s.source),
             headway: result.headway.map(|h| crate::alert::Headway {
                 headway_s: round(h.headway_s, 2),
                 ..h

@@ -131,6 +131,7 @@ mod tests {
             lane_width_m: Some(3.6),
             ego_offset_m: Some(0.0),
             path: PathSource::Lanes,
+            ego_speed: None,
         };
         draw_road(&mut image, &road);
         // Inside the lane: tinted green; outside: untouched.

@@ -134,6 +134,7 @@ mod tests {
             lane_width_m: Some(3.6),
             ego_offset_m: Some(offset_m),
             path: PathSource::Lanes,
+            ego_speed: None,
         }
     }
 

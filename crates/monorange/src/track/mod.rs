@@ -18,7 +18,7 @@ pub use range::{RangeEstimate, RangeFilter};
 pub use tracker::{ByteTracker, Track, TrackId, Tracker, TrackerConfig};
 pub use warn::WarningConfig;
 
-use crate::frame::{Distance, FrameResult};
+use crate::frame::{Distance, EgoSpeedSource, EgoSpeedUsed, FrameResult};
 
 /// Boxes of the same object under two classes of one group (the detector's NMS is
 /// per class, so a van can come out as a car and as a truck): the weaker one goes,
@@ -237,7 +237,20 @@ impl TrackingStage {
             };
             Some((t.id, range))
         });
-        let ego_mps = self.ego.at(ts_s);
+        // Our speed as given, else as the dashes on the road tell it.
+        result.ego_speed = match self.ego.at(ts_s) {
+            Some(mps) => Some(EgoSpeedUsed {
+                mps,
+                sigma_mps: None,
+                source: EgoSpeedSource::Given,
+            }),
+            None => result.road.as_ref().and_then(|r| r.ego_speed).map(|s| EgoSpeedUsed {
+                mps: s.mps,
+                sigma_mps: Some(s.sigma_mps),
+                source: EgoSpeedSource::LaneDashes,
+            }),
+        };
+        let ego_mps = result.ego_speed.map(|s| s.mps);
         let candidates = match lead {
             Some((id, r)) => self.warnings.warnings(id, &r, ego_mps),
             None => Vec::new(),

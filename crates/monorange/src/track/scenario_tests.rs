@@ -323,7 +323,10 @@ fn headway_goes_through_its_levels_on_an_approach() {
             start.0
         );
         let alert = events.iter().find(|e| e.2 == AlertLevel::Alert).expect("an alert");
-        eprintln!("seed {seed}: advisory at {:.2} s (due 2.5), alert at {:.2} s (due 9.5)", start.0, alert.0);
+        eprintln!(
+            "seed {seed}: advisory at {:.2} s (due 2.5), alert at {:.2} s (due 9.5)",
+            start.0, alert.0
+        );
         assert_eq!(alert.1, EventKind::Level, "seed {seed}: {events:?}");
         assert!((9.2..10.2).contains(&alert.0), "seed {seed}: alert at {:.2} s", alert.0);
         // Shown from 2.5 s down, its figure near the truth once settled.
