@@ -19,7 +19,7 @@ impl Footprint {
             "truck" => (7.0, 2.5),
             "bus" => (11.0, 2.55),
             "person" => (0.5, 0.6),
-            "bicycle" | "motorcycle" => (1.8, 0.6),
+            "bicycle" | "motorcycle" | "cyclist" | "motorcyclist" => (1.8, 0.6),
             _ => return None,
         };
         Some(Footprint { length_m, width_m })

@@ -76,6 +76,9 @@ pub struct DetectorSettings {
     /// Inferences in flight at once (OpenVINO); 0 (auto): as the run's plan
     /// resolves it (see [`crate::pipeline::Plan`]).
     pub requests: usize,
+    /// A person on a bicycle or a motorcycle is one road user, a `cyclist` or a
+    /// `motorcyclist`, in the union of the two boxes.
+    pub merge_riders: bool,
 }
 
 impl Default for DetectorSettings {
@@ -92,6 +95,7 @@ impl Default for DetectorSettings {
             max_detections: d.max_detections,
             imgsz: d.imgsz,
             requests: 0,
+            merge_riders: true,
         }
     }
 }
@@ -693,6 +697,7 @@ classes = ["car"]
 max_detections = 50
 imgsz = "384x640"
 requests = 2
+merge_riders = false
 [camera]
 file = "cam.toml"
 hfov_deg = 90.0

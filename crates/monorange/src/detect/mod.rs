@@ -9,6 +9,7 @@ pub(crate) mod input_size;
 pub(crate) mod layout;
 pub(crate) mod letterbox;
 pub(crate) mod nms;
+pub(crate) mod riders;
 pub(crate) mod timing;
 
 use std::sync::Arc;
@@ -22,6 +23,7 @@ pub use input_size::InputSize;
 pub use layout::OutputLayout;
 pub use letterbox::{LetterboxTransform, Letterboxer};
 pub use nms::nms;
+pub use riders::{merge_riders, CYCLIST, MOTORCYCLIST};
 pub use timing::DetectorTiming;
 
 /// Finds objects in a frame. A detector is split at its pre-processing, so that a

@@ -118,7 +118,8 @@ pub fn class_code(class_name: &str) -> Option<f64> {
         "car" => 0.0,
         "truck" | "bus" => 1.0,
         "person" => 2.0,
-        "bicycle" | "motorcycle" => 3.0,
+        // A KITTI Cyclist box is rider and machine: the merged riders' box.
+        "bicycle" | "motorcycle" | "cyclist" | "motorcyclist" => 3.0,
         _ => return None,
     })
 }
@@ -131,6 +132,8 @@ pub fn anchor_sizes() -> ClassSizes {
     ClassSizes::default()
         .with_size("bicycle", ObjectSize::new(1.72, 0.57, 0.10, 0.14))
         .with_size("motorcycle", ObjectSize::new(1.72, 0.80, 0.15, 0.10))
+        .with_size("cyclist", ObjectSize::new(1.72, 0.57, 0.10, 0.14))
+        .with_size("motorcyclist", ObjectSize::new(1.72, 0.80, 0.15, 0.10))
 }
 
 /// The features of one box seen by one camera; `None` for an unknown class or an

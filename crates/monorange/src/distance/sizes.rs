@@ -50,6 +50,10 @@ impl Default for ClassSizes {
             ("person", ObjectSize::new(1.77, 0.63, 0.13, 0.12)),
             ("bicycle", ObjectSize::new(1.05, 0.60, 0.10, 0.10)),
             ("motorcycle", ObjectSize::new(1.20, 0.80, 0.15, 0.10)),
+            // Rider and machine together (see detect::riders): KITTI's Cyclist
+            // boxes are 1.72 m high; a rider sits lower on a motorcycle.
+            ("cyclist", ObjectSize::new(1.72, 0.57, 0.10, 0.14)),
+            ("motorcyclist", ObjectSize::new(1.55, 0.80, 0.15, 0.10)),
         ];
         ClassSizes {
             sizes: table.into_iter().map(|(k, v)| (k.to_string(), v)).collect(),

@@ -19,9 +19,12 @@ pub fn detector_class(dataset_class: &str) -> Option<Option<&'static str>> {
         "Car" | "Van" | "car" => Some("car"),
         "Truck" | "truck" => Some("truck"),
         "Pedestrian" | "Person_sitting" | "person" => Some("person"),
-        "Cyclist" | "bicycle" => Some("bicycle"),
+        // A KITTI Cyclist box holds rider and machine: a merged rider's box.
+        "Cyclist" | "cyclist" => Some("cyclist"),
+        "bicycle" => Some("bicycle"),
         "bus" => Some("bus"),
         "motorcycle" => Some("motorcycle"),
+        "motorcyclist" => Some("motorcyclist"),
         "Tram" | "Misc" => None,
         _ => return None,
     })

@@ -47,13 +47,15 @@ pub struct PhotoEvaluation {
     pub photos: usize,
 }
 
-/// Detects on every photo, matches detections to labels at `min_iou`, and scores
-/// every estimator on the matched detections.
+/// Detects on every photo (riders merged with their machines when `merge_riders`),
+/// matches detections to labels at `min_iou`, and scores every estimator on the
+/// matched detections.
 pub fn evaluate_photos(
     detector: &mut dyn Detector,
     photos: &[&LabelledImage],
     estimators: &[Box<dyn DistanceEstimator>],
     min_iou: f32,
+    merge_riders: bool,
 ) -> Result<PhotoEvaluation> {
     let mut scored: Vec<Vec<Scored>> = vec![Vec::new(); estimators.len()];
     let mut recall: BTreeMap<String, Recall> = BTreeMap::new();
@@ -63,6 +65,10 @@ pub fn evaluate_photos(
         };
         let camera = photo.camera_for(frame.width(), frame.height());
         let detections = detector.detect(&frame)?;
+        let detections = match merge_riders {
+            true => crate::detect::merge_riders(detections),
+            false => detections,
+        };
         let det_boxes: Vec<_> = detections.iter().map(|d| d.bbox).collect();
         let label_boxes: Vec<_> = photo.labels.iter().map(|s| s.bbox).collect();
         let matches = match_boxes(&det_boxes, &label_boxes, min_iou);

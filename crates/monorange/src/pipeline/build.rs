@@ -150,6 +150,7 @@ impl PipelineBuilder {
                 tracking,
                 lanes: self.settings.road.lanes.then(LaneStage::default),
                 corridor_width_m: self.settings.tracking.lane_width_m,
+                merge_riders: self.settings.detector.merge_riders,
                 describing,
             },
             letterboxer,

@@ -251,6 +251,8 @@ pub(crate) struct Stages {
     lanes: Option<LaneStage>,
     /// The corridor's width where no lanes are found, metres.
     corridor_width_m: f64,
+    /// Riders and their machines made one road user.
+    merge_riders: bool,
     describing: Option<DescribeStage>,
 }
 
@@ -298,6 +300,10 @@ impl Stages {
             c.apply(&mut camera);
             c.estimate().map(|e| e.reading())
         });
+        let detections = match self.merge_riders {
+            true => crate::detect::merge_riders(detections),
+            false => detections,
+        };
         let objects = measure_detections(detections, self.estimator.as_ref(), &camera);
         let road = self.lanes.as_mut().map(|l| {
             let t_lanes = Instant::now();

@@ -15,7 +15,10 @@ const EXTRAPOLATE_M: f64 = 20.0;
 
 /// The classes a lead can be: what we follow on the road.
 fn is_vehicle(class_name: &str) -> bool {
-    matches!(class_name, "car" | "truck" | "bus" | "motorcycle" | "bicycle")
+    matches!(
+        class_name,
+        "car" | "truck" | "bus" | "motorcycle" | "bicycle" | "cyclist" | "motorcyclist"
+    )
 }
 
 /// The lane of a point of the road: 0 ours, negative to the left, positive to the

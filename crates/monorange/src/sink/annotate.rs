@@ -13,8 +13,8 @@ pub(super) fn class_color(class_name: &str) -> Rgb<u8> {
         "truck" => Rgb([255, 160, 0]),
         "bus" => Rgb([255, 220, 0]),
         "person" => Rgb([255, 60, 60]),
-        "bicycle" => Rgb([80, 255, 80]),
-        "motorcycle" => Rgb([200, 80, 255]),
+        "bicycle" | "cyclist" => Rgb([80, 255, 80]),
+        "motorcycle" | "motorcyclist" => Rgb([200, 80, 255]),
         _ => Rgb([220, 220, 220]),
     }
 }

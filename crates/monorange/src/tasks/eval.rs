@@ -72,7 +72,8 @@ pub fn evaluate(settings: &Settings, request: &EvalRequest) -> Result<Evaluation
             )));
         }
         let mut detector = load_detector(&settings.detector, &Plan::for_detector(settings).detector)?;
-        let e = evaluate_photos(&mut detector, &photos, &estimators, request.min_iou)?;
+        let merge = settings.detector.merge_riders;
+        let e = evaluate_photos(&mut detector, &photos, &estimators, request.min_iou, merge)?;
         (e.reports, Some(e.recall), e.photos)
     } else {
         let dataset = super::load_dataset(path, request.camera.as_deref())?;

@@ -16,7 +16,8 @@ use crate::geometry::match_boxes;
 pub fn class_group(class_name: &str) -> &str {
     match class_name {
         "car" | "truck" | "bus" => "vehicle",
-        "bicycle" | "motorcycle" => "two-wheeler",
+        // A rider merged one frame and not the next is the same road user.
+        "bicycle" | "motorcycle" | "cyclist" | "motorcyclist" => "two-wheeler",
         other => other,
     }
 }
