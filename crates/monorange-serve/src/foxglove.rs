@@ -1,7 +1,7 @@
 //! `serve --foxglove-port`: the live source's channels, those that `--mcap`
 //! records, published over the Foxglove WebSocket protocol by the SDK's own server,
 //! for Foxglove or Lichtblick to connect to. The SDK's server listens on a loopback
-//! port of its own; clients come through the [`gate`](crate::gate), which holds
+//! port of its own; clients come through the [`gate`] module, which holds
 //! them to the HTTP API's rules. A viewer subscribes to the channels it shows, and
 //! a channel nobody subscribes to costs the pipeline nothing.
 
