@@ -28,12 +28,40 @@ fn article(class: &str) -> &'static str {
     }
 }
 
-fn place(o: &SceneObject) -> String {
-    match (o.in_path, o.side) {
-        (Some(true), _) => "in our lane".to_string(),
-        (_, Side::Centre) => "ahead".to_string(),
-        (_, side) => format!("on the {side}"),
+/// Where an object is: its lane where lane markings say (not for lights and
+/// signs), else its side.
+pub fn place(o: &SceneObject, lanes_found: bool) -> String {
+    let by_lane = lanes_found && !matches!(o.class.as_str(), "traffic light" | "stop sign");
+    match (o.in_path, o.lane.filter(|_| by_lane), o.side) {
+        (Some(true), _, _) => "in our lane".to_string(),
+        (_, Some(-1), _) => "in the lane to our left".to_string(),
+        (_, Some(1), _) => "in the lane to our right".to_string(),
+        (_, Some(l), _) if l < 0 => format!("{} lanes to our left", -l),
+        (_, Some(l), _) if l > 0 => format!("{l} lanes to our right"),
+        (_, _, Side::Centre) => "ahead".to_string(),
+        (_, _, side) => format!("on the {side}"),
     }
+}
+
+/// How our lane is marked, as a sentence: `Our lane is marked dashed on the left and
+/// solid on the right.`
+pub fn markings_sentence(scene: &Scene) -> Option<String> {
+    let (left, right) = scene.markings?;
+    let word = |k: crate::frame::LineKind| match k {
+        crate::frame::LineKind::Solid => "solid",
+        crate::frame::LineKind::Dashed => "dashed",
+    };
+    Some(match (left, right) {
+        (Some(l), Some(r)) if l == r => format!("Our lane is marked {} on both sides.", word(l)),
+        (Some(l), Some(r)) => format!(
+            "Our lane is marked {} on the left and {} on the right.",
+            word(l),
+            word(r)
+        ),
+        (Some(l), None) => format!("Our lane has a {} line on the left.", word(l)),
+        (None, Some(r)) => format!("Our lane has a {} line on the right.", word(r)),
+        (None, None) => return None,
+    })
 }
 
 /// `8.3 m`; one decimal under 20 m, whole metres beyond (the uncertainty is larger).
@@ -73,13 +101,19 @@ pub fn narrate(scene: &Scene) -> String {
     for (k, o) in measured.iter().enumerate() {
         let d = metres(o.distance_m.unwrap_or_default());
         let lead = if k == 0 { "Nearest is" } else { "Then" };
-        let mut s = format!("{lead} {} {} {}, about {d} away", article(&o.class), o.class, place(o));
+        let mut s = format!(
+            "{lead} {} {} {}, about {d} away",
+            article(&o.class),
+            o.class,
+            place(o, scene.lanes_found)
+        );
         if let Some(ttc) = o.ttc_s.filter(|t| *t < URGENT_TTC_S) {
             s.push_str(&format!(", closing fast: {ttc:.1} s to collision"));
         }
         s.push('.');
         sentences.push(s);
     }
+    sentences.extend(markings_sentence(scene));
     let unmeasured = scene.objects.len() - measured.len();
     if unmeasured > 0 {
         sentences.push(format!(
@@ -127,6 +161,7 @@ fn capitalise(s: &str) -> String {
 mod tests {
     use super::*;
     use crate::describe::scene::RangeBand;
+    use crate::frame::LineKind;
 
     fn object(class: &str, side: Side, d: Option<f64>, in_path: Option<bool>, ttc: Option<f64>) -> SceneObject {
         SceneObject {
@@ -153,16 +188,21 @@ mod tests {
             objects: vec![
                 object("car", Side::Centre, Some(8.34), Some(true), Some(2.1)),
                 object("person", Side::Left, Some(14.0), Some(false), None),
+                object("traffic light", Side::Left, Some(18.0), Some(false), None),
                 object("car", Side::Right, Some(31.6), None, None),
                 object("truck", Side::Right, None, None, None),
             ],
             ego_speed_mps: Some(20.0),
+            markings: Some((Some(LineKind::Dashed), Some(LineKind::Solid))),
+            lanes_found: true,
         };
         assert_eq!(
             narrate(&scene),
-            "2 cars, 1 person and 1 truck in view. Nearest is a car in our lane, about 8.3 m away, \
-             closing fast: 2.1 s to collision. Then a person on the left, about 14.0 m away. Then a car \
-             on the right, about 32 m away. 1 object without a distance. At 72 km/h that is 0.4 s \
+            "2 cars, 1 person, 1 traffic light and 1 truck in view. Nearest is a car in our lane, about 8.3 m away, \
+             closing fast: 2.1 s to collision. Then a person in the lane to our right, about 14.0 m away. \
+             Then a traffic light on the left, about 18.0 m away. Then a car \
+             on the right, about 32 m away. Our lane is marked dashed on the left and solid on the right. \
+             1 object without a distance. At 72 km/h that is 0.4 s \
              behind: drop back to at least 40 m."
         );
         assert_eq!(narrate(&Scene::default()), "No vehicles or people in view.");

@@ -10,6 +10,7 @@ pub const DEFAULT_TEMPLATE: &str = "You are the co-driver of a car. Describe thi
 three or four short sentences: what is on the road, where it is, and how far away.\n\
 These {count} objects were detected and their distances measured from the camera:\n\
 {objects}\n\
+{road}\n\
 Use exactly these distances, in metres, when you mention an object. Do not estimate or \
 invent any other distance; if something else matters, describe it without a number. \
 End with one sentence of advice on a safe following distance.";
@@ -25,8 +26,9 @@ pub fn object_lines(scene: &Scene) -> String {
         .iter()
         .map(|o| {
             let b = o.bbox;
-            let place = match o.in_path {
-                Some(true) => "in our lane".to_string(),
+            let place = match (o.in_path, scene.lanes_found) {
+                (Some(_), true) => super::narrator::place(o, true),
+                (Some(true), false) => "in our lane".to_string(),
                 _ => format!("{} of the image", o.side),
             };
             let distance = match (o.distance_m, o.sigma_m) {
@@ -52,4 +54,22 @@ pub fn render(template: &str, scene: &Scene) -> String {
     template
         .replace("{objects}", &object_lines(scene))
         .replace("{count}", &scene.objects.len().to_string())
+        .replace("{road}", &road_line(scene))
+}
+
+/// The lane markings, and the lead's headway where our speed is known.
+fn road_line(scene: &Scene) -> String {
+    let mut out = super::narrator::markings_sentence(scene).unwrap_or_else(|| "No lane markings were found.".into());
+    let lead = scene.objects.iter().find(|o| o.lead);
+    if let (Some(lead), Some(v)) = (lead, scene.ego_speed_mps.filter(|v| *v > 1.0)) {
+        if let Some(d) = lead.distance_m {
+            out.push_str(&format!(
+                " The {} in our lane is the vehicle we follow, {:.1} s ahead at our {:.0} km/h.",
+                lead.class,
+                d / v,
+                crate::units::mps_to_kmh(v)
+            ));
+        }
+    }
+    out
 }

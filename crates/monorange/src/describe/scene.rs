@@ -88,6 +88,11 @@ pub struct Scene {
     pub objects: Vec<SceneObject>,
     /// Our own speed, when known, for the following-distance advice.
     pub ego_speed_mps: Option<f64>,
+    /// How our lane's boundaries are painted, `(left, right)`, where found.
+    pub markings: Option<(Option<crate::frame::LineKind>, Option<crate::frame::LineKind>)>,
+    /// Whether the objects' lanes come from lane markings (not the straight
+    /// corridor, whose lanes beside ours are a guess).
+    pub lanes_found: bool,
 }
 
 impl Scene {
@@ -134,11 +139,23 @@ impl Scene {
                 .unwrap_or(f64::INFINITY)
                 .total_cmp(&b.distance_m.unwrap_or(f64::INFINITY))
         });
+        let markings = result.road.as_ref().filter(|r| !r.boundaries.is_empty()).map(|r| {
+            let kind = |side| r.boundary(side).map(|b| b.kind);
+            (
+                kind(crate::frame::BoundarySide::EgoLeft),
+                kind(crate::frame::BoundarySide::EgoRight),
+            )
+        });
         Scene {
             width: camera.width,
             height: camera.height,
             objects,
             ego_speed_mps,
+            markings,
+            lanes_found: result
+                .road
+                .as_ref()
+                .is_some_and(|r| r.path == crate::frame::PathSource::Lanes),
         }
     }
 }

@@ -86,7 +86,17 @@ pub const COCO80: [&str; 80] = [
 ];
 
 /// Classes detected unless the settings (`detector.classes`) say otherwise.
-pub const DEFAULT_ROAD_USERS: [&str; 6] = ["car", "truck", "bus", "motorcycle", "bicycle", "person"];
+pub const DEFAULT_ROAD_USERS: [&str; 8] = [
+    "car",
+    "truck",
+    "bus",
+    "motorcycle",
+    "bicycle",
+    "person",
+    // Not road users, but what a driver is told about: ranged, never a lead.
+    "traffic light",
+    "stop sign",
+];
 
 /// Parses Ultralytics' `names` metadata, a Python dict literal such as
 /// `{0: 'person', 1: 'bicycle'}`, or a list literal `['person', 'bicycle']`.

@@ -281,6 +281,9 @@ pub struct LearnedEstimator {
     /// The model's left-out features, found once rather than per box.
     mask: FeatureMask,
     anchors: ClassSizes,
+    /// For the classes the trees were not trained on (traffic lights, stop signs):
+    /// similar triangles on their real sizes.
+    fallback: super::PinholeEstimator,
 }
 
 impl LearnedEstimator {
@@ -293,6 +296,7 @@ impl LearnedEstimator {
             forest,
             mask,
             anchors: anchor_sizes(),
+            fallback: super::PinholeEstimator::new(super::SizeCue::Auto, ClassSizes::default()),
         })
     }
 
@@ -322,6 +326,9 @@ impl DistanceEstimator for LearnedEstimator {
     }
 
     fn estimate(&self, det: &Detection, camera: &Camera) -> Option<Distance> {
+        if class_code(&det.class_name).is_none() {
+            return self.fallback.estimate(det, camera);
+        }
         let row = features(&det.bbox, &det.class_name, camera, &self.anchors)?;
         let meters = self.predict(&row);
         if !(meters.is_finite() && meters > 0.0) {

@@ -54,6 +54,11 @@ impl Default for ClassSizes {
             // boxes are 1.72 m high; a rider sits lower on a motorcycle.
             ("cyclist", ObjectSize::new(1.72, 0.57, 0.10, 0.14)),
             ("motorcyclist", ObjectSize::new(1.55, 0.80, 0.15, 0.10)),
+            // A three-lamp vehicle signal's housing with its lenses (300 mm lenses
+            // in the US, 200–300 mm in Europe), and a stop sign's octagon (750 mm in
+            // the US on most roads, 600–900 mm in Europe).
+            ("traffic light", ObjectSize::new(0.95, 0.33, 0.12, 0.05)),
+            ("stop sign", ObjectSize::new(0.75, 0.75, 0.10, 0.10)),
         ];
         ClassSizes {
             sizes: table.into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
