@@ -35,7 +35,6 @@
 #[macro_use]
 mod macros;
 
-pub mod alert;
 pub(crate) mod assets;
 pub mod backend;
 pub mod camera;

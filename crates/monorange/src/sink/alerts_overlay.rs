@@ -5,7 +5,7 @@
 use image::Rgb;
 
 use super::font::{draw_text, line_height, text_width};
-use crate::alert::{AlertKind, AlertLevel, DepartureSide};
+use crate::frame::{AlertKind, AlertLevel, DepartureSide};
 use crate::frame::{FrameResult, RgbImage};
 
 const SHOWN: Rgb<u8> = Rgb([70, 70, 70]);
@@ -64,8 +64,8 @@ pub fn draw_alerts(image: &mut RgbImage, result: &FrameResult) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::alert::{Alert, Headway};
     use crate::frame::TrackId;
+    use crate::frame::{Alert, Headway};
 
     fn headway(headway_s: f64, shown: bool, level: Option<AlertLevel>) -> Headway {
         Headway {

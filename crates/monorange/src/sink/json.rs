@@ -109,11 +109,11 @@ pub struct FrameRecord {
     pub ego_speed_source: Option<crate::frame::EgoSpeedSource>,
     /// With tracking and our speed: the headway to the lead vehicle, its level,
     /// and whether a driver's display shows it (2.5 s or less); `null` otherwise.
-    pub headway: Option<crate::alert::Headway>,
+    pub headway: Option<crate::frame::Headway>,
     /// The driver alerts on at this frame (headway, forward collision, lane departure).
-    pub alerts: Vec<crate::alert::Alert>,
+    pub alerts: Vec<crate::frame::Alert>,
     /// The alerts that start, change level or end at this frame.
-    pub alert_events: Vec<crate::alert::AlertEvent>,
+    pub alert_events: Vec<crate::frame::AlertEvent>,
 }
 
 /// One lane boundary of a frame record (the JSON contract).
@@ -208,14 +208,14 @@ impl FrameRecord {
             ego_speed_mps: ego_speed.map(|s| round(s.mps, 2)),
             ego_speed_sigma_mps: ego_speed.and_then(|s| s.sigma_mps).map(|v| round(v, 2)),
             ego_speed_source: ego_speed.map(|s| s.source),
-            headway: result.headway.map(|h| crate::alert::Headway {
+            headway: result.headway.map(|h| crate::frame::Headway {
                 headway_s: round(h.headway_s, 2),
                 ..h
             }),
             alerts: result
                 .alerts
                 .iter()
-                .map(|a| crate::alert::Alert {
+                .map(|a| crate::frame::Alert {
                     since_ms: round(a.since_ms, 3),
                     ..a.clone()
                 })
@@ -223,7 +223,7 @@ impl FrameRecord {
             alert_events: result
                 .alert_events
                 .iter()
-                .map(|e| crate::alert::AlertEvent {
+                .map(|e| crate::frame::AlertEvent {
                     ts_ms: round(e.ts_ms, 3),
                     ..e.clone()
                 })

@@ -3,10 +3,10 @@
 //! following-distance setting, an alert under `hmw_alert_s`), the forward collision
 //! warning, and lane departure. Each alert has a level, a start and an end (events),
 //! and once started holds for a minimum time, so that it does not flicker. The
-//! types they are reported in are [`crate::alert`]'s.
+//! types they are reported in are [`crate::frame`]'s.
 
-pub use crate::alert::{Alert, AlertEvent, AlertKind, AlertLevel, EventKind, Headway};
 use crate::frame::TrackId;
+pub use crate::frame::{Alert, AlertEvent, AlertKind, AlertLevel, EventKind, Headway};
 
 /// The headway at which the figure is shown to the driver, seconds.
 pub const HEADWAY_SHOWN_S: f64 = 2.5;
