@@ -4,6 +4,7 @@
 
 use image::Rgb;
 
+use super::annotate::fill_rect;
 use super::font::{draw_text, line_height, text_width};
 use crate::frame::{AlertKind, AlertLevel, DepartureSide};
 use crate::frame::{FrameResult, RgbImage};
@@ -13,21 +14,12 @@ const ADVISORY: Rgb<u8> = Rgb([230, 150, 0]);
 const ALERT: Rgb<u8> = Rgb([220, 0, 0]);
 const WHITE: Rgb<u8> = Rgb([255, 255, 255]);
 
-fn fill(image: &mut RgbImage, (x1, y1, x2, y2): (i64, i64, i64, i64), color: Rgb<u8>) {
-    let (w, h) = (image.width() as i64, image.height() as i64);
-    for y in y1.max(0)..y2.min(h) {
-        for x in x1.max(0)..x2.min(w) {
-            image.put_pixel(x as u32, y as u32, color);
-        }
-    }
-}
-
 /// Text `text` at `px` on a box of `color`, its top right corner at (`right`, `top`).
 fn tag(image: &mut RgbImage, right: i64, top: i64, text: &str, px: f32, color: Rgb<u8>) -> i64 {
     let pad = (px / 4.0).round() as i64;
     let w = text_width(text, px).ceil() as i64 + 2 * pad;
     let h = line_height(px).ceil() as i64 + 2 * pad;
-    fill(image, (right - w, top, right, top + h), color);
+    fill_rect(image, right - w, top, right, top + h, color);
     draw_text(image, (right - w + pad) as f32, (top + pad) as f32, text, px, WHITE);
     h
 }

@@ -68,7 +68,7 @@ fn label_variants(object: &MeasuredObject) -> Vec<String> {
 /// The lead vehicle is outlined in this colour, and warnings written in it.
 const LEAD_COLOR: Rgb<u8> = Rgb([255, 0, 0]);
 
-fn fill_rect(image: &mut RgbImage, x1: i64, y1: i64, x2: i64, y2: i64, color: Rgb<u8>) {
+pub(super) fn fill_rect(image: &mut RgbImage, x1: i64, y1: i64, x2: i64, y2: i64, color: Rgb<u8>) {
     let (w, h) = (image.width() as i64, image.height() as i64);
     for y in y1.max(0)..y2.min(h) {
         for x in x1.max(0)..x2.min(w) {
