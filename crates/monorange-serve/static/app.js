@@ -12,6 +12,12 @@ const COLOURS = ["#4cf", "#fc4", "#f6c", "#6f6", "#f84", "#c8f"];
 let history = [];
 let charts = { distance: null, ttc: null, ids: "" };
 
+// A speed in m/s as whole km/h (never "-0").
+function kmh(mps) {
+  if (mps === null || mps === undefined) return "–";
+  return `${Math.round(mps * 3.6) || 0} km/h`;
+}
+
 function fmt(v, digits, unit) {
   return v === null || v === undefined ? "–" : `${v.toFixed(digits)} ${unit}`;
 }
@@ -29,7 +35,7 @@ function showObjects(record) {
         o.lead ? `${o.class} (lead)` : o.class,
         laneName(o.lane),
         fmt(o.distance_m, 1, "m"),
-        fmt(o.closing_speed_mps, 1, "m/s"),
+        kmh(o.closing_speed_mps),
         fmt(o.ttc_s, 1, "s"),
       ];
       cells.forEach((text, i) => {
@@ -74,6 +80,153 @@ function showDescription(record) {
   if (record.description) {
     document.getElementById("description").textContent = record.description;
   }
+}
+
+// ---- The driver display: headway, our speed, alerts that sound, the road from above.
+
+const HISTORY_LEN = 20;
+const ALERT_WORDS = { headway: "HEADWAY", forward_collision: "BRAKE", lane_departure: "LANE" };
+
+function showHeadway(record) {
+  const el = document.getElementById("headway");
+  const h = record.headway;
+  const active = record.alerts.find((a) => a.kind === "headway");
+  if (h && h.shown) {
+    el.textContent = `${h.headway_s.toFixed(1)} s`;
+    el.dataset.level = active ? active.level : h.level || "shown";
+  } else {
+    el.textContent = "–";
+    el.dataset.level = "none";
+  }
+}
+
+function showSpeed(record) {
+  const v = record.ego_speed_mps;
+  document.getElementById("speed").textContent = v === null || v === undefined ? "– km/h" : kmh(v);
+  document.getElementById("speed-source").textContent =
+    record.ego_speed_source === "lane_dashes" ? "our speed, from the lane dashes" : "our speed";
+}
+
+// Alerts stay on screen while they are on (the server holds each for its minimum time).
+function showAlert(record) {
+  const el = document.getElementById("alert");
+  const on = record.alerts.slice().sort((a, b) => (a.level === "alert" ? -1 : 1) - (b.level === "alert" ? -1 : 1));
+  el.hidden = on.length === 0;
+  el.className = "alert" + (on.length && on[0].level === "advisory" ? " advisory" : "");
+  el.textContent = on.map(alertWords).join(" · ");
+}
+
+function alertWords(a) {
+  const word = ALERT_WORDS[a.kind] || a.kind;
+  if (a.kind === "lane_departure") return a.side === "left" ? `◀ ${word}` : `${word} ▶`;
+  return word;
+}
+
+function rememberAlerts(record) {
+  const list = document.getElementById("alert-history");
+  for (const e of record.alert_events) {
+    const li = document.createElement("li");
+    const t = (record.ts_ms / 1000).toFixed(1);
+    li.textContent = `${t} s: ${e.kind.replace("_", " ")} ${e.level} ${e.event}` + (e.side ? ` (${e.side})` : "");
+    list.prepend(li);
+    while (list.children.length > HISTORY_LEN) list.lastChild.remove();
+    if (e.event !== "end" && e.level === "alert") chime(e.kind);
+  }
+}
+
+// Sound: browsers start audio only after a gesture, so the first click anywhere
+// unlocks it; the button mutes and unmutes.
+let audio = null;
+let muted = false;
+function chime(kind) {
+  if (!audio || muted) return;
+  const at = audio.currentTime;
+  const tones = kind === "lane_departure" ? [440, 440] : [1320, 1320, 1320];
+  tones.forEach((hz, i) => {
+    const osc = audio.createOscillator();
+    const gain = audio.createGain();
+    osc.frequency.value = hz;
+    gain.gain.setValueAtTime(0.25, at + i * 0.18);
+    gain.gain.setValueAtTime(0, at + i * 0.18 + 0.12);
+    osc.connect(gain).connect(audio.destination);
+    osc.start(at + i * 0.18);
+    osc.stop(at + i * 0.18 + 0.13);
+  });
+}
+
+function setUpSound() {
+  const button = document.getElementById("mute");
+  const label = () => {
+    button.textContent = !audio ? "sound: click to enable" : muted ? "sound off (click to unmute)" : "sound on (click to mute)";
+    button.setAttribute("aria-pressed", String(muted));
+  };
+  document.addEventListener("click", (e) => {
+    if (!audio) {
+      audio = new (window.AudioContext || window.webkitAudioContext)();
+      if (e.target === button) return label();
+    }
+    if (e.target === button) muted = !muted;
+    label();
+  });
+  label();
+}
+
+// Footprints, metres: width across and length along the road.
+const FOOTPRINTS = {
+  car: [1.8, 4.5], truck: [2.5, 10], bus: [2.5, 12], person: [0.6, 0.6],
+  bicycle: [0.6, 1.8], cyclist: [0.6, 1.8], motorcycle: [0.8, 2.1], motorcyclist: [0.8, 2.1],
+  "traffic light": [0.4, 0.4], "stop sign": [0.8, 0.2],
+};
+const VIEW = { halfWidthM: 11, farM: 60 };
+
+// The road from above: metres grid, our lane's boundaries, every placed object as a
+// footprint with its id and distance, the lead in red, our car at the bottom.
+function drawBirdsEye(record) {
+  const canvas = document.getElementById("birdseye");
+  const g = canvas.getContext("2d");
+  const w = canvas.width, h = canvas.height;
+  const px = (x) => w / 2 + (x / VIEW.halfWidthM) * (w / 2);
+  const py = (z) => h - 20 - (z / VIEW.farM) * (h - 30);
+  const scale = (w / 2) / VIEW.halfWidthM;
+  g.fillStyle = "#222";
+  g.fillRect(0, 0, w, h);
+  g.strokeStyle = "#333";
+  g.fillStyle = "#777";
+  g.font = "11px sans-serif";
+  for (let z = 10; z <= VIEW.farM; z += 10) {
+    g.beginPath(); g.moveTo(0, py(z)); g.lineTo(w, py(z)); g.stroke();
+    g.fillText(`${z} m`, 4, py(z) - 2);
+  }
+  for (const lane of record.lanes || []) {
+    g.strokeStyle = lane.side.startsWith("ego") ? "#eee" : "#888";
+    g.setLineDash(lane.type === "dashed" ? [6, 8] : []);
+    g.beginPath();
+    for (let z = 0; z <= Math.min(VIEW.farM, lane.z_range_m ? lane.z_range_m[1] : 40); z += 2) {
+      const [c0, c1, c2] = lane.coeffs;
+      const x = c0 + z * (c1 + z * c2);
+      if (z === 0) g.moveTo(px(x), py(z)); else g.lineTo(px(x), py(z));
+    }
+    g.stroke();
+  }
+  g.setLineDash([]);
+  let drawn = 0;
+  for (const o of record.objects) {
+    if (!o.position_m) continue;
+    const [x, z] = o.position_m;
+    if (z < 0 || z > VIEW.farM || Math.abs(x) > VIEW.halfWidthM) continue;
+    const [fw, fl] = FOOTPRINTS[o.class] || [1, 1];
+    g.fillStyle = o.lead ? "#f33" : o.lane === 0 ? "#ff8" : "#4cf";
+    const along = Math.max(3, py(z) - py(z + fl));
+    g.fillRect(px(x) - (fw * scale) / 2, py(z) - along, fw * scale, along);
+    g.fillStyle = "#eee";
+    const id = o.track_id === null ? "" : `#${o.track_id} `;
+    g.fillText(`${id}${o.distance_m === null ? "" : o.distance_m.toFixed(0) + " m"}`, px(x) + (fw * scale) / 2 + 3, py(z));
+    drawn++;
+  }
+  // Our car.
+  g.fillStyle = "#6c6";
+  g.fillRect(px(-0.9), py(0) + 2, 1.8 * scale, 14);
+  canvas.dataset.footprints = String(drawn);
 }
 
 // The chart's time line: a new source starts it afresh; the same source played
@@ -176,6 +329,11 @@ function connectEvents() {
     showLane(record);
     showWarnings(record);
     showDescription(record);
+    showHeadway(record);
+    showSpeed(record);
+    showAlert(record);
+    rememberAlerts(record);
+    drawBirdsEye(record);
     remember(record);
     drawCharts();
   });
@@ -192,5 +350,6 @@ function connectVideo() {
   img.src = "/v1/video.mjpg";
 }
 
+setUpSound();
 connectEvents();
 connectVideo();

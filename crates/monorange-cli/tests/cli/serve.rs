@@ -504,13 +504,21 @@ fn dashboard_in_a_browser(token: Option<&str>, shot_name: &str) {
         status: document.getElementById('status').textContent,
         fps: document.getElementById('fps').textContent,
         video: document.getElementById('video').naturalWidth,
-        address: location.href
+        address: location.href,
+        footprints: Number(document.getElementById('birdseye').dataset.footprints || 0),
+        headway: document.getElementById('headway') !== null,
+        alert: document.getElementById('alert') !== null,
+        mute: document.getElementById('mute').textContent,
+        speed: document.getElementById('speed').textContent,
+        closing: [...document.querySelectorAll('#objects tr.object td:nth-child(5)')].map(t => t.textContent)
     })"#;
     let started = Instant::now();
     let state: Value = loop {
         let v: Value = serde_json::from_str(browser.eval(probe).as_str().unwrap_or("{}")).unwrap();
         let ready = v["rows"].as_u64() >= Some(1)
             && v["points"].as_u64() >= Some(20)
+            && v["footprints"].as_u64() >= Some(1)
+            && v["speed"].as_str().is_some_and(|s| !s.starts_with('–'))
             && v["video"].as_u64() > Some(0)
             && v["fps"]
                 .as_str()
@@ -531,6 +539,21 @@ fn dashboard_in_a_browser(token: Option<&str>, shot_name: &str) {
         "{state}"
     );
     assert!(state["points"].as_u64() >= Some(20), "the chart has points: {state}");
+    // The driver display: the road from above with the tracked objects on it, the
+    // headway figure and the alert banner in place, speeds in km/h (our own from
+    // the clip's lane dashes), sound waiting for the first click.
+    assert!(state["footprints"].as_u64() >= Some(1), "{state}");
+    assert!(state["headway"] == true && state["alert"] == true, "{state}");
+    assert!(state["speed"].as_str().unwrap().ends_with(" km/h"), "{state}");
+    assert!(
+        state["closing"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|c| c == "–" || c.as_str().unwrap().ends_with(" km/h")),
+        "{state}"
+    );
+    assert!(state["mute"].as_str().unwrap().contains("click to enable"), "{state}");
     // The clip's camera has a height: our lane is found and its width shown.
     let lane = state["lane"].as_str().unwrap();
     assert!(lane.starts_with("lane ") && lane.contains(" m, "), "{state}");
