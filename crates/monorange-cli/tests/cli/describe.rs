@@ -387,6 +387,8 @@ fn template_descriptions_match_the_golden_files_and_name_every_distance_once() {
     for (photo, camera) in [
         ("kitti/image_2/000010.png", Some("kitti/calib/000010.txt")),
         ("kitti/image_2/000142.png", Some("kitti/calib/000142.txt")),
+        // Traffic lights overhead, and one of our lane's lines found.
+        ("kitti-lights/000012.png", Some("kitti-lights/000012.txt")),
         ("udacity/test1.jpg", None),
     ] {
         let mut args = vec![
