@@ -4,7 +4,7 @@
 
 use image::Rgb;
 
-use super::annotate::fill_rect;
+use super::fill::fill_rect;
 use super::font::{draw_text, line_height, text_width};
 use crate::frame::{AlertKind, AlertLevel, DepartureSide};
 use crate::frame::{FrameResult, RgbImage};

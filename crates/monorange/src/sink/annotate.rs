@@ -2,6 +2,7 @@
 
 use image::Rgb;
 
+use super::fill::fill_rect;
 use super::font::{draw_text, line_height, text_width};
 use super::{FrameResult, MeasuredObject};
 use crate::frame::RgbImage;
@@ -67,15 +68,6 @@ fn label_variants(object: &MeasuredObject) -> Vec<String> {
 
 /// The lead vehicle is outlined in this colour, and warnings written in it.
 const LEAD_COLOR: Rgb<u8> = Rgb([255, 0, 0]);
-
-pub(super) fn fill_rect(image: &mut RgbImage, x1: i64, y1: i64, x2: i64, y2: i64, color: Rgb<u8>) {
-    let (w, h) = (image.width() as i64, image.height() as i64);
-    for y in y1.max(0)..y2.min(h) {
-        for x in x1.max(0)..x2.min(w) {
-            image.put_pixel(x as u32, y as u32, color);
-        }
-    }
-}
 
 /// Text height for a frame: 14 px on KITTI's 375 rows, 20 px at 720, 30 px at 1080.
 fn text_px(height: u32) -> f32 {

@@ -2,6 +2,7 @@
 
 mod alerts_overlay;
 mod annotate;
+mod fill;
 mod font;
 mod images;
 mod json;
