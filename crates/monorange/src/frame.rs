@@ -322,6 +322,17 @@ pub struct EgoSpeedReading {
     pub sigma_mps: f64,
 }
 
+impl From<EgoSpeedReading> for EgoSpeedUsed {
+    /// The dashes' reading, as used where no speed is given.
+    fn from(s: EgoSpeedReading) -> EgoSpeedUsed {
+        EgoSpeedUsed {
+            mps: s.mps,
+            sigma_mps: Some(s.sigma_mps),
+            source: EgoSpeedSource::LaneDashes,
+        }
+    }
+}
+
 impl RoadReading {
     /// A boundary by its side.
     pub fn boundary(&self, side: BoundarySide) -> Option<&LaneBoundary> {

@@ -164,13 +164,9 @@ impl FrameRecord {
     pub fn new(frame: &Frame, result: &FrameResult) -> Self {
         let road = result.road.as_ref();
         // Tracking says which speed it used; without it, the dashes' reading.
-        let ego_speed = result.ego_speed.or_else(|| {
-            road.and_then(|r| r.ego_speed).map(|s| crate::frame::EgoSpeedUsed {
-                mps: s.mps,
-                sigma_mps: Some(s.sigma_mps),
-                source: crate::frame::EgoSpeedSource::LaneDashes,
-            })
-        });
+        let ego_speed = result
+            .ego_speed
+            .or_else(|| road.and_then(|r| r.ego_speed).map(crate::frame::EgoSpeedUsed::from));
         let objects = result
             .objects
             .iter()

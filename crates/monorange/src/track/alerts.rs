@@ -13,7 +13,7 @@ pub const HEADWAY_SHOWN_S: f64 = 2.5;
 
 /// A gap opening faster than this is a vehicle pulling away (one that cut in ahead
 /// and is faster than us): no headway advisory or alert, metres per second.
-pub const OPENING_MPS: f64 = 0.5;
+const OPENING_MPS: f64 = 0.5;
 
 /// The headway of a lead `distance_m` ahead closing at `closing_mps` (negative:
 /// opening), at our speed `ego_mps`.

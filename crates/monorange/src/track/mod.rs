@@ -96,18 +96,33 @@ impl AlertMonitor {
         self.headway_track = headway.map(|h| h.track_id).or(self.headway_track);
         self.collision_track = collision.map(|w| w.track_id).or(self.collision_track);
         self.departure_side = side.or(self.departure_side);
-        let conditions = [
-            (AlertKind::Headway, headway.and_then(|h| h.level)),
-            (AlertKind::ForwardCollision, collision.map(|_| AlertLevel::Alert)),
-            (AlertKind::LaneDeparture, side.map(|_| AlertLevel::Alert)),
+        let times = self.times;
+        // Each alert: its condition now, its state, and whom or which side it concerns.
+        let alerts = [
+            (
+                AlertKind::Headway,
+                headway.and_then(|h| h.level),
+                &mut self.headway,
+                self.headway_track,
+                None,
+            ),
+            (
+                AlertKind::ForwardCollision,
+                collision.map(|_| AlertLevel::Alert),
+                &mut self.collision,
+                self.collision_track,
+                None,
+            ),
+            (
+                AlertKind::LaneDeparture,
+                side.map(|_| AlertLevel::Alert),
+                &mut self.departure,
+                None,
+                self.departure_side,
+            ),
         ];
-        for (kind, condition) in conditions {
-            let (latch, track_id, side) = match kind {
-                AlertKind::Headway => (&mut self.headway, self.headway_track, None),
-                AlertKind::ForwardCollision => (&mut self.collision, self.collision_track, None),
-                AlertKind::LaneDeparture => (&mut self.departure, None, self.departure_side),
-            };
-            let (level, event) = latch.update(ts_s, condition, self.times);
+        for (kind, condition, latch, track_id, side) in alerts {
+            let (level, event) = latch.update(ts_s, condition, times);
             if let Some((event, level)) = event {
                 result.alert_events.push(AlertEvent {
                     kind,
@@ -244,22 +259,16 @@ impl TrackingStage {
                 sigma_mps: None,
                 source: EgoSpeedSource::Given,
             }),
-            None => result.road.as_ref().and_then(|r| r.ego_speed).map(|s| EgoSpeedUsed {
-                mps: s.mps,
-                sigma_mps: Some(s.sigma_mps),
-                source: EgoSpeedSource::LaneDashes,
-            }),
+            None => result.road.as_ref().and_then(|r| r.ego_speed).map(EgoSpeedUsed::from),
         };
         let ego_mps = result.ego_speed.map(|s| s.mps);
+        let headway = lead.and_then(|(id, r)| self.warnings.headway(id, &r, ego_mps));
         let candidates = match lead {
-            Some((id, r)) => self.warnings.warnings(id, &r, ego_mps),
+            Some((id, r)) => self.warnings.warnings(id, &r, ego_mps, headway.as_ref()),
             None => Vec::new(),
         };
         result.warnings.extend(self.persistent(candidates));
-        let w = &self.warnings;
-        result.headway = lead.zip(ego_mps).and_then(|((id, r), v)| {
-            alerts::headway(id, r.distance_m, r.closing_speed_mps, v, w.min_headway_s, w.hmw_alert_s)
-        });
+        result.headway = headway;
         self.alerts.update(ts_s, ego_mps, result);
     }
 }

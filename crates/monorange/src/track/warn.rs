@@ -2,7 +2,7 @@
 //! to collision, and the following-distance (time headway) check.
 
 use super::range::RangeEstimate;
-use crate::frame::{TrackId, Warning, WarningKind};
+use crate::frame::{Headway, TrackId, Warning, WarningKind};
 
 /// When warnings are raised.
 #[derive(Debug, Clone)]
@@ -39,9 +39,30 @@ impl Default for WarningConfig {
 }
 
 impl WarningConfig {
-    /// The warnings for the nearest in-path object. `ego_speed_mps` enables the
-    /// headway check.
-    pub fn warnings(&self, id: TrackId, range: &RangeEstimate, ego_speed_mps: Option<f64>) -> Vec<Warning> {
+    /// The lead's time headway at our speed `ego_speed_mps`, with its level by these
+    /// settings: advisory under the following distance, alert under `hmw_alert_s`,
+    /// none for a gap that opens.
+    pub fn headway(&self, id: TrackId, range: &RangeEstimate, ego_speed_mps: Option<f64>) -> Option<Headway> {
+        super::alerts::headway(
+            id,
+            range.distance_m,
+            range.closing_speed_mps,
+            ego_speed_mps?,
+            self.min_headway_s,
+            self.hmw_alert_s,
+        )
+    }
+
+    /// The warnings for the nearest in-path object: the collision warning from its
+    /// range, the following-distance warning from its `headway` (see
+    /// [`WarningConfig::headway`]) at our speed `ego_speed_mps`.
+    pub fn warnings(
+        &self,
+        id: TrackId,
+        range: &RangeEstimate,
+        ego_speed_mps: Option<f64>,
+        headway: Option<&Headway>,
+    ) -> Vec<Warning> {
         let mut out = Vec::new();
         if let Some(ttc) = range.ttc_s.filter(|t| *t < self.fcw_ttc_s) {
             out.push(Warning {
@@ -53,25 +74,24 @@ impl WarningConfig {
                 message: format!("brake: collision in {ttc:.1} s at {:.1} m", range.distance_m),
             });
         }
-        // A car pulling away (one that cut in, faster than us) is no danger.
-        let opening = range.closing_speed_mps < -super::alerts::OPENING_MPS;
-        if let Some(v) = ego_speed_mps.filter(|v| *v > 1.0 && !opening) {
-            let headway = range.distance_m / v;
-            if headway < self.min_headway_s {
-                out.push(Warning {
-                    kind: WarningKind::FollowingDistance,
-                    track_id: id,
-                    distance_m: range.distance_m,
-                    ttc_s: None,
-                    headway_s: Some(headway),
-                    message: format!(
-                        "too close: {headway:.1} s behind at {:.0} km/h; keep {:.0} s ({:.0} m)",
-                        crate::units::mps_to_kmh(v),
-                        self.min_headway_s,
-                        v * self.min_headway_s
-                    ),
-                });
-            }
+        // A headway with a level is under the following distance and not opening (a
+        // car pulling away, one that cut in faster than us, is no danger).
+        let close = headway.filter(|h| h.level.is_some() && h.headway_s < self.min_headway_s);
+        if let (Some(h), Some(v)) = (close, ego_speed_mps) {
+            let headway = h.headway_s;
+            out.push(Warning {
+                kind: WarningKind::FollowingDistance,
+                track_id: id,
+                distance_m: range.distance_m,
+                ttc_s: None,
+                headway_s: Some(headway),
+                message: format!(
+                    "too close: {headway:.1} s behind at {:.0} km/h; keep {:.0} s ({:.0} m)",
+                    crate::units::mps_to_kmh(v),
+                    self.min_headway_s,
+                    v * self.min_headway_s
+                ),
+            });
         }
         out
     }
