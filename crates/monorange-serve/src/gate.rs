@@ -17,7 +17,7 @@ use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{watch, Semaphore};
 
 use crate::auth::{query_token, Auth};
-use crate::guard::Hosts;
+use crate::guard::{is_own_origin, Hosts};
 
 /// An upgrade request's head may be no longer than this, bytes.
 const MAX_HEAD_BYTES: usize = 16 * 1024;
@@ -59,11 +59,7 @@ impl Rules {
         };
         if let Some(origin) = headers.get(header::ORIGIN) {
             let origin = origin.to_str().unwrap_or_default().trim_end_matches('/');
-            let own = ["http://", "https://"].iter().any(|scheme| {
-                origin
-                    .strip_prefix(scheme)
-                    .is_some_and(|a| a.eq_ignore_ascii_case(host))
-            });
+            let own = is_own_origin(origin, host);
             let allowed = self
                 .origins
                 .iter()

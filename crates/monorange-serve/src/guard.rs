@@ -75,10 +75,16 @@ fn cross_origin(headers: &HeaderMap) -> bool {
         .get(header::HOST)
         .and_then(|v| v.to_str().ok())
         .unwrap_or_default();
-    let authority = origin
+    !is_own_origin(origin, host)
+}
+
+/// Whether a page's `Origin` is this server's own: `http://` or `https://` and the
+/// very `Host` the request names.
+pub fn is_own_origin(origin: &str, host: &str) -> bool {
+    origin
         .strip_prefix("http://")
-        .or_else(|| origin.strip_prefix("https://"));
-    authority.is_none_or(|a| !a.eq_ignore_ascii_case(host))
+        .or_else(|| origin.strip_prefix("https://"))
+        .is_some_and(|a| a.eq_ignore_ascii_case(host))
 }
 
 pub async fn check_host_and_origin(State(hosts): State<Hosts>, req: Request, next: Next) -> Response {
