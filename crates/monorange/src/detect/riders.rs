@@ -61,6 +61,9 @@ pub fn merge_riders(detections: Vec<Detection>) -> Vec<Detection> {
             }
         }
     }
+    if pairs.is_empty() {
+        return detections; // most frames: nothing to merge, nothing copied
+    }
     pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
     let mut taken = vec![false; detections.len()];
     let mut merged: Vec<Option<Detection>> = detections.iter().cloned().map(Some).collect();
