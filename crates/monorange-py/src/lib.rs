@@ -150,7 +150,7 @@ impl PyRanger {
             .ok_or_else(|| InputError::new_err(format!("{source}: not an RGB image")))?;
         let ts_ms = ts_ms.unwrap_or_else(|| self.started.elapsed().as_secs_f64() * 1e3);
         let frame = Frame {
-            image,
+            image: image.into(),
             source: source.to_string(),
             index: self.frames,
             ts_ms,

@@ -272,7 +272,7 @@ impl Sink for Broadcast {
     fn write(&mut self, frame: &Frame, result: &FrameResult) -> monorange::Result<()> {
         let record = serde_json::to_string(&FrameRecord::new(frame, result))
             .map_err(|e| monorange::Error::InvalidArgument(format!("a frame record: {e}")))?;
-        let mut image = frame.image.clone();
+        let mut image = frame.image.rgb().clone();
         draw_frame(&mut image, result);
         let jpeg = jpeg(&image, JPEG_QUALITY)?;
         let now = Instant::now();

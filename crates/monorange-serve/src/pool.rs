@@ -196,7 +196,7 @@ impl Measure for PipelineMeasure {
         let image = decode_image_within(bytes, self.max_pixels)
             .map_err(|reason| ApiError::bad_request("not_an_image", format!("the body is not an image: {reason}")))?;
         let frame = Frame {
-            image,
+            image: image.into(),
             source: "request".into(),
             index: 0,
             ts_ms: 0.0,

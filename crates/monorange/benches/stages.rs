@@ -55,11 +55,77 @@ fn detections(n: usize) -> Vec<Detection> {
         .collect()
 }
 
+/// Twelve measured cars and our lane, as a busy highway frame is drawn.
+fn drawn_result() -> monorange::frame::FrameResult {
+    use monorange::frame::{
+        BoundarySide, Distance, DistanceMethod, LaneBoundary, LineKind, MeasuredObject, PathSource, RoadReading,
+    };
+    let line = |side, u0: f32| LaneBoundary {
+        side,
+        coeffs: [0.0; 3],
+        z_range_m: [5.0, 40.0],
+        polyline_px: vec![[u0, 719.0], [620.0 + (u0 - 640.0) / 10.0, 430.0]],
+        kind: LineKind::Dashed,
+        confidence: 1.0,
+        predicted: false,
+    };
+    monorange::frame::FrameResult {
+        objects: detections(12)
+            .into_iter()
+            .enumerate()
+            .map(|(i, detection)| MeasuredObject {
+                detection,
+                distance: Some(Distance {
+                    meters: 10.0 + i as f64,
+                    sigma_m: None,
+                    method: DistanceMethod::Learned,
+                }),
+                track: None,
+                bearing: None,
+                place: Default::default(),
+            })
+            .collect(),
+        road: Some(RoadReading {
+            boundaries: vec![line(BoundarySide::EgoLeft, 300.0), line(BoundarySide::EgoRight, 1000.0)],
+            missing: None,
+            lane_width_m: Some(3.6),
+            ego_offset_m: Some(0.0),
+            path: PathSource::Lanes,
+            ego_speed: None,
+        }),
+        ..Default::default()
+    }
+}
+
 fn stages(c: &mut Criterion) {
-    let frame = frame_720p();
+    let rgb = frame_720p();
+    let yuv = monorange::picture::Yuv420Image::from_rgb(&rgb);
+    let frame = monorange::picture::Picture::from(rgb.clone());
     let mut letterboxer = Letterboxer::new(640, 640);
     c.bench_function("letterbox 1280x720 -> 640x640", |b| {
         b.iter(|| letterboxer.apply(black_box(&frame)).unwrap())
+    });
+    let mut letterboxer = Letterboxer::new(640, 384);
+    c.bench_function("letterbox 1280x720 RGB -> 384x640", |b| {
+        b.iter(|| letterboxer.apply(black_box(&frame)).unwrap())
+    });
+    let planes = monorange::picture::Picture::from(yuv.clone());
+    c.bench_function("letterbox 1280x720 YUV 4:2:0 -> 384x640", |b| {
+        b.iter(|| letterboxer.apply(black_box(&planes)).unwrap())
+    });
+    c.bench_function("YUV 4:2:0 -> RGB, 1280x720", |b| b.iter(|| black_box(&yuv).to_rgb()));
+    let mut bytes = Vec::new();
+    c.bench_function("RGB -> YUV 4:2:0, 1280x720", |b| {
+        b.iter(|| monorange::picture::rgb_to_yuv420p(black_box(rgb.as_raw()), 1280, 720, &mut bytes))
+    });
+    let result = drawn_result();
+    let mut canvas = rgb.clone();
+    c.bench_function("draw 12 labelled boxes and a lane, RGB 1280x720", |b| {
+        b.iter(|| monorange::sink::draw_frame(&mut canvas, black_box(&result)))
+    });
+    let mut canvas = yuv.clone();
+    c.bench_function("draw 12 labelled boxes and a lane, YUV 1280x720", |b| {
+        b.iter(|| monorange::sink::draw_frame(&mut canvas, black_box(&result)))
     });
 
     let output = busy_output();
@@ -269,7 +335,7 @@ fn lanes(c: &mut Criterion) {
     let mut camera = Camera::from_hfov(image.width(), image.height(), 65.5).unwrap();
     camera.mount_height_m = Some(1.2);
     let frame = Frame {
-        image,
+        image: image.into(),
         source: "test1.jpg".into(),
         index: 0,
         ts_ms: 0.0,

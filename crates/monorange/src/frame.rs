@@ -9,8 +9,7 @@ use serde::Serialize;
 
 use crate::geometry::BBox;
 
-/// An RGB frame with 8 bits per channel.
-pub type RgbImage = image::RgbImage;
+pub use crate::picture::{Picture, Pixels, RgbImage, Yuv420Image};
 
 /// Where a frame came from, so sinks can write a video back as a video.
 #[derive(Debug, Clone, PartialEq)]
@@ -28,8 +27,8 @@ pub enum SourceKind {
 /// source itself (never the wall clock, so tests can drive time).
 #[derive(Debug, Clone)]
 pub struct Frame {
-    /// The decoded image, RGB.
-    pub image: RgbImage,
+    /// The decoded pixels: YUV from video, RGB from image files.
+    pub image: Picture,
     /// Path or device the frame came from.
     pub source: String,
     /// Index of the frame within its source, from 0.

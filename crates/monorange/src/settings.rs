@@ -21,6 +21,7 @@ use crate::describe::WireFormat;
 use crate::detect::{DetectorConfig, InputSize};
 use crate::distance::{ClassSizes, EstimatorSpec, SizeOverride};
 use crate::error::{Error, Result};
+use crate::picture::PixelFormat;
 use crate::track::{TrackerConfig, WarningConfig};
 
 mod serve;
@@ -353,6 +354,9 @@ pub struct RunSettings {
     pub queue_depth: usize,
     /// At most this many frames of each input; 0: all.
     pub max_frames: u64,
+    /// What video is decoded to: `yuv420p` (what the detector's input and the
+    /// annotated video are made from directly) or `rgb24`.
+    pub decode: PixelFormat,
 }
 
 impl Default for RunSettings {
@@ -362,6 +366,7 @@ impl Default for RunSettings {
             schedule: Schedule::default(),
             queue_depth: 2,
             max_frames: 0,
+            decode: PixelFormat::default(),
         }
     }
 }
@@ -732,6 +737,7 @@ realtime = true
 schedule = "sequential"
 queue_depth = 3
 max_frames = 10
+decode = "rgb24"
 [output]
 out = "out"
 json = "-"

@@ -7,6 +7,7 @@ mod bad_input;
 mod common;
 mod describe;
 mod distance;
+mod frame_path;
 mod input_size;
 mod perf;
 mod recording;

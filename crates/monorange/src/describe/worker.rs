@@ -129,7 +129,7 @@ impl DescribeStage {
         let scene = Scene::from_result(result, camera, self.ego_speed_mps);
         let mut note = None;
         if let Some(jobs) = &self.jobs {
-            let job = jpeg(&frame.image, 85).map(|jpeg| Job {
+            let job = jpeg(frame.image.rgb(), 85).map(|jpeg| Job {
                 frame: frame.index,
                 prompt: render(&self.template, &scene),
                 jpeg,

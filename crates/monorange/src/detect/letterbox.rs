@@ -2,13 +2,15 @@
 //! the rest with grey (114, as the YOLO exports were trained), and remember the
 //! transform so boxes can be mapped back to the original frame.
 
+use std::sync::OnceLock;
+
 use fast_image_resize::images::{Image, ImageRef};
 use fast_image_resize::{FilterType, PixelType, ResizeAlg, ResizeOptions, Resizer};
 
 use super::input_size::InputSize;
 use crate::error::{Error, Result};
-use crate::frame::RgbImage;
 use crate::geometry::BBox;
+use crate::picture::{ColorMatrix, Picture, Pixels, RgbImage, Yuv420Image};
 
 const PAD_VALUE: f32 = 114.0 / 255.0;
 
@@ -94,6 +96,11 @@ pub struct Letterboxer {
     dst_height: u32,
     resizer: Resizer,
     resized: Option<Image<'static>>,
+    /// The Y, U and V planes at the input's size (a plane already that size is
+    /// read where it is).
+    planes: [Option<Image<'static>>; 3],
+    /// A chroma plane spread to the frame's size, when the input is not half of it.
+    spread: Vec<u8>,
     /// The network input, CHW f32 in [0, 1].
     pub tensor: Vec<f32>,
 }
@@ -117,6 +124,8 @@ impl Letterboxer {
             dst_height,
             resizer: Resizer::new(),
             resized: None,
+            planes: [None, None, None],
+            spread: Vec::new(),
             tensor: vec![PAD_VALUE; 3 * dst_width as usize * dst_height as usize],
         }
     }
@@ -131,14 +140,25 @@ impl Letterboxer {
         self.imgsz
     }
 
-    /// Fills `self.tensor` from `image` and returns the transform.
-    pub fn apply(&mut self, image: &RgbImage) -> Result<LetterboxTransform> {
-        let (w, h) = self.imgsz.for_frame(image.width(), image.height());
+    /// Fills `self.tensor` from `picture` and returns the transform. A YUV frame is
+    /// resized plane by plane and converted after, on the input's pixels (about a
+    /// fifth of the frame's at 720p), never as a whole frame.
+    pub fn apply(&mut self, picture: &Picture) -> Result<LetterboxTransform> {
+        let (w, h) = self.imgsz.for_frame(picture.width(), picture.height());
         if (w, h) != (self.dst_width, self.dst_height) {
             (self.dst_width, self.dst_height) = (w, h);
             self.tensor.resize(3 * w as usize * h as usize, PAD_VALUE);
         }
-        let t = LetterboxTransform::fit(image.width(), image.height(), self.dst_width, self.dst_height);
+        let t = LetterboxTransform::fit(picture.width(), picture.height(), self.dst_width, self.dst_height);
+        match picture.pixels() {
+            Pixels::Rgb(image) => self.fill_from_rgb(image, &t)?,
+            Pixels::Yuv420(image) => self.fill_from_yuv(image, &t)?,
+        }
+        self.pad(&t);
+        Ok(t)
+    }
+
+    fn fill_from_rgb(&mut self, image: &RgbImage, t: &LetterboxTransform) -> Result<()> {
         let (new_w, new_h) = t.inner_size();
         let src = ImageRef::new(image.width(), image.height(), image.as_raw(), PixelType::U8x3)
             .map_err(|e| Error::InvalidArgument(format!("letterbox source: {e}")))?;
@@ -146,34 +166,179 @@ impl Letterboxer {
             Some(img) if img.width() == new_w && img.height() == new_h => img,
             slot => slot.insert(Image::new(new_w, new_h, PixelType::U8x3)),
         };
-        let options = ResizeOptions::new().resize_alg(ResizeAlg::Convolution(FilterType::Bilinear));
         self.resizer
-            .resize(&src, dst, &options)
+            .resize(&src, dst, &resize_options())
             .map_err(|e| Error::InvalidArgument(format!("letterbox resize: {e}")))?;
-
         let plane = self.dst_width as usize * self.dst_height as usize;
-        let (pad_x, pad_y) = (t.pad_x as usize, t.pad_y as usize);
-        let (dst_w, inner_w) = (self.dst_width as usize, new_w as usize);
+        let inner_w = new_w as usize;
         let pixels = dst.buffer();
         let (r_plane, rest) = self.tensor.split_at_mut(plane);
         let (g_plane, b_plane) = rest.split_at_mut(plane);
         for (c, out) in [r_plane, g_plane, b_plane].into_iter().enumerate() {
-            // Padding rows above and below, then each image row with its side padding.
-            out[..pad_y * dst_w].fill(PAD_VALUE);
-            out[(pad_y + new_h as usize) * dst_w..].fill(PAD_VALUE);
-            for (y, row) in pixels.chunks_exact(inner_w * 3).enumerate() {
-                let line = &mut out[(y + pad_y) * dst_w..(y + pad_y + 1) * dst_w];
-                let (left, rest) = line.split_at_mut(pad_x);
-                let (inner, right) = rest.split_at_mut(inner_w);
-                left.fill(PAD_VALUE);
-                right.fill(PAD_VALUE);
-                for (o, rgb) in inner.iter_mut().zip(row.chunks_exact(3)) {
+            for (y, at) in inner_rows(t) {
+                let row = &pixels[y * inner_w * 3..(y + 1) * inner_w * 3];
+                for (o, rgb) in out[at..at + inner_w].iter_mut().zip(row.chunks_exact(3)) {
                     *o = rgb[c] as f32 * (1.0 / 255.0);
                 }
             }
         }
-        Ok(t)
+        Ok(())
     }
+
+    fn fill_from_yuv(&mut self, image: &Yuv420Image, t: &LetterboxTransform) -> Result<()> {
+        let (new_w, new_h) = t.inner_size();
+        let (cw, ch) = image.chroma_size();
+        let (y_src, u_src, v_src) = image.planes();
+        let sources = [
+            (image.width(), image.height(), y_src),
+            (cw as u32, ch as u32, u_src),
+            (cw as u32, ch as u32, v_src),
+        ];
+        for (k, (slot, (w, h, plane))) in self.planes.iter_mut().zip(sources).enumerate() {
+            let dst = match slot {
+                Some(img) if img.width() == new_w && img.height() == new_h => img,
+                slot => slot.insert(Image::new(new_w, new_h, PixelType::U8)),
+            };
+            if k > 0 && (w, h) == (new_w, new_h) {
+                // Chroma already at the input's size (a frame halved, as 720p into
+                // 384x640): the [1 6 1] / 8 smoothing that halving RGB gives it.
+                halved_chroma(plane, w as usize, h as usize, dst.buffer_mut());
+                continue;
+            }
+            let (w, h, plane) = if k == 0 {
+                (w, h, plane)
+            } else {
+                // Other sizes: each sample spread over its pixels, then resized as the
+                // luma is, which is what resizing the frame's RGB does to chroma.
+                spread_chroma(plane, w as usize, image.width(), image.height(), &mut self.spread);
+                (image.width(), image.height(), self.spread.as_slice())
+            };
+            let src = ImageRef::new(w, h, plane, PixelType::U8)
+                .map_err(|e| Error::InvalidArgument(format!("letterbox source: {e}")))?;
+            self.resizer
+                .resize(&src, dst, &resize_options())
+                .map_err(|e| Error::InvalidArgument(format!("letterbox resize: {e}")))?;
+        }
+        let plane_of = |k: usize| -> &[u8] { self.planes[k].as_ref().map_or(&[], |img| img.buffer()) };
+        let (ys, us, vs) = (plane_of(0), plane_of(1), plane_of(2));
+        let lut = yuv_lut(image.matrix());
+        let inner_w = new_w as usize;
+        let plane = self.dst_width as usize * self.dst_height as usize;
+        let (r_plane, rest) = self.tensor.split_at_mut(plane);
+        let (g_plane, b_plane) = rest.split_at_mut(plane);
+        for (y, at) in inner_rows(t) {
+            let src = y * inner_w..(y + 1) * inner_w;
+            let (yr, ur, vr) = (&ys[src.clone()], &us[src.clone()], &vs[src]);
+            let r = &mut r_plane[at..at + inner_w];
+            let g = &mut g_plane[at..at + inner_w];
+            let b = &mut b_plane[at..at + inner_w];
+            for x in 0..inner_w {
+                let (l, u, v) = (lut.y[yr[x] as usize], ur[x] as usize, vr[x] as usize);
+                r[x] = (l + lut.rv[v]).clamp(0.0, 1.0);
+                g[x] = (l + lut.gu[u] + lut.gv[v]).clamp(0.0, 1.0);
+                b[x] = (l + lut.bu[u]).clamp(0.0, 1.0);
+            }
+        }
+        Ok(())
+    }
+
+    /// Grey around the image: rows above and below, then each image row's sides.
+    fn pad(&mut self, t: &LetterboxTransform) {
+        let plane = self.dst_width as usize * self.dst_height as usize;
+        let (dst_w, inner_w) = (self.dst_width as usize, t.inner_size().0 as usize);
+        let (pad_y, new_h) = (t.pad_y as usize, t.inner_size().1 as usize);
+        for out in self.tensor.chunks_exact_mut(plane) {
+            out[..pad_y * dst_w].fill(PAD_VALUE);
+            out[(pad_y + new_h) * dst_w..].fill(PAD_VALUE);
+            for (y, at) in inner_rows(t) {
+                let line = (y + pad_y) * dst_w;
+                out[line..at].fill(PAD_VALUE);
+                out[at + inner_w..line + dst_w].fill(PAD_VALUE);
+            }
+        }
+    }
+}
+
+/// A chroma plane `cw` samples wide at the frame's size (`w` x `h`), each sample
+/// repeated over its 2x2 pixels, into `out`.
+fn spread_chroma(plane: &[u8], cw: usize, w: u32, h: u32, out: &mut Vec<u8>) {
+    let (w, h) = (w as usize, h as usize);
+    out.resize(w * h, 0);
+    for (y, row) in out.chunks_exact_mut(w).enumerate() {
+        let samples = &plane[(y / 2) * cw..(y / 2) * cw + cw];
+        for (x, p) in row.iter_mut().enumerate() {
+            *p = samples[x / 2];
+        }
+    }
+}
+
+/// A chroma plane (`w` x `h`) as halving the frame's RGB would leave it: the bilinear
+/// halving of each 2x2 block of equal chroma weighs the sample by 6/8 and each
+/// neighbour by 1/8, per direction (renormalised at the edges, as the resizer does).
+fn halved_chroma(src: &[u8], w: usize, h: usize, dst: &mut [u8]) {
+    let taps = |i: usize, n: usize| -> [(usize, u32); 3] {
+        [
+            (i.saturating_sub(1), u32::from(i > 0)),
+            (i, 6),
+            ((i + 1).min(n - 1), u32::from(i + 1 < n)),
+        ]
+    };
+    for y in 0..h {
+        let rows = taps(y, h);
+        for x in 0..w {
+            let cols = taps(x, w);
+            let (mut sum, mut weight) = (0u32, 0u32);
+            for (r, wr) in rows {
+                for (c, wc) in cols {
+                    sum += wr * wc * u32::from(src[r * w + c]);
+                    weight += wr * wc;
+                }
+            }
+            dst[y * w + x] = ((sum + weight / 2) / weight) as u8;
+        }
+    }
+}
+
+/// The image's rows in the network input: (row, index of its first pixel).
+fn inner_rows(t: &LetterboxTransform) -> impl Iterator<Item = (usize, usize)> {
+    let (dst_w, pad_x, pad_y) = (t.dst_width as usize, t.pad_x as usize, t.pad_y as usize);
+    (0..t.inner_size().1 as usize).map(move |y| (y, (y + pad_y) * dst_w + pad_x))
+}
+
+fn resize_options() -> ResizeOptions {
+    ResizeOptions::new().resize_alg(ResizeAlg::Convolution(FilterType::Bilinear))
+}
+
+/// Limited-range YUV to RGB in [0, 1], term by term (R = y + rv, G = y + gu + gv,
+/// B = y + bu), so that a pixel costs five lookups; one table per colour matrix.
+struct YuvLut {
+    y: [f32; 256],
+    rv: [f32; 256],
+    gu: [f32; 256],
+    gv: [f32; 256],
+    bu: [f32; 256],
+}
+
+fn yuv_lut(matrix: ColorMatrix) -> &'static YuvLut {
+    static LUTS: OnceLock<Vec<YuvLut>> = OnceLock::new();
+    let luts = LUTS.get_or_init(|| {
+        ColorMatrix::ALL
+            .iter()
+            .map(|m| {
+                let [ys, rv, gu, gv, bu] = m.to_rgb_coefficients();
+                let table = |k: f32, zero: f32| std::array::from_fn(|i| k * (i as f32 - zero) / 255.0);
+                YuvLut {
+                    y: table(ys, 16.0),
+                    rv: table(rv, 128.0),
+                    gu: table(gu, 128.0),
+                    gv: table(gv, 128.0),
+                    bu: table(bu, 128.0),
+                }
+            })
+            .collect()
+    });
+    let at = ColorMatrix::ALL.iter().position(|&m| m == matrix).unwrap_or(0);
+    &luts[at]
 }
 
 #[cfg(test)]
@@ -198,7 +363,7 @@ mod tests {
             *p = image::Rgb([255, 0, 51]);
         }
         let mut lb = Letterboxer::new(8, 8);
-        let t = lb.apply(&image).unwrap();
+        let t = lb.apply(&image.into()).unwrap();
         assert_eq!((t.pad_x, t.pad_y, t.inner_size()), (0.0, 2.0, (8, 4)));
         let at = |lb: &Letterboxer, c: usize, x: usize, y: usize| lb.tensor[c * 64 + y * 8 + x];
         for x in 0..8 {
@@ -213,7 +378,7 @@ mod tests {
             }
         }
         // A second, taller image reuses the buffers and leaves no stale pixels.
-        let t = lb.apply(&RgbImage::new(2, 4)).unwrap();
+        let t = lb.apply(&RgbImage::new(2, 4).into()).unwrap();
         assert_eq!((t.pad_x, t.pad_y), (2.0, 0.0));
         assert_eq!(at(&lb, 0, 0, 3), PAD_VALUE);
         assert_eq!(at(&lb, 0, 3, 3), 0.0);
@@ -239,16 +404,42 @@ mod tests {
     #[test]
     fn a_fitted_input_follows_each_frame_and_maps_boxes_back() {
         let mut lb = Letterboxer::from_imgsz(InputSize::Fit { long_side_px: 640 });
-        let t = lb.apply(&RgbImage::new(1242, 375)).unwrap();
+        let t = lb.apply(&RgbImage::new(1242, 375).into()).unwrap();
         assert_eq!((t.dst_width, t.dst_height, t.input_hw()), (640, 224, (224, 640)));
         assert_eq!(lb.tensor.len(), 3 * 224 * 640);
         assert_eq!((t.pad_x, t.pad_y), (0.0, ((224 - 193) / 2) as f32));
         let b = BBox::new(100.0, 50.0, 300.0, 200.0);
         let back = t.to_original(&t.to_network(&b));
         assert!((back.y2 - 200.0).abs() < 1e-3 && (back.x1 - 100.0).abs() < 1e-3);
-        let t = lb.apply(&RgbImage::new(1280, 720)).unwrap();
+        let t = lb.apply(&RgbImage::new(1280, 720).into()).unwrap();
         assert_eq!((t.dst_width, t.dst_height), (640, 384));
         assert_eq!(lb.tensor.len(), 3 * 384 * 640);
+    }
+
+    #[test]
+    fn yuv_planes_fill_the_input_as_their_rgb_does() {
+        // A colourful frame as YUV, and the RGB a decoder would make of it.
+        let rgb = RgbImage::from_fn(128, 72, |x, y| {
+            image::Rgb([(x * 2) as u8, (y * 3) as u8, ((x * y) % 251) as u8])
+        });
+        let yuv = Yuv420Image::from_rgb(&rgb);
+        let decoded = Picture::from(yuv.to_rgb());
+        let planes = Picture::from(yuv);
+        // Halved (the chroma planes are the input's size) and resized by another factor.
+        for (w, h) in [(64, 64), (40, 40), (128, 96)] {
+            let mut a = Letterboxer::new(w, h);
+            let mut b = Letterboxer::new(w, h);
+            assert_eq!(a.apply(&decoded).unwrap(), b.apply(&planes).unwrap());
+            let diffs: Vec<f32> = a
+                .tensor
+                .iter()
+                .zip(&b.tensor)
+                .map(|(x, y)| (x - y).abs() * 255.0)
+                .collect();
+            let mean = diffs.iter().sum::<f32>() / diffs.len() as f32;
+            let max = diffs.iter().copied().fold(0.0, f32::max);
+            assert!(mean < 1.0 && max < 8.0, "{w}x{h}: mean {mean:.2}, max {max:.2} levels");
+        }
     }
 
     #[test]
@@ -258,7 +449,7 @@ mod tests {
             *p = image::Rgb([255, 0, 0]);
         }
         let mut lb = Letterboxer::new(64, 64);
-        let t = lb.apply(&img).unwrap();
+        let t = lb.apply(&img.into()).unwrap();
         assert_eq!(t.inner_size(), (64, 32));
         let plane = 64 * 64;
         // Top padding row is grey, centre is red.

@@ -449,10 +449,8 @@ impl Pipeline {
     /// Runs every input, in order, through the stages and into the sinks (see the
     /// module's contract). Inputs that cannot be opened are reported and skipped.
     pub fn run(&mut self, inputs: &[Input], on_event: &mut dyn FnMut(Event)) -> Result<RunStats> {
-        let realtime = self.settings.run.realtime;
-        let sources = inputs
-            .iter()
-            .map(|input| if realtime { input.open_realtime() } else { input.open() });
+        let (format, realtime) = (self.settings.run.decode, self.settings.run.realtime);
+        let sources = inputs.iter().map(|input| input.open_with(format, realtime));
         self.run_sources(sources, on_event)
     }
 

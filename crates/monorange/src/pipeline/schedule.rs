@@ -26,7 +26,7 @@ use std::time::Instant;
 use super::{Event, RunStats, Stages};
 use crate::detect::{LetterboxTransform, Letterboxer};
 use crate::error::{Error, Result};
-use crate::frame::{Frame, FrameResult, RgbImage};
+use crate::frame::{Frame, FrameResult, Pixels};
 use crate::latency::LatencyHistogram;
 use crate::sink::Outputs;
 use crate::source::FrameSource;
@@ -112,7 +112,7 @@ pub(super) fn sequential(
         let failed = outputs.write(&frame, &result);
         stats.stages.sinks.record(t0.elapsed());
         report_outputs(failed, on_event, stats);
-        reading.source.recycle(frame.image);
+        reading.source.recycle(frame.image.into_pixels());
     }
 }
 
@@ -138,7 +138,7 @@ pub(super) fn threaded(
     let (measured_tx, measured_rx) = mpsc::sync_channel::<(Frame, FrameResult)>(depth);
     // Buffer pools: enough buffers for every slot in flight, never more.
     let (free_inputs_tx, free_inputs_rx) = mpsc::sync_channel::<Vec<f32>>(2 * depth + 2);
-    let (free_images_tx, free_images_rx) = mpsc::sync_channel::<RgbImage>(3 * depth + 3);
+    let (free_images_tx, free_images_rx) = mpsc::sync_channel::<Pixels>(3 * depth + 3);
     // Output failures come back to the measuring thread, which reports events.
     let (failed_tx, failed_rx) = mpsc::channel::<Error>();
     let mut owned = std::mem::take(outputs);
@@ -268,7 +268,7 @@ fn lost_result() -> Error {
 fn decode_stage(
     mut reading: Reading,
     out: SyncSender<Item<Frame>>,
-    free_images: Receiver<RgbImage>,
+    free_images: Receiver<Pixels>,
 ) -> (u64, LatencyHistogram) {
     let mut times = LatencyHistogram::default();
     let mut dropped = 0;
@@ -334,7 +334,7 @@ fn prepare_stage(
 fn sink_stage(
     outputs: &mut Outputs,
     measured: Receiver<(Frame, FrameResult)>,
-    free_images: SyncSender<RgbImage>,
+    free_images: SyncSender<Pixels>,
     failures: mpsc::Sender<Error>,
 ) -> LatencyHistogram {
     let mut times = LatencyHistogram::default();
@@ -344,7 +344,7 @@ fn sink_stage(
             let _ = failures.send(e);
         }
         times.record(t0.elapsed());
-        let _ = free_images.try_send(frame.image);
+        let _ = free_images.try_send(frame.image.into_pixels());
     }
     times
 }

@@ -30,7 +30,7 @@ impl FrameSource for Numbered {
         let mut image = RgbImage::new(64, 48);
         image.get_pixel_mut(0, 0).0[0] = (i % 256) as u8;
         Ok(Some(Frame {
-            image,
+            image: image.into(),
             source: "numbered".into(),
             index: i,
             ts_ms: i as f64 * 40.0,
@@ -134,7 +134,7 @@ struct Recorder {
 impl Sink for Recorder {
     fn write(&mut self, frame: &Frame, result: &FrameResult) -> Result<()> {
         assert_eq!(result.objects.len(), 1);
-        assert_eq!(frame.image.get_pixel(0, 0).0[0] as u64, frame.index % 256);
+        assert_eq!(frame.image.rgb_at(0, 0)[0] as u64, frame.index % 256);
         let score = result.objects[0].detection.score;
         if score != 0.9 {
             assert_eq!(
@@ -370,7 +370,7 @@ fn self_calibration_reaches_the_results_and_starts_afresh_for_another_camera() {
         .build()
         .unwrap();
     let frame = |i: u64| Frame {
-        image: RgbImage::new(1280, 720),
+        image: RgbImage::new(1280, 720).into(),
         source: "traffic".into(),
         index: i,
         ts_ms: i as f64 * 200.0,
@@ -434,7 +434,7 @@ fn on_a_bend_the_whole_pipeline_follows_the_car_in_our_lane_and_draws_it() {
     for i in 0..10u64 {
         road.travelled_m = i as f64;
         let frame = Frame {
-            image: road.render(),
+            image: road.render().into(),
             source: "bend".into(),
             index: i,
             ts_ms: i as f64 * 40.0,
@@ -453,21 +453,17 @@ fn on_a_bend_the_whole_pipeline_follows_the_car_in_our_lane_and_draws_it() {
         );
         last = Some((frame, result));
     }
-    let (mut frame, result) = last.unwrap();
-    crate::sink::draw_frame(&mut frame.image, &result);
+    let (frame, result) = last.unwrap();
+    let mut drawn = frame.image.rgb().clone();
+    crate::sink::draw_frame(&mut drawn, &result);
     // The lead's tag under its box is drawn in the lead's colour, and our lane is
     // tinted green between its lines 12 m ahead.
     let b = result.objects[0].detection.bbox;
-    let tag = frame
-        .image
-        .get_pixel(((b.x1 + b.x2) / 2.0) as u32 - 20, b.y2 as u32 + 8)
-        .0;
+    let tag = drawn.get_pixel(((b.x1 + b.x2) / 2.0) as u32 - 20, b.y2 as u32 + 8).0;
     assert_eq!(tag, [255, 0, 0], "{tag:?}");
     let [u, v] = road.camera.road_pixel(road.x_at(0.0, 12.0), 12.0).unwrap();
-    let lane = frame.image.get_pixel(u as u32, v as u32).0;
+    let lane = drawn.get_pixel(u as u32, v as u32).0;
     assert!(lane[1] > lane[0] + 30, "{lane:?}");
     // Kept for a look (the README's picture of the bend comes from here).
-    let _ = frame
-        .image
-        .save(std::env::temp_dir().join("monorange-lead-on-a-bend.png"));
+    let _ = drawn.save(std::env::temp_dir().join("monorange-lead-on-a-bend.png"));
 }

@@ -7,7 +7,7 @@
 //! interpolation for every cell of every frame.
 
 use crate::camera::Camera;
-use crate::frame::RgbImage;
+use crate::picture::{Picture, Pixels};
 
 /// Across the road, metres either side of the camera: two lanes each way, and a
 /// curve of 150 m radius bending our lane's boundary 3 m aside at 30 m.
@@ -39,6 +39,8 @@ pub struct BirdsEye {
     pub z0_m: f64,
     /// Image pixel of each cell (`v * width + u`), row by row, or [`OUTSIDE`].
     pixel: Vec<u32>,
+    /// The chroma sample of each cell's pixel in a YUV 4:2:0 frame.
+    chroma: Vec<u32>,
 }
 
 impl BirdsEye {
@@ -78,12 +80,25 @@ impl BirdsEye {
                 pixel.push(p.map_or(OUTSIDE, |[u, v]| v as u32 * camera.width + u as u32));
             }
         }
+        let chroma_w = camera.width.div_ceil(2);
+        let chroma = pixel
+            .iter()
+            .map(|&p| {
+                let (u, v) = (p % camera.width, p / camera.width);
+                if p == OUTSIDE {
+                    0
+                } else {
+                    (v / 2) * chroma_w + u / 2
+                }
+            })
+            .collect();
         Ok(BirdsEye {
             width: camera.width,
             cols,
             rows,
             z0_m,
             pixel,
+            chroma,
         })
     }
 
@@ -113,17 +128,29 @@ impl BirdsEye {
     /// which white and yellow paint are both bright (blue would hide yellow), plus
     /// how much yellower than grey the cell is, so that yellow paint stands out on
     /// pale concrete too. Cells outside the image get `None`.
-    pub fn sample(&self, image: &RgbImage, out: &mut Vec<Option<u8>>) {
+    pub fn sample(&self, image: &Picture, out: &mut Vec<Option<u8>>) {
+        let paint = |[r, g, b]: [u8; 3]| {
+            let red_green = (u16::from(r) + u16::from(g)) / 2;
+            let yellow = red_green.saturating_sub(u16::from(b));
+            (red_green + yellow).min(255) as u8
+        };
         out.clear();
-        let raw = image.as_raw();
-        out.extend(self.pixel.iter().map(|&p| {
-            (p != OUTSIDE).then(|| {
-                let i = p as usize * 3;
-                let red_green = (u16::from(raw[i]) + u16::from(raw[i + 1])) / 2;
-                let yellow = red_green.saturating_sub(u16::from(raw[i + 2]));
-                (red_green + yellow).min(255) as u8
-            })
-        }));
+        match image.pixels() {
+            Pixels::Rgb(rgb) => {
+                let raw = rgb.as_raw();
+                out.extend(self.pixel.iter().map(|&p| {
+                    let i = p as usize * 3;
+                    (p != OUTSIDE).then(|| paint([raw[i], raw[i + 1], raw[i + 2]]))
+                }));
+            }
+            Pixels::Yuv420(yuv) => {
+                let ((luma, u, v), m) = (yuv.planes(), yuv.matrix());
+                out.extend(self.pixel.iter().zip(&self.chroma).map(|(&p, &c)| {
+                    let c = c as usize;
+                    (p != OUTSIDE).then(|| paint(m.rgb_of(luma[p as usize], u[c], v[c])))
+                }));
+            }
+        }
     }
 }
 

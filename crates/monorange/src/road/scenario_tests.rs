@@ -11,7 +11,7 @@ const SPEED_MPS: f64 = 25.0;
 
 fn frame(road: &Road, index: u64) -> Frame {
     Frame {
-        image: road.render(),
+        image: road.render().into(),
         source: "synthetic".into(),
         index,
         ts_ms: index as f64 * 1000.0 / FPS,

@@ -4,10 +4,10 @@
 
 use image::Rgb;
 
-use super::fill::fill_rect;
+use super::canvas::Canvas;
 use super::font::{draw_text, line_height, text_width};
+use crate::frame::FrameResult;
 use crate::frame::{AlertKind, AlertLevel, DepartureSide};
-use crate::frame::{FrameResult, RgbImage};
 
 const SHOWN: Rgb<u8> = Rgb([70, 70, 70]);
 const ADVISORY: Rgb<u8> = Rgb([230, 150, 0]);
@@ -15,17 +15,17 @@ const ALERT: Rgb<u8> = Rgb([220, 0, 0]);
 const WHITE: Rgb<u8> = Rgb([255, 255, 255]);
 
 /// Text `text` at `px` on a box of `color`, its top right corner at (`right`, `top`).
-fn tag(image: &mut RgbImage, right: i64, top: i64, text: &str, px: f32, color: Rgb<u8>) -> i64 {
+fn tag<C: Canvas + ?Sized>(image: &mut C, right: i64, top: i64, text: &str, px: f32, color: Rgb<u8>) -> i64 {
     let pad = (px / 4.0).round() as i64;
     let w = text_width(text, px).ceil() as i64 + 2 * pad;
     let h = line_height(px).ceil() as i64 + 2 * pad;
-    fill_rect(image, right - w, top, right, top + h, color);
+    image.fill_rect(right - w, top, right, top + h, color);
     draw_text(image, (right - w + pad) as f32, (top + pad) as f32, text, px, WHITE);
     h
 }
 
 /// Draws the headway figure and any lane departure onto `image`.
-pub fn draw_alerts(image: &mut RgbImage, result: &FrameResult) {
+pub fn draw_alerts<C: Canvas + ?Sized>(image: &mut C, result: &FrameResult) {
     let big = (image.height() as f32 / 12.0).max(24.0);
     let right = image.width() as i64 - (big / 3.0) as i64;
     let mut top = (big / 3.0) as i64;
@@ -56,6 +56,7 @@ pub fn draw_alerts(image: &mut RgbImage, result: &FrameResult) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::frame::RgbImage;
     use crate::frame::TrackId;
     use crate::frame::{Alert, Headway};
 

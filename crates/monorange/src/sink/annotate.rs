@@ -2,10 +2,9 @@
 
 use image::Rgb;
 
-use super::fill::fill_rect;
+use super::canvas::Canvas;
 use super::font::{draw_text, line_height, text_width};
 use super::{FrameResult, MeasuredObject};
-use crate::frame::RgbImage;
 
 /// A class's colour in every drawing of it (the video, the recordings' annotations).
 pub(super) fn class_color(class_name: &str) -> Rgb<u8> {
@@ -151,7 +150,7 @@ fn layout_labels(
 }
 
 /// Draws the road's lanes and every object of `result` onto `image`.
-pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
+pub fn draw_frame<C: Canvas + ?Sized>(image: &mut C, result: &FrameResult) {
     if let Some(road) = &result.road {
         super::road_overlay::draw_road(image, road);
     }
@@ -163,24 +162,17 @@ pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
         let b = &object.detection.bbox;
         let color = class_color(&object.detection.class_name);
         let (x1, y1, x2, y2) = (b.x1 as i64, b.y1 as i64, b.x2 as i64, b.y2 as i64);
-        fill_rect(image, x1, y1, x2, y1 + thickness, color);
-        fill_rect(image, x1, y2 - thickness, x2, y2, color);
-        fill_rect(image, x1, y1, x1 + thickness, y2, color);
-        fill_rect(image, x2 - thickness, y1, x2, y2, color);
+        image.fill_rect(x1, y1, x2, y1 + thickness, color);
+        image.fill_rect(x1, y2 - thickness, x2, y2, color);
+        image.fill_rect(x1, y1, x1 + thickness, y2, color);
+        image.fill_rect(x2 - thickness, y1, x2, y2, color);
         if object.place.lead {
             // A second, outer frame and a tag under it mark the vehicle we follow.
             let t2 = 2 * thickness;
             let tag = "LEAD";
             let tw = text_width(tag, px).ceil() as i64 + 2 * pad;
             let mid = (x1 + x2) / 2;
-            fill_rect(
-                image,
-                mid - tw / 2,
-                y2 + t2,
-                mid - tw / 2 + tw,
-                y2 + t2 + th,
-                LEAD_COLOR,
-            );
+            image.fill_rect(mid - tw / 2, y2 + t2, mid - tw / 2 + tw, y2 + t2 + th, LEAD_COLOR);
             draw_text(
                 image,
                 (mid - tw / 2 + pad) as f32,
@@ -189,10 +181,10 @@ pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
                 px,
                 Rgb([255, 255, 255]),
             );
-            fill_rect(image, x1 - t2, y1 - t2, x2 + t2, y1 - thickness, LEAD_COLOR);
-            fill_rect(image, x1 - t2, y2 + thickness, x2 + t2, y2 + t2, LEAD_COLOR);
-            fill_rect(image, x1 - t2, y1 - t2, x1 - thickness, y2 + t2, LEAD_COLOR);
-            fill_rect(image, x2 + thickness, y1 - t2, x2 + t2, y2 + t2, LEAD_COLOR);
+            image.fill_rect(x1 - t2, y1 - t2, x2 + t2, y1 - thickness, LEAD_COLOR);
+            image.fill_rect(x1 - t2, y2 + thickness, x2 + t2, y2 + t2, LEAD_COLOR);
+            image.fill_rect(x1 - t2, y1 - t2, x1 - thickness, y2 + t2, LEAD_COLOR);
+            image.fill_rect(x2 + thickness, y1 - t2, x2 + t2, y2 + t2, LEAD_COLOR);
         }
     }
     // Labels after all boxes, nearest objects first so theirs get the best places.
@@ -202,7 +194,7 @@ pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
         d(a).total_cmp(&d(b))
     });
     for (object, r, text) in layout_labels(order, image.width(), image.height(), px) {
-        fill_rect(image, r.x1, r.y1, r.x2, r.y2, class_color(&object.detection.class_name));
+        image.fill_rect(r.x1, r.y1, r.x2, r.y2, class_color(&object.detection.class_name));
         draw_text(
             image,
             (r.x1 + pad) as f32,
@@ -216,14 +208,7 @@ pub fn draw_frame(image: &mut RgbImage, result: &FrameResult) {
     for (k, w) in result.warnings.iter().enumerate() {
         let text = w.message.to_uppercase();
         let y = k as i64 * th;
-        fill_rect(
-            image,
-            0,
-            y,
-            text_width(&text, px).ceil() as i64 + 2 * pad,
-            y + th,
-            LEAD_COLOR,
-        );
+        image.fill_rect(0, y, text_width(&text, px).ceil() as i64 + 2 * pad, y + th, LEAD_COLOR);
         draw_text(image, pad as f32, (y + pad) as f32, &text, px, Rgb([255, 255, 255]));
     }
     super::alerts_overlay::draw_alerts(image, result);
@@ -234,6 +219,7 @@ mod tests {
     use super::*;
     use crate::frame::Detection;
     use crate::frame::Distance;
+    use crate::frame::RgbImage;
     use crate::geometry::BBox;
     use std::sync::Arc;
 

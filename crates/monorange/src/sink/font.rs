@@ -6,7 +6,7 @@ use std::sync::OnceLock;
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont};
 use image::Rgb;
 
-use crate::frame::RgbImage;
+use super::canvas::Canvas;
 
 const FONT_BYTES: &[u8] = include_bytes!("../../fonts/DejaVuSansCondensed-Bold.ttf");
 
@@ -41,14 +41,16 @@ pub fn line_height(px: f32) -> f32 {
 }
 
 /// Draws `text` with the top-left of its line box at (x, y), blending `color` by
-/// each pixel's coverage; pixels outside the image are skipped.
-pub fn draw_text(image: &mut RgbImage, x: f32, y: f32, text: &str, px: f32, color: Rgb<u8>) {
+/// each pixel's coverage; pixels outside the canvas are skipped. The glyphs' coverage
+/// is gathered into one mask first, so that a chroma sample two glyphs share is
+/// blended once.
+pub fn draw_text<C: Canvas + ?Sized>(canvas: &mut C, x: f32, y: f32, text: &str, px: f32, color: Rgb<u8>) {
     let Some(font) = font() else { return };
     let scaled = font.as_scaled(PxScale::from(px));
     let baseline = y + scaled.ascent();
-    let (w, h) = (image.width() as i64, image.height() as i64);
     let mut caret = x;
     let mut previous = None;
+    let mut glyphs = Vec::new();
     for ch in text.chars() {
         let id = font.glyph_id(ch);
         if let Some(p) = previous {
@@ -57,28 +59,52 @@ pub fn draw_text(image: &mut RgbImage, x: f32, y: f32, text: &str, px: f32, colo
         let glyph = id.with_scale_and_position(PxScale::from(px), ab_glyph::point(caret, baseline));
         caret += scaled.h_advance(id);
         previous = Some(id);
-        let Some(outline) = font.outline_glyph(glyph) else {
-            continue;
-        };
-        let bounds = outline.px_bounds();
-        outline.draw(|gx, gy, coverage| {
-            let px_x = bounds.min.x as i64 + i64::from(gx);
-            let px_y = bounds.min.y as i64 + i64::from(gy);
-            if px_x < 0 || px_y < 0 || px_x >= w || px_y >= h {
-                return;
-            }
-            let c = coverage.clamp(0.0, 1.0);
-            let p = image.get_pixel_mut(px_x as u32, px_y as u32);
-            for k in 0..3 {
-                p.0[k] = (f32::from(p.0[k]) * (1.0 - c) + f32::from(color.0[k]) * c).round() as u8;
-            }
-        });
+        glyphs.extend(font.outline_glyph(glyph));
     }
+    let Some((x0, y0, x1, y1)) = glyphs
+        .iter()
+        .map(|g| g.px_bounds())
+        .fold(None::<(i64, i64, i64, i64)>, |acc, b| {
+            let (bx0, by0, bx1, by1) = (b.min.x as i64, b.min.y as i64, b.max.x as i64, b.max.y as i64);
+            Some(match acc {
+                None => (bx0, by0, bx1, by1),
+                Some((a0, b0, a1, b1)) => (a0.min(bx0), b0.min(by0), a1.max(bx1), b1.max(by1)),
+            })
+        })
+    else {
+        return;
+    };
+    let mask_w = (x1 - x0).max(0) as usize;
+    MASK.with_borrow_mut(|mask| {
+        mask.clear();
+        mask.resize(mask_w * (y1 - y0).max(0) as usize, 0.0);
+        for g in &glyphs {
+            let b = g.px_bounds();
+            let (gx0, gy0) = (b.min.x as i64 - x0, b.min.y as i64 - y0);
+            g.draw(|gx, gy, coverage| {
+                let (mx, my) = (gx0 + i64::from(gx), gy0 + i64::from(gy));
+                if mx < 0 || my < 0 || mx as usize >= mask_w {
+                    return;
+                }
+                if let Some(m) = mask.get_mut(my as usize * mask_w + mx as usize) {
+                    // Overlapping glyphs cover as two blends one over the other would.
+                    *m = 1.0 - (1.0 - *m) * (1.0 - coverage.clamp(0.0, 1.0));
+                }
+            });
+        }
+        canvas.blend_coverage(x0, y0, mask, mask_w, color);
+    });
+}
+
+thread_local! {
+    /// The coverage of the text being drawn, reused from label to label.
+    static MASK: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::frame::RgbImage;
 
     #[test]
     fn text_is_drawn_inside_and_clipped_outside() {

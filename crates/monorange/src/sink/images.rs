@@ -47,7 +47,7 @@ impl AnnotatedImages {
 
 impl Sink for AnnotatedImages {
     fn write(&mut self, frame: &Frame, result: &FrameResult) -> Result<()> {
-        let mut image = frame.image.clone();
+        let mut image = frame.image.rgb().clone();
         draw_frame(&mut image, result);
         let path = self.output_path(&frame.source);
         image.save(&path).map_err(|e| Error::Output {

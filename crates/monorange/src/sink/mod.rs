@@ -2,7 +2,7 @@
 
 mod alerts_overlay;
 mod annotate;
-mod fill;
+mod canvas;
 mod font;
 mod images;
 mod json;
@@ -11,9 +11,9 @@ mod outputs;
 mod road_overlay;
 mod routed;
 mod video;
-mod yuv;
 
 pub use annotate::{draw_frame, label_text};
+pub use canvas::Canvas;
 pub use images::AnnotatedImages;
 pub use json::{FrameRecord, JsonLines, ObjectRecord};
 pub use mcap::{topics as mcap_topics, McapRecorder, Publisher as FoxglovePublisher, CAMERA_FRAME, ROAD_FRAME};

@@ -149,7 +149,7 @@ mod tests {
 
     fn frame() -> Frame {
         Frame {
-            image: RgbImage::new(2, 2),
+            image: RgbImage::new(2, 2).into(),
             source: "a.mp4".into(),
             index: 0,
             ts_ms: 0.0,

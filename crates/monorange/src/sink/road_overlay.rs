@@ -3,11 +3,12 @@
 //!
 //! The fill is a span per image row between two curves, blended: `imageproc`'s
 //! polygon fill paints opaque, and a row span is also what a YUV frame's planes
-//! will need.
+//! need.
 
 use image::Rgb;
 
-use crate::frame::{BoundarySide, LaneBoundary, LineKind, RgbImage, RoadReading};
+use super::canvas::Canvas;
+use crate::frame::{BoundarySide, LaneBoundary, LineKind, RoadReading};
 
 /// Our lane's fill and boundaries.
 const EGO_COLOR: [f32; 3] = [0.0, 230.0, 120.0];
@@ -19,7 +20,7 @@ const FILL_ALPHA: f32 = 0.25;
 const DASH_PX: f32 = 14.0;
 
 /// Draws `road`'s lanes onto `image`.
-pub fn draw_road(image: &mut RgbImage, road: &RoadReading) {
+pub fn draw_road<C: Canvas + ?Sized>(image: &mut C, road: &RoadReading) {
     let thickness = (image.height() / 180).max(2) as i64;
     if let (Some(l), Some(r)) = (
         road.boundary(BoundarySide::EgoLeft),
@@ -48,8 +49,8 @@ fn u_at(line: &[[f32; 2]], v: f32) -> Option<f32> {
     })
 }
 
-fn fill_between(image: &mut RgbImage, left: &[[f32; 2]], right: &[[f32; 2]]) {
-    let (w, h) = (image.width() as i64, image.height() as i64);
+fn fill_between<C: Canvas + ?Sized>(image: &mut C, left: &[[f32; 2]], right: &[[f32; 2]]) {
+    let h = i64::from(image.height());
     let rows = |l: &[[f32; 2]]| {
         l.iter()
             .fold((f32::MAX, f32::MIN), |(a, b), p| (a.min(p[1]), b.max(p[1])))
@@ -61,17 +62,11 @@ fn fill_between(image: &mut RgbImage, left: &[[f32; 2]], right: &[[f32; 2]]) {
         let (Some(ul), Some(ur)) = (u_at(left, v as f32), u_at(right, v as f32)) else {
             continue;
         };
-        for u in (ul.ceil() as i64).max(0)..=(ur.floor() as i64).min(w - 1) {
-            let p = image.get_pixel_mut(u as u32, v as u32);
-            for (c, f) in p.0.iter_mut().zip(EGO_COLOR) {
-                *c = (f32::from(*c) * (1.0 - FILL_ALPHA) + f * FILL_ALPHA) as u8;
-            }
-        }
+        image.blend_span(v, ul.ceil() as i64, ur.floor() as i64, EGO_COLOR, FILL_ALPHA);
     }
 }
 
-fn draw_boundary(image: &mut RgbImage, b: &LaneBoundary, color: Rgb<u8>, thickness: i64) {
-    let (w, h) = (image.width() as i64, image.height() as i64);
+fn draw_boundary<C: Canvas + ?Sized>(image: &mut C, b: &LaneBoundary, color: Rgb<u8>, thickness: i64) {
     let mut along = 0.0f32;
     for seg in b.polyline_px.windows(2) {
         let ([u0, v0], [u1, v1]) = (seg[0], seg[1]);
@@ -84,11 +79,8 @@ fn draw_boundary(image: &mut RgbImage, b: &LaneBoundary, color: Rgb<u8>, thickne
                 continue;
             }
             let (u, v) = ((u0 + t * (u1 - u0)) as i64, (v0 + t * (v1 - v0)) as i64);
-            for y in (v - thickness / 2).max(0)..(v + thickness - thickness / 2).min(h) {
-                for x in (u - thickness / 2).max(0)..(u + thickness - thickness / 2).min(w) {
-                    image.put_pixel(x as u32, y as u32, color);
-                }
-            }
+            let (x1, y1) = (u - thickness / 2, v - thickness / 2);
+            image.fill_rect(x1, y1, x1 + thickness, y1 + thickness, color);
         }
         along += len;
     }
@@ -98,6 +90,7 @@ fn draw_boundary(image: &mut RgbImage, b: &LaneBoundary, color: Rgb<u8>, thickne
 mod tests {
     use super::*;
     use crate::frame::PathSource;
+    use crate::frame::RgbImage;
 
     fn line(side: BoundarySide, kind: LineKind, points: Vec<[f32; 2]>) -> LaneBoundary {
         LaneBoundary {

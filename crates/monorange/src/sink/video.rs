@@ -1,22 +1,16 @@
 //! Annotated video written by the ffmpeg command-line tool from raw YUV 4:2:0 frames
-//! on a pipe (H.264, yuv420p, so every player opens it).
+//! on a pipe (H.264, yuv420p, so every player opens it). A frame decoded as YUV is
+//! drawn on a copy of its planes and handed over as it is: no RGB on the way.
 
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStdin, Command, Stdio};
+use std::process::{Child, ChildStdin, Stdio};
 
-use super::yuv::rgb_to_yuv420p;
 use super::{draw_frame, FrameResult, Sink};
 use crate::error::{Error, Result};
-use crate::frame::{Frame, RgbImage, SourceKind};
-
-/// ffmpeg in a process group of its own, so that a Ctrl-C at the terminal reaches
-/// only monorange, which then finishes the frame, closes the outputs and ends ffmpeg.
-fn own_group(mut cmd: Command) -> Command {
-    use std::os::unix::process::CommandExt;
-    cmd.process_group(0);
-    cmd
-}
+use crate::ffmpeg::{self, FFMPEG_HINT};
+use crate::frame::{Frame, SourceKind};
+use crate::picture::{rgb_to_yuv420p, ColorMatrix, RgbImage, Yuv420Image};
 
 /// Frame rate of a video made from still images.
 pub const IMAGE_SEQUENCE_FPS: f64 = 10.0;
@@ -32,7 +26,10 @@ pub struct VideoEncoder {
 
 /// The x264 preset of annotated videos. `ultrafast` costs about 4 ms of CPU per 720p
 /// frame on this project's reference 2-core machine, `veryfast` about 20 ms: on a
-/// small CPU that decides whether the whole pipeline keeps up with 30 FPS.
+/// small CPU that decides whether the whole pipeline keeps up with 30 FPS. x264 keeps
+/// its own thread count: one, two or `-tune zerolatency` (sliced threads) cost as
+/// much CPU per frame or more (2.5 to 2.9 s per 600 720p frames each, measured), and
+/// only the CPU time matters when inference keeps both cores busy.
 pub const DEFAULT_X264_PRESET: &str = "ultrafast";
 
 enum VideoTarget {
@@ -49,7 +46,12 @@ struct Encoding {
     stdin: Option<ChildStdin>,
     width: u32,
     height: u32,
-    scratch: RgbImage,
+    /// The frame drawn on, as YUV planes, and its even-sized part when it is odd.
+    drawn: Yuv420Image,
+    even: Yuv420Image,
+    /// The frame drawn on as RGB, for frames that came as RGB (made when first needed).
+    scratch: Option<RgbImage>,
+    /// The bytes that go to ffmpeg, for those frames.
     yuv: Vec<u8>,
 }
 
@@ -96,7 +98,7 @@ impl VideoEncoder {
         let (w, h) = (frame.width(), frame.height());
         // yuv420p needs even dimensions: the odd pixel, if any, is cut.
         let (even_w, even_h) = (w & !1, h & !1);
-        let mut cmd = own_group(Command::new("ffmpeg"));
+        let mut cmd = ffmpeg::command("ffmpeg");
         cmd.args(["-nostdin", "-hide_banner", "-v", "error", "-y"])
             .args([
                 "-f",
@@ -107,8 +109,12 @@ impl VideoEncoder {
                 &format!("{even_w}x{even_h}"),
             ])
             .args(["-r", &format!("{fps}"), "-i", "-"]);
+        // The planes keep the source's colours (RGB frames are converted in BT.601):
+        // the file says which, so that players do not guess from the frame size.
+        let matrix = frame.image.yuv().map_or(ColorMatrix::Bt601, Yuv420Image::matrix);
         let mut child = cmd
             .args(["-c:v", "libx264", "-preset", &self.preset, "-pix_fmt", "yuv420p"])
+            .args(["-colorspace", matrix.as_str()])
             .arg(&path)
             .stdin(Stdio::piped())
             .stdout(Stdio::null())
@@ -116,9 +122,12 @@ impl VideoEncoder {
             .spawn()
             .map_err(|e| Error::MissingAsset {
                 what: format!("ffmpeg ({e})"),
-                hint: "install ffmpeg (scripts/setup does it with apt-get)".into(),
+                hint: FFMPEG_HINT.into(),
             })?;
         let stdin = child.stdin.take();
+        if let Some(pipe) = &stdin {
+            ffmpeg::widen_pipe(pipe, Yuv420Image::byte_len(even_w, even_h));
+        }
         Ok(Encoding {
             source: frame.source.clone(),
             path,
@@ -126,7 +135,9 @@ impl VideoEncoder {
             stdin,
             width: w,
             height: h,
-            scratch: RgbImage::new(w, h),
+            drawn: Yuv420Image::from_pixel(w, h, [0, 0, 0], matrix),
+            even: Yuv420Image::from_pixel(even_w, even_h, [0, 0, 0], matrix),
+            scratch: None,
             yuv: Vec::new(),
         })
     }
@@ -190,19 +201,37 @@ impl Sink for VideoEncoder {
         let Some(enc) = self.current.as_mut() else {
             return Ok(());
         };
-        if (frame.width(), frame.height()) == (enc.width, enc.height) {
-            enc.scratch.copy_from_slice(frame.image.as_raw());
-            draw_frame(&mut enc.scratch, result);
-        } else {
-            // A frame of another size (another input into the same file): drawn at
-            // its own size, then letterboxed into the video's.
-            let mut drawn = frame.image.clone();
-            draw_frame(&mut drawn, result);
-            letterbox_into(&drawn, &mut enc.scratch);
-        }
+        let (w, h) = (enc.width, enc.height);
+        let same_size = (frame.width(), frame.height()) == (w, h);
+        let bytes: &[u8] = match frame.image.yuv() {
+            Some(yuv) if same_size => {
+                yuv.crop_into(w, h, &mut enc.drawn);
+                draw_frame(&mut enc.drawn, result);
+                if w % 2 == 0 && h % 2 == 0 {
+                    enc.drawn.as_raw()
+                } else {
+                    enc.drawn.crop_into(w & !1, h & !1, &mut enc.even);
+                    enc.even.as_raw()
+                }
+            }
+            _ => {
+                let scratch = enc.scratch.get_or_insert_with(|| RgbImage::new(w, h));
+                if same_size {
+                    scratch.copy_from_slice(frame.image.rgb().as_raw());
+                    draw_frame(scratch, result);
+                } else {
+                    // A frame of another size (another input into the same file): drawn
+                    // at its own size, then letterboxed into the video's.
+                    let mut drawn = frame.image.rgb().clone();
+                    draw_frame(&mut drawn, result);
+                    letterbox_into(&drawn, scratch);
+                }
+                rgb_to_yuv420p(scratch.as_raw(), w, h, &mut enc.yuv);
+                &enc.yuv
+            }
+        };
         let path = enc.path.clone();
-        rgb_to_yuv420p(enc.scratch.as_raw(), enc.width, enc.height, &mut enc.yuv);
-        let write = enc.stdin.as_mut().map(|s| s.write_all(&enc.yuv)).unwrap_or(Ok(()));
+        let write = enc.stdin.as_mut().map(|s| s.write_all(bytes)).unwrap_or(Ok(()));
         if let Err(e) = write {
             // ffmpeg died; its own message says why.
             self.close_current()?;

@@ -88,7 +88,7 @@ impl FrameSource for ImageFiles {
             reason,
         })?;
         Ok(Some(Frame {
-            image,
+            image: image.into(),
             source: path.display().to_string(),
             index: 0,
             ts_ms: 0.0,

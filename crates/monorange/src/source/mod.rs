@@ -16,6 +16,7 @@ pub use video::{probe_video, VideoInfo, VideoSource};
 
 use crate::error::{Error, Result};
 pub use crate::frame::{Frame, RgbImage, SourceKind};
+use crate::picture::{PixelFormat, Pixels};
 
 /// Yields frames one at a time.
 pub trait FrameSource {
@@ -35,8 +36,8 @@ pub trait FrameSource {
     }
 
     /// Hands back the pixels of a frame that is done with, for reuse.
-    fn recycle(&mut self, image: RgbImage) {
-        drop(image);
+    fn recycle(&mut self, pixels: Pixels) {
+        drop(pixels);
     }
 }
 
@@ -124,18 +125,23 @@ impl Input {
     /// Opens a video as if it were a camera: frames paced at their timestamps, and
     /// dropped when the pipeline falls behind. Other inputs open as usual.
     pub fn open_realtime(&self) -> Result<Box<dyn FrameSource + Send>> {
-        Ok(match self {
-            Input::Video(path) => Box::new(Paced::new(VideoSource::open(path)?)),
-            _ => self.open()?,
-        })
+        self.open_with(PixelFormat::default(), true)
     }
 
     /// Opens the input as a frame source.
     pub fn open(&self) -> Result<Box<dyn FrameSource + Send>> {
+        self.open_with(PixelFormat::default(), false)
+    }
+
+    /// Opens the input with video decoded to `format`, paced like a camera when
+    /// `realtime` (see [`Input::open_realtime`]). Image files are RGB whatever the
+    /// format.
+    pub fn open_with(&self, format: PixelFormat, realtime: bool) -> Result<Box<dyn FrameSource + Send>> {
         Ok(match self {
             Input::Images(paths) => Box::new(ImageFiles::new(paths.clone())),
-            Input::Video(path) => Box::new(VideoSource::open(path)?),
-            Input::Camera(path) => Box::new(VideoSource::open_camera(path)?),
+            Input::Video(path) if realtime => Box::new(Paced::new(VideoSource::open_as(path, format)?)),
+            Input::Video(path) => Box::new(VideoSource::open_as(path, format)?),
+            Input::Camera(path) => Box::new(VideoSource::open_camera_as(path, format)?),
         })
     }
 }

@@ -5,7 +5,7 @@
 
 use std::time::{Duration, Instant};
 
-use super::{Frame, FrameSource, RgbImage};
+use super::{Frame, FrameSource};
 use crate::error::Result;
 
 /// The time a paced source keeps: the wall clock, or one a test drives.
@@ -81,8 +81,8 @@ impl<S: FrameSource, C: Clock> FrameSource for Paced<S, C> {
         true
     }
 
-    fn recycle(&mut self, image: RgbImage) {
-        self.inner.recycle(image);
+    fn recycle(&mut self, pixels: crate::picture::Pixels) {
+        self.inner.recycle(pixels);
     }
 }
 
@@ -96,7 +96,7 @@ mod tests {
         fn next_frame(&mut self) -> Result<Option<Frame>> {
             self.0 += 1;
             Ok((self.0 <= 10).then(|| Frame {
-                image: RgbImage::new(2, 2),
+                image: crate::frame::RgbImage::new(2, 2).into(),
                 source: "ten".into(),
                 index: self.0 - 1,
                 ts_ms: (self.0 - 1) as f64 * 20.0,

@@ -1,26 +1,19 @@
-//! Video files and V4L2 cameras, decoded by the ffmpeg command-line tool into raw RGB
-//! frames on a pipe. ffmpeg conceals or drops damaged frames itself; what it reports
+//! Video files and V4L2 cameras, decoded by the ffmpeg command-line tool into raw
+//! frames on a pipe: planar YUV 4:2:0 by default (half the bytes of RGB, and no
+//! conversion on ffmpeg's side), or RGB. ffmpeg conceals or drops damaged frames itself; what it reports
 //! on stderr is collected and returned as one error after the last good frame, so a
 //! damaged file still yields every frame that could be decoded.
 
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStdout, Command, Stdio};
+use std::process::{Child, ChildStdout, Stdio};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
 use super::{Frame, FrameSource, RgbImage, SourceKind};
 use crate::error::{Error, Result};
-
-/// ffmpeg in a process group of its own, so that a Ctrl-C at the terminal reaches
-/// only monorange, which then finishes the frame, closes the outputs and ends ffmpeg.
-fn own_group(mut cmd: Command) -> Command {
-    use std::os::unix::process::CommandExt;
-    cmd.process_group(0);
-    cmd
-}
-
-const FFMPEG_HINT: &str = "install ffmpeg (scripts/setup does it with apt-get)";
+use crate::ffmpeg::{self, FFMPEG_HINT};
+use crate::picture::{ColorMatrix, Picture, PixelFormat, Pixels, Yuv420Image};
 
 /// Stream facts from ffprobe.
 #[derive(Debug, Clone, PartialEq)]
@@ -33,13 +26,15 @@ pub struct VideoInfo {
     pub fps: f64,
     /// Frame count from the container, when it states one.
     pub frames: Option<u64>,
+    /// The colour matrix of its YUV (BT.601 when it states none).
+    pub matrix: ColorMatrix,
 }
 
 /// Reads width, height, frame rate and frame count of the first video stream.
 pub fn probe_video(path: &Path) -> Result<VideoInfo> {
-    let out = own_group(Command::new("ffprobe"))
+    let out = ffmpeg::command("ffprobe")
         .args(["-v", "error", "-select_streams", "v:0", "-show_entries"])
-        .arg("stream=width,height,avg_frame_rate,r_frame_rate,nb_frames")
+        .arg("stream=width,height,avg_frame_rate,r_frame_rate,nb_frames,color_space")
         .args(["-of", "default=noprint_wrappers=1"])
         .arg(path)
         .stdin(Stdio::null())
@@ -73,6 +68,7 @@ pub fn probe_video(path: &Path) -> Result<VideoInfo> {
         height,
         fps,
         frames,
+        matrix: ColorMatrix::from_tag(field("color_space").unwrap_or_default()),
     })
 }
 
@@ -95,6 +91,8 @@ pub struct VideoSource {
     finished: bool,
     /// A camera: frames come whether or not they are read.
     live: bool,
+    /// What ffmpeg decodes to.
+    format: PixelFormat,
     /// Pixel buffers handed back by the consumer, reused for the next frames.
     free_buffers: Vec<Vec<u8>>,
 }
@@ -102,22 +100,38 @@ pub struct VideoSource {
 /// Buffers kept for reuse; more than the engine ever has in flight is waste.
 const MAX_FREE_BUFFERS: usize = 8;
 
+/// ffmpeg's decoding threads. H.264 decodes on one thread in less CPU time than on
+/// several (frame threads cost a frame of latency each and spin on each other), and
+/// the pipeline already keeps both cores busy; one thread decodes 720p at well over
+/// 200 frames a second.
+const DECODE_THREADS: &str = "1";
+
 impl VideoSource {
-    /// Opens a video file.
+    /// Opens a video file, decoded to YUV.
     pub fn open(path: &Path) -> Result<VideoSource> {
+        Self::open_as(path, PixelFormat::default())
+    }
+
+    /// Opens a video file, decoded to `format`.
+    pub fn open_as(path: &Path, format: PixelFormat) -> Result<VideoSource> {
         let info = probe_video(path)?;
-        Self::spawn(path, info, &[])
+        Self::spawn(path, info, &[], format)
     }
 
     /// Opens a V4L2 camera such as `/dev/video0`.
     pub fn open_camera(path: &Path) -> Result<VideoSource> {
+        Self::open_camera_as(path, PixelFormat::default())
+    }
+
+    /// Opens a V4L2 camera, decoded to `format`.
+    pub fn open_camera_as(path: &Path, format: PixelFormat) -> Result<VideoSource> {
         if !path.exists() {
             return Err(Error::NotFound {
                 path: path.to_path_buf(),
             });
         }
         let info = probe_video(path)?;
-        Self::spawn(path, info, &["-f", "v4l2"])
+        Self::spawn(path, info, &["-f", "v4l2"], format)
     }
 
     /// The video's size and rate.
@@ -125,14 +139,15 @@ impl VideoSource {
         &self.info
     }
 
-    fn spawn(path: &Path, info: VideoInfo, input_args: &[&str]) -> Result<VideoSource> {
-        let mut child = own_group(Command::new("ffmpeg"))
+    fn spawn(path: &Path, info: VideoInfo, input_args: &[&str], format: PixelFormat) -> Result<VideoSource> {
+        let mut child = ffmpeg::command("ffmpeg")
             .args(["-nostdin", "-hide_banner", "-v", "error"])
+            .args(["-threads", DECODE_THREADS])
             .args(input_args)
             .arg("-i")
             .arg(path)
             .args(["-map", "0:v:0", "-fps_mode", "passthrough"])
-            .args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-"])
+            .args(["-f", "rawvideo", "-pix_fmt", format.as_str(), "-"])
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -142,6 +157,13 @@ impl VideoSource {
                 hint: FFMPEG_HINT.into(),
             })?;
         let stdout = child.stdout.take();
+        if let Some(pipe) = &stdout {
+            let frame_bytes = match format {
+                PixelFormat::Yuv420p => Yuv420Image::byte_len(info.width, info.height),
+                PixelFormat::Rgb24 => info.width as usize * info.height as usize * 3,
+            };
+            ffmpeg::widen_pipe(pipe, frame_bytes);
+        }
         let stderr_lines = Arc::new(Mutex::new(Vec::new()));
         let stderr_thread = child.stderr.take().map(|stderr| {
             let lines = Arc::clone(&stderr_lines);
@@ -163,6 +185,7 @@ impl VideoSource {
             next_index: 0,
             finished: false,
             live: input_args.contains(&"v4l2"),
+            format,
             free_buffers: Vec::new(),
         })
     }
@@ -206,7 +229,11 @@ impl FrameSource for VideoSource {
         if self.finished {
             return Ok(None);
         }
-        let frame_bytes = self.info.width as usize * self.info.height as usize * 3;
+        let (w, h) = (self.info.width, self.info.height);
+        let frame_bytes = match self.format {
+            PixelFormat::Yuv420p => Yuv420Image::byte_len(w, h),
+            PixelFormat::Rgb24 => w as usize * h as usize * 3,
+        };
         let mut buf = match self.free_buffers.pop() {
             Some(b) if b.len() == frame_bytes => b,
             _ => vec![0u8; frame_bytes],
@@ -225,7 +252,11 @@ impl FrameSource for VideoSource {
         if filled < frame_bytes {
             return self.finish(filled);
         }
-        let image = RgbImage::from_raw(self.info.width, self.info.height, buf).ok_or_else(|| Error::Video {
+        let image = match self.format {
+            PixelFormat::Yuv420p => Yuv420Image::from_raw(w, h, buf, self.info.matrix).map(Picture::from),
+            PixelFormat::Rgb24 => RgbImage::from_raw(w, h, buf).map(Picture::from),
+        }
+        .ok_or_else(|| Error::Video {
             path: self.path.clone(),
             reason: "frame buffer size mismatch".into(),
         })?;
@@ -248,9 +279,12 @@ impl FrameSource for VideoSource {
         self.live
     }
 
-    fn recycle(&mut self, image: RgbImage) {
+    fn recycle(&mut self, pixels: Pixels) {
         if self.free_buffers.len() < MAX_FREE_BUFFERS {
-            self.free_buffers.push(image.into_raw());
+            self.free_buffers.push(match pixels {
+                Pixels::Rgb(i) => i.into_raw(),
+                Pixels::Yuv420(i) => i.into_raw(),
+            });
         }
     }
 }

@@ -38,7 +38,7 @@ impl Photo {
         let (_, scene) = pipeline.scene(&frame)?;
         let narration = narrate(&scene);
         let jpeg = match client {
-            Some(_) => jpeg(&frame.image, 85)?,
+            Some(_) => jpeg(frame.image.rgb(), 85)?,
             None => Vec::new(),
         };
         Ok(Photo {

@@ -110,7 +110,7 @@ mod tests {
 
     fn frame(source: &str, index: u64, ts_ms: f64) -> Frame {
         Frame {
-            image: RgbImage::from_pixel(64, 48, image::Rgb([90, 120, 150])),
+            image: RgbImage::from_pixel(64, 48, image::Rgb([90, 120, 150])).into(),
             source: source.into(),
             index,
             ts_ms,

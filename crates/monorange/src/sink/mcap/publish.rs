@@ -107,7 +107,7 @@ impl Publisher {
         if self.image.has_sinks() {
             self.jpeg.clear();
             image::codecs::jpeg::JpegEncoder::new_with_quality(Cursor::new(&mut self.jpeg), JPEG_QUALITY)
-                .encode_image(&frame.image)
+                .encode_image(frame.image.rgb())
                 .map_err(|e| format!("frame {}: JPEG: {e}", frame.index))?;
             self.image.log_with_meta(
                 &CompressedImage {

@@ -1,0 +1,146 @@
+//! The YUV frame path against the RGB one (`run.decode = "rgb24"`) on the committed
+//! videos: the same boxes and distances, and an annotated video that looks the same.
+
+use std::path::Path;
+use std::process::Command;
+
+use serde_json::Value;
+
+use super::common::{bbox_of, fixture, iou, json_lines, monorange, stderr};
+
+/// `run VIDEO --json` (and `--out`, when given) with video decoded to `decode`.
+fn run(dir: &Path, video: &str, decode: &str, extra: &[&str]) -> Vec<Value> {
+    let config = dir.join(format!("{decode}.toml"));
+    std::fs::write(&config, format!("[run]\ndecode = \"{decode}\"\n")).unwrap();
+    let json = dir.join(format!("{decode}.jsonl"));
+    let mut args = vec![
+        "run",
+        video,
+        "--config",
+        config.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+        "-q",
+    ];
+    args.extend_from_slice(extra);
+    let o = monorange(&args);
+    assert!(o.status.success(), "{decode}: {}", stderr(&o));
+    json_lines(&json)
+}
+
+#[test]
+fn yuv_frames_give_the_boxes_and_distances_rgb_frames_give() {
+    let dir = tempfile::tempdir().unwrap();
+    for video in ["udacity/test_video.mp4", "udacity/solidWhiteRight.mp4"] {
+        let video = fixture(video);
+        let rgb = run(dir.path(), &video, "rgb24", &[]);
+        let yuv = run(dir.path(), &video, "yuv420p", &[]);
+        assert_eq!(rgb.len(), yuv.len(), "{video}: frames");
+        let (mut ious, mut edges, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+        for (a, b) in rgb.iter().zip(&yuv) {
+            for o in a["objects"].as_array().unwrap() {
+                if o["score"].as_f64().unwrap() < 0.5 {
+                    continue;
+                }
+                let twin = b["objects"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .filter(|t| t["class"] == o["class"])
+                    .max_by(|x, y| iou(bbox_of(o), bbox_of(x)).total_cmp(&iou(bbox_of(o), bbox_of(y))));
+                let Some(t) = twin else {
+                    panic!("{video} frame {}: {o} has no twin", a["frame"]);
+                };
+                ious.push(iou(bbox_of(o), bbox_of(t)));
+                edges.push(
+                    (0..4)
+                        .map(|k| (bbox_of(o)[k] - bbox_of(t)[k]).abs())
+                        .fold(0.0, f64::max),
+                );
+                let d = |v: &Value| v["distance_m"].as_f64().unwrap();
+                ratios.push((d(t) / d(o) - 1.0).abs());
+            }
+        }
+        let n = ious.len() as f64;
+        assert!(n >= 50.0, "{video}: {n} confident boxes");
+        let share = |v: &[f64], ok: &dyn Fn(f64) -> bool| v.iter().filter(|&&x| ok(x)).count() as f64 / n;
+        ious.sort_by(f64::total_cmp);
+        let (min_iou, median_iou) = (ious[0], ious[ious.len() / 2]);
+        let within_px = share(&edges, &|e| e <= 1.0);
+        let within_1pc = share(&ratios, &|r| r <= 0.01);
+        let within_5pc = share(&ratios, &|r| r <= 0.05);
+        eprintln!(
+            "{video}: {n} confident boxes; IoU min {min_iou:.3}, median {median_iou:.4}, >= 0.99 for {:.1} %; \
+             edges within 1 px {:.1} %; distance within 1 % {:.1} %, within 5 % {:.1} %",
+            100.0 * share(&ious, &|i| i >= 0.99),
+            100.0 * within_px,
+            100.0 * within_1pc,
+            100.0 * within_5pc
+        );
+        assert!(min_iou >= 0.8, "{video}: a box moved: IoU {min_iou}");
+        assert!(median_iou >= 0.99, "{video}: median IoU {median_iou}");
+        assert!(within_px >= 0.95, "{video}: {within_px} of boxes within a pixel");
+        assert!(
+            within_1pc >= 0.85 && within_5pc >= 0.97,
+            "{video}: distances {within_1pc} / {within_5pc}"
+        );
+    }
+}
+
+/// PSNR, dB, of `a` against `b`, both decoded to RGB (so each file's colour matrix
+/// is honoured).
+fn psnr(a: &Path, b: &str) -> f64 {
+    let o = Command::new("ffmpeg")
+        .args(["-hide_banner", "-i"])
+        .arg(a)
+        .args([
+            "-i",
+            b,
+            "-lavfi",
+            "[0]format=rgb24[a];[1]format=rgb24[b];[a][b]psnr",
+            "-f",
+            "null",
+            "-",
+        ])
+        .output()
+        .expect("ffmpeg runs");
+    let text = String::from_utf8_lossy(&o.stderr);
+    let average = text
+        .split("average:")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|v| v.parse().ok());
+    average.unwrap_or_else(|| panic!("no PSNR in: {text}"))
+}
+
+#[test]
+fn video_drawn_on_yuv_planes_looks_like_video_drawn_in_rgb() {
+    let dir = tempfile::tempdir().unwrap();
+    let video = fixture("udacity/test_video.mp4");
+    let camera = fixture("udacity/test_video.camera.toml");
+    let mut outputs = Vec::new();
+    for decode in ["rgb24", "yuv420p"] {
+        let out = dir.path().join(format!("{decode}.mp4"));
+        let records = run(
+            dir.path(),
+            &video,
+            decode,
+            &["--camera", &camera, "--track", "--out", out.to_str().unwrap()],
+        );
+        assert!(
+            records
+                .iter()
+                .any(|r| r["lanes"].as_array().is_some_and(|l| !l.is_empty())),
+            "lanes are drawn too"
+        );
+        outputs.push(out);
+    }
+    // How far each drawing takes the frames from the source, and each from the other.
+    let (rgb, yuv) = (psnr(&outputs[0], &video), psnr(&outputs[1], &video));
+    let between = psnr(&outputs[1], outputs[0].to_str().unwrap());
+    eprintln!(
+        "PSNR against the source: RGB drawing {rgb:.2} dB, YUV drawing {yuv:.2} dB; between them {between:.2} dB"
+    );
+    assert!((rgb - yuv).abs() <= 1.5, "RGB {rgb:.2} dB, YUV {yuv:.2} dB");
+    assert!(between >= 28.0, "the drawings differ: {between:.2} dB");
+}

@@ -1,0 +1,29 @@
+//! What the video source and the video encoder share about running the ffmpeg
+//! command-line tools.
+
+use std::os::fd::AsFd;
+use std::process::Command;
+
+/// What to do when ffmpeg or ffprobe is missing.
+pub const FFMPEG_HINT: &str = "install ffmpeg (scripts/setup does it with apt-get)";
+
+/// `program` (ffmpeg, ffprobe) in a process group of its own, so that a Ctrl-C at the
+/// terminal reaches only monorange, which then finishes the frame, closes the outputs
+/// and ends ffmpeg.
+pub fn command(program: &str) -> Command {
+    use std::os::unix::process::CommandExt;
+    let mut cmd = Command::new(program);
+    cmd.process_group(0);
+    cmd
+}
+
+/// Grows a pipe to carry `bytes` (a frame) at once, as far as the system allows: a
+/// 720p frame through the default 64 KiB pipe wakes reader and writer some twenty
+/// times each. A pipe that stays small only costs those wake-ups.
+pub fn widen_pipe(pipe: impl AsFd, bytes: usize) {
+    let max = std::fs::read_to_string("/proc/sys/fs/pipe-max-size")
+        .ok()
+        .and_then(|s| s.trim().parse::<usize>().ok())
+        .unwrap_or(1 << 20);
+    let _ = rustix::pipe::fcntl_setpipe_size(pipe, bytes.min(max).max(1 << 16));
+}
