@@ -2,15 +2,13 @@
 //! the rest with grey (114, as the YOLO exports were trained), and remember the
 //! transform so boxes can be mapped back to the original frame.
 
-use std::sync::OnceLock;
-
 use fast_image_resize::images::{Image, ImageRef};
 use fast_image_resize::{FilterType, PixelType, ResizeAlg, ResizeOptions, Resizer};
 
 use super::input_size::InputSize;
 use crate::error::{Error, Result};
 use crate::geometry::BBox;
-use crate::picture::{ColorMatrix, Picture, Pixels, RgbImage, Yuv420Image};
+use crate::picture::{Picture, Pixels, RgbImage, Yuv420Image};
 
 const PAD_VALUE: f32 = 114.0 / 255.0;
 
@@ -101,6 +99,8 @@ pub struct Letterboxer {
     planes: [Option<Image<'static>>; 3],
     /// A chroma plane spread to the frame's size, when the input is not half of it.
     spread: Vec<u8>,
+    /// A chroma plane's row sums, when it is.
+    rows: Vec<u16>,
     /// The network input, CHW f32 in [0, 1].
     pub tensor: Vec<f32>,
 }
@@ -126,6 +126,7 @@ impl Letterboxer {
             resized: None,
             planes: [None, None, None],
             spread: Vec::new(),
+            rows: Vec::new(),
             tensor: vec![PAD_VALUE; 3 * dst_width as usize * dst_height as usize],
         }
     }
@@ -202,7 +203,7 @@ impl Letterboxer {
             if k > 0 && (w, h) == (new_w, new_h) {
                 // Chroma already at the input's size (a frame halved, as 720p into
                 // 384x640): the [1 6 1] / 8 smoothing that halving RGB gives it.
-                halved_chroma(plane, w as usize, h as usize, dst.buffer_mut());
+                halved_chroma(plane, w as usize, h as usize, &mut self.rows, dst.buffer_mut());
                 continue;
             }
             let (w, h, plane) = if k == 0 {
@@ -221,7 +222,10 @@ impl Letterboxer {
         }
         let plane_of = |k: usize| -> &[u8] { self.planes[k].as_ref().map_or(&[], |img| img.buffer()) };
         let (ys, us, vs) = (plane_of(0), plane_of(1), plane_of(2));
-        let lut = yuv_lut(image.matrix());
+        // Coefficients scaled to [0, 1] output, offsets folded in: plain multiply-adds
+        // over slices, which the compiler vectorises (table lookups would not).
+        let [ys_k, rv, gu, gv, bu] = image.matrix().to_rgb_coefficients().map(|k| k / 255.0);
+        let y0 = -16.0 * ys_k;
         let inner_w = new_w as usize;
         let plane = self.dst_width as usize * self.dst_height as usize;
         let (r_plane, rest) = self.tensor.split_at_mut(plane);
@@ -233,10 +237,11 @@ impl Letterboxer {
             let g = &mut g_plane[at..at + inner_w];
             let b = &mut b_plane[at..at + inner_w];
             for x in 0..inner_w {
-                let (l, u, v) = (lut.y[yr[x] as usize], ur[x] as usize, vr[x] as usize);
-                r[x] = (l + lut.rv[v]).clamp(0.0, 1.0);
-                g[x] = (l + lut.gu[u] + lut.gv[v]).clamp(0.0, 1.0);
-                b[x] = (l + lut.bu[u]).clamp(0.0, 1.0);
+                let l = f32::from(yr[x]) * ys_k + y0;
+                let (u, v) = (f32::from(ur[x]) - 128.0, f32::from(vr[x]) - 128.0);
+                r[x] = (l + rv * v).clamp(0.0, 1.0);
+                g[x] = (l + gu * u + gv * v).clamp(0.0, 1.0);
+                b[x] = (l + bu * u).clamp(0.0, 1.0);
             }
         }
         Ok(())
@@ -275,26 +280,45 @@ fn spread_chroma(plane: &[u8], cw: usize, w: u32, h: u32, out: &mut Vec<u8>) {
 /// A chroma plane (`w` x `h`) as halving the frame's RGB would leave it: the bilinear
 /// halving of each 2x2 block of equal chroma weighs the sample by 6/8 and each
 /// neighbour by 1/8, per direction (renormalised at the edges, as the resizer does).
-fn halved_chroma(src: &[u8], w: usize, h: usize, dst: &mut [u8]) {
-    let taps = |i: usize, n: usize| -> [(usize, u32); 3] {
-        [
-            (i.saturating_sub(1), u32::from(i > 0)),
-            (i, 6),
-            ((i + 1).min(n - 1), u32::from(i + 1 < n)),
-        ]
-    };
+/// Separable: rows first into `rows` (sums weighted 8 inside, 7 at the ends), then
+/// columns.
+fn halved_chroma(src: &[u8], w: usize, h: usize, rows: &mut Vec<u16>, dst: &mut [u8]) {
+    rows.resize(w * h, 0);
+    for (s, r) in src.chunks_exact(w).zip(rows.chunks_exact_mut(w)) {
+        if w == 1 {
+            r[0] = 8 * u16::from(s[0]);
+            continue;
+        }
+        r[0] = 6 * u16::from(s[0]) + u16::from(s[1]);
+        for x in 1..w - 1 {
+            r[x] = u16::from(s[x - 1]) + 6 * u16::from(s[x]) + u16::from(s[x + 1]);
+        }
+        r[w - 1] = u16::from(s[w - 2]) + 6 * u16::from(s[w - 1]);
+    }
+    // Weights of the row sums: 8 inside, 7 at the ends (1 for a one-sample row: x8).
+    let wx = |x: usize| -> u32 { if w > 1 && (x == 0 || x == w - 1) { 7 } else { 8 } };
     for y in 0..h {
-        let rows = taps(y, h);
-        for x in 0..w {
-            let cols = taps(x, w);
-            let (mut sum, mut weight) = (0u32, 0u32);
-            for (r, wr) in rows {
-                for (c, wc) in cols {
-                    sum += wr * wc * u32::from(src[r * w + c]);
-                    weight += wr * wc;
-                }
+        let (up, down) = (y.checked_sub(1), (y + 1 < h).then_some(y + 1));
+        let wy = 6 + u32::from(up.is_some()) + u32::from(down.is_some());
+        let row = |r: Option<usize>| r.map(|r| &rows[r * w..(r + 1) * w]);
+        let (a, b, c) = (row(up), &rows[y * w..(y + 1) * w], row(down));
+        let out = &mut dst[y * w..(y + 1) * w];
+        let sum = |x: usize| {
+            a.map_or(0, |a| u32::from(a[x])) + 6 * u32::from(b[x]) + c.map_or(0, |c| u32::from(c[x]))
+        };
+        if let (Some(a), Some(c), true) = (a, c, w > 2) {
+            // Inside: weights 8 x 8.
+            for x in 1..w - 1 {
+                let s = u32::from(a[x]) + 6 * u32::from(b[x]) + u32::from(c[x]);
+                out[x] = ((s + 32) >> 6) as u8;
             }
-            dst[y * w + x] = ((sum + weight / 2) / weight) as u8;
+            for x in [0, w - 1] {
+                out[x] = ((sum(x) + wx(x) * wy / 2) / (wx(x) * wy)) as u8;
+            }
+        } else {
+            for (x, o) in out.iter_mut().enumerate() {
+                *o = ((sum(x) + wx(x) * wy / 2) / (wx(x) * wy)) as u8;
+            }
         }
     }
 }
@@ -307,38 +331,6 @@ fn inner_rows(t: &LetterboxTransform) -> impl Iterator<Item = (usize, usize)> {
 
 fn resize_options() -> ResizeOptions {
     ResizeOptions::new().resize_alg(ResizeAlg::Convolution(FilterType::Bilinear))
-}
-
-/// Limited-range YUV to RGB in [0, 1], term by term (R = y + rv, G = y + gu + gv,
-/// B = y + bu), so that a pixel costs five lookups; one table per colour matrix.
-struct YuvLut {
-    y: [f32; 256],
-    rv: [f32; 256],
-    gu: [f32; 256],
-    gv: [f32; 256],
-    bu: [f32; 256],
-}
-
-fn yuv_lut(matrix: ColorMatrix) -> &'static YuvLut {
-    static LUTS: OnceLock<Vec<YuvLut>> = OnceLock::new();
-    let luts = LUTS.get_or_init(|| {
-        ColorMatrix::ALL
-            .iter()
-            .map(|m| {
-                let [ys, rv, gu, gv, bu] = m.to_rgb_coefficients();
-                let table = |k: f32, zero: f32| std::array::from_fn(|i| k * (i as f32 - zero) / 255.0);
-                YuvLut {
-                    y: table(ys, 16.0),
-                    rv: table(rv, 128.0),
-                    gu: table(gu, 128.0),
-                    gv: table(gv, 128.0),
-                    bu: table(bu, 128.0),
-                }
-            })
-            .collect()
-    });
-    let at = ColorMatrix::ALL.iter().position(|&m| m == matrix).unwrap_or(0);
-    &luts[at]
 }
 
 #[cfg(test)]
