@@ -153,7 +153,7 @@ pub struct DetectorArgs {
     /// 384x640 for 16:9) or HEIGHTxWIDTH [default: 640].
     #[arg(long, value_name = "N|HxW")]
     pub imgsz: Option<String>,
-    /// Inferences in flight at once on OpenVINO [default: 2 for recorded inputs on the
+    /// Inferences in flight at once on OpenVINO [default: 4 for recorded inputs on the
     /// threaded schedule, 1 for cameras and --realtime].
     #[arg(long, value_name = "N")]
     pub requests: Option<usize>,

@@ -92,7 +92,13 @@ fn bench_reports_every_stage_per_runtime_as_json() {
         }
         assert!(d["inference"]["median_ms"].as_f64() <= d["total"]["median_ms"].as_f64());
     }
-    for p in j["pipeline"].as_array().unwrap() {
+    let pipeline = j["pipeline"].as_array().unwrap();
+    let outputs: Vec<&str> = pipeline.iter().map(|p| p["outputs"].as_str().unwrap()).collect();
+    assert!(
+        outputs.contains(&"video+json") && outputs.contains(&"json"),
+        "{outputs:?}"
+    );
+    for p in pipeline {
         assert_eq!(p["frames"], 12, "{p}");
         assert!(p["frames_per_s"].as_f64().unwrap() > 0.0);
         assert_eq!(p["stages"]["inference"]["count"], 12);

@@ -354,12 +354,12 @@ fn print_config_resolved_shows_what_auto_became_for_the_input_and_the_settings_k
     assert!(asked.contains("requests = 0"), "{asked}");
     let cfg: toml::Value = toml::from_str(asked).unwrap();
     assert_eq!(cfg["detector"]["conf"].as_float(), Some(0.25));
-    // What a run over this video decides: two in flight, tracking's lower threshold,
+    // What a run over this video decides: four in flight, tracking's lower threshold,
     // the input fitted to the video's frames.
     for want in [
         "# [resolved.detector]",
         "# backend = \"onnxruntime\"",
-        "# requests = 2",
+        "# requests = 4",
         "# conf = 0.1",
         "# network_input = \"736x1280 for 960x540 frames\"",
     ] {

@@ -32,7 +32,8 @@ pub struct OvOptions {
     /// Threads for all inferences together; 0 lets OpenVINO choose.
     pub threads: usize,
     /// Inferences in flight at once: 0 or 1 for the LATENCY hint (one request, every
-    /// thread on it), more for the THROUGHPUT hint with one stream per request.
+    /// thread on it), more for the THROUGHPUT hint with a stream per request, up to
+    /// one per core.
     pub requests: usize,
     /// Where OpenVINO keeps compiled models, so that a second start does not
     /// compile again.
@@ -98,7 +99,12 @@ impl OvBackend {
         core.set_property(&cpu, &RwPropertyKey::HintPerformanceMode, mode)
             .map_err(|e| model_err(text(e)))?;
         if requests > 1 {
-            core.set_property(&cpu, &RwPropertyKey::NumStreams, &requests.to_string())
+            // A stream per core at most; requests beyond the streams wait inside
+            // OpenVINO, so that a stream that finishes starts the next frame at once
+            // instead of idling while the engine takes its result.
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            let streams = requests.min(cores.max(1));
+            core.set_property(&cpu, &RwPropertyKey::NumStreams, &streams.to_string())
                 .map_err(|e| model_err(text(e)))?;
         }
         if let Some(dir) = options.cache_dir.as_ref().and_then(|d| d.to_str()) {

@@ -296,16 +296,20 @@ fn halved_chroma(src: &[u8], w: usize, h: usize, rows: &mut Vec<u16>, dst: &mut 
         r[w - 1] = u16::from(s[w - 2]) + 6 * u16::from(s[w - 1]);
     }
     // Weights of the row sums: 8 inside, 7 at the ends (1 for a one-sample row: x8).
-    let wx = |x: usize| -> u32 { if w > 1 && (x == 0 || x == w - 1) { 7 } else { 8 } };
+    let wx = |x: usize| -> u32 {
+        if w > 1 && (x == 0 || x == w - 1) {
+            7
+        } else {
+            8
+        }
+    };
     for y in 0..h {
         let (up, down) = (y.checked_sub(1), (y + 1 < h).then_some(y + 1));
         let wy = 6 + u32::from(up.is_some()) + u32::from(down.is_some());
         let row = |r: Option<usize>| r.map(|r| &rows[r * w..(r + 1) * w]);
         let (a, b, c) = (row(up), &rows[y * w..(y + 1) * w], row(down));
         let out = &mut dst[y * w..(y + 1) * w];
-        let sum = |x: usize| {
-            a.map_or(0, |a| u32::from(a[x])) + 6 * u32::from(b[x]) + c.map_or(0, |c| u32::from(c[x]))
-        };
+        let sum = |x: usize| a.map_or(0, |a| u32::from(a[x])) + 6 * u32::from(b[x]) + c.map_or(0, |c| u32::from(c[x]));
         if let (Some(a), Some(c), true) = (a, c, w > 2) {
             // Inside: weights 8 x 8.
             for x in 1..w - 1 {

@@ -230,7 +230,10 @@ impl Yuv420Image {
                 let (u, v) = (i32::from(ur[k]) - 128, i32::from(vr[k]) - 128);
                 (rv * v + 32768, gu * u + gv * v + 32768, bu * u + 32768)
             };
-            let pairs = row.chunks_exact_mut(6).zip(ys.chunks_exact(2)).zip(ur.iter().zip(vr.iter()));
+            let pairs = row
+                .chunks_exact_mut(6)
+                .zip(ys.chunks_exact(2))
+                .zip(ur.iter().zip(vr.iter()));
             for ((px, l), (&u, &v)) in pairs {
                 let (u, v) = (i32::from(u) - 128, i32::from(v) - 128);
                 let t = (rv * v + 32768, gu * u + gv * v + 32768, bu * u + 32768);

@@ -83,15 +83,16 @@ impl Plan {
     }
 }
 
-/// Inferences in flight: `detector.requests` when given; for `auto` (0), two where
-/// frames queue up for the detector (recorded inputs on the threaded schedule: 28 %
-/// more frames per second at 384x640 on two cores), one for cameras, real-time runs
-/// and frame-by-frame tasks, where a second request would hold each frame's result
-/// back until the next frame arrives.
+/// Inferences in flight: `detector.requests` when given; for `auto` (0), four where
+/// frames queue up for the detector (recorded inputs on the threaded schedule: two
+/// streams on two cores, each with a frame waiting behind it; 4 against 2 gave 5 to 9 %
+/// more frames per second with JSON only and 2 % with video too), one for cameras,
+/// real-time runs and frame-by-frame tasks, where a second request would hold each
+/// frame's result back until the next frame arrives.
 fn requests_in_flight(settings: &Settings, inputs: &[Input]) -> usize {
     let recorded = !inputs.is_empty() && !inputs.iter().any(|i| matches!(i, Input::Camera(_)));
     match settings.detector.requests {
-        0 if recorded && settings.run.schedule == Schedule::Threaded && !settings.run.realtime => 2,
+        0 if recorded && settings.run.schedule == Schedule::Threaded && !settings.run.realtime => 4,
         0 => 1,
         n => n,
     }
@@ -115,11 +116,11 @@ mod tests {
     use std::path::PathBuf;
 
     #[test]
-    fn auto_requests_are_two_for_recordings_on_threads_and_one_otherwise_and_the_settings_keep_auto() {
+    fn auto_requests_are_four_for_recordings_on_threads_and_one_otherwise_and_the_settings_keep_auto() {
         let s = Settings::default();
         let video = [Input::Video(PathBuf::from("drive.mp4"))];
         let camera = [Input::Camera(PathBuf::from("/dev/video0"))];
-        assert_eq!(Plan::resolve(&s, &video).detector.requests, 2);
+        assert_eq!(Plan::resolve(&s, &video).detector.requests, 4);
         assert_eq!(Plan::resolve(&s, &camera).detector.requests, 1);
         assert_eq!(Plan::for_detector(&s).detector.requests, 1);
         let mut realtime = s.clone();

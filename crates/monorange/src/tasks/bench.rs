@@ -77,6 +77,8 @@ pub struct PipelineResult {
     pub precision: String,
     /// `pipelined` (the threaded schedule) or `sequential`.
     pub mode: &'static str,
+    /// What it wrote: `video+json` (`--out` and `--json`) or `json`.
+    pub outputs: &'static str,
     pub imgsz: String,
     /// Inferences in flight.
     pub requests: usize,
@@ -280,28 +282,32 @@ pub fn run_bench(plan: &BenchPlan, progress: &mut dyn FnMut(String)) -> Result<B
             .collect();
         sizes.dedup();
         let in_flight: &[usize] = if backend.resolve() == BackendChoice::OpenVino {
-            &[1, 2]
+            &[1, 2, 4]
         } else {
             &[1]
         };
         for &imgsz in &sizes {
             for &requests in in_flight {
-                runs.push((Schedule::Threaded, imgsz, requests));
+                runs.push((Schedule::Threaded, imgsz, requests, true));
             }
             if plan.sequential {
-                runs.push((Schedule::Sequential, imgsz, 1));
+                runs.push((Schedule::Sequential, imgsz, 1, true));
             }
         }
-        for (schedule, imgsz, requests) in runs {
+        // JSON alone, as a fleet's analytics run it, with the most in flight.
+        if let (Some(&imgsz), Some(&requests)) = (sizes.last(), in_flight.last()) {
+            runs.push((Schedule::Threaded, imgsz, requests, false));
+        }
+        for (schedule, imgsz, requests, video) in runs {
             let detector = DetectorSettings {
                 imgsz,
                 requests,
                 ..base.clone()
             };
-            let p = run_pipeline(plan, &detector, schedule)?;
+            let p = run_pipeline(plan, &detector, schedule, video)?;
             progress(format!(
-                "pipeline {backend}/{precision} {schedule} --imgsz {imgsz}, {requests} in flight: {} frames in {:.1} s",
-                p.frames, p.wall_s
+                "pipeline {backend}/{precision} {schedule} --imgsz {imgsz}, {requests} in flight, {}: {} frames in {:.1} s",
+                p.outputs, p.frames, p.wall_s
             ));
             report.pipeline.push(p);
         }
@@ -332,8 +338,13 @@ fn time_startup(detector: &DetectorSettings, frame: &crate::frame::Frame) -> Res
 }
 
 /// The whole pipeline, as `run VIDEO --out VIDEO --json FILE` does it: decode, detect,
-/// measure, draw, encode and write JSON.
-fn run_pipeline(plan: &BenchPlan, detector: &DetectorSettings, schedule: Schedule) -> Result<PipelineResult> {
+/// measure, draw, encode and write JSON; without `video`, JSON only.
+fn run_pipeline(
+    plan: &BenchPlan,
+    detector: &DetectorSettings,
+    schedule: Schedule,
+    video: bool,
+) -> Result<PipelineResult> {
     let out = ScratchDir::new("run")?;
     let mut settings = Settings {
         detector: detector.clone(),
@@ -343,7 +354,7 @@ fn run_pipeline(plan: &BenchPlan, detector: &DetectorSettings, schedule: Schedul
     };
     settings.run.schedule = schedule;
     settings.run.max_frames = plan.frames;
-    settings.output.out = Some(out.0.join("bench.mp4"));
+    settings.output.out = video.then(|| out.0.join("bench.mp4"));
     settings.output.json = Some(out.0.join("bench.jsonl"));
     let inputs = [Input::Video(plan.video.clone())];
     let mut pipeline = Pipeline::builder(&settings).for_inputs(&inputs).build()?;
@@ -362,6 +373,7 @@ fn run_pipeline(plan: &BenchPlan, detector: &DetectorSettings, schedule: Schedul
         backend: detector.backend.to_string(),
         precision: detector.precision.to_string(),
         mode: if threaded { "pipelined" } else { "sequential" },
+        outputs: if video { "video+json" } else { "json" },
         imgsz: detector.imgsz.to_string(),
         requests: pipeline.plan().detector.requests,
         frames: stats.frames,
@@ -501,8 +513,8 @@ impl fmt::Display for BenchReport {
         )?;
         writeln!(
             f,
-            "{:<22} {:<11} {:>7} {:>9} {:>7} {:>8} {:>8}   per-stage median ms (decode, pre, infer, post [lanes], sinks)   RSS MiB",
-            "backend", "mode", "imgsz", "in flight", "frames", "wall s", "FPS"
+            "{:<22} {:<11} {:<10} {:>7} {:>9} {:>7} {:>8} {:>8}   per-stage median ms (decode, pre, infer, post [lanes], sinks)   RSS MiB",
+            "backend", "mode", "outputs", "imgsz", "in flight", "frames", "wall s", "FPS"
         )?;
         for p in &r.pipeline {
             let stages = p
@@ -527,9 +539,10 @@ impl fmt::Display for BenchReport {
             };
             writeln!(
                 f,
-                "{:<22} {:<11} {:>7} {:>9} {:>7} {:>8.2} {:>8.1}   {:<52} {rss}",
+                "{:<22} {:<11} {:<10} {:>7} {:>9} {:>7} {:>8.2} {:>8.1}   {:<52} {rss}",
                 format!("{}/{}", p.backend, p.precision),
                 p.mode,
+                p.outputs,
                 p.imgsz,
                 p.requests,
                 p.frames,
