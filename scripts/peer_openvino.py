@@ -21,8 +21,9 @@ import numpy as np
 import openvino as ov
 from openvino.preprocess import ColorFormat, PrePostProcessor
 
+from peer_python import postprocess  # the same decoding and NMS as the plain peer
+
 CAR_HEIGHT_M = 1.53  # the same pinhole prior monorange uses for cars
-ROAD_CLASSES = np.array([0, 1, 2, 3, 5, 7])  # person, bicycle, car, motorcycle, bus, truck
 
 
 def compile_model(path, precision, requests):
@@ -51,26 +52,6 @@ def letterbox(bgr, h_in, w_in):
     px, py = (w_in - nw) // 2, (h_in - nh) // 2
     padded = cv2.copyMakeBorder(resized, py, h_in - nh - py, px, w_in - nw - px, cv2.BORDER_CONSTANT, value=(114, 114, 114))
     return padded[None], scale, px, py
-
-
-def postprocess(out, scale, px, py, conf=0.25, iou=0.45):
-    pred = out[0]  # [84, anchors]
-    scores = pred[4:]
-    cls = scores.argmax(0)
-    best = scores[cls, np.arange(scores.shape[1])]
-    keep = (best >= conf) & np.isin(cls, ROAD_CLASSES)
-    boxes, cls, best = pred[:4, keep].T.copy(), cls[keep], best[keep]
-    if not len(best):
-        return []
-    boxes[:, 0] -= boxes[:, 2] / 2
-    boxes[:, 1] -= boxes[:, 3] / 2
-    idx = cv2.dnn.NMSBoxesBatched(boxes.tolist(), best.tolist(), cls.tolist(), conf, iou)
-    dets = []
-    for i in np.array(idx).reshape(-1):
-        x, y, w, h = boxes[i]
-        x1, y1 = (x - px) / scale, (y - py) / scale
-        dets.append((float(x1), float(y1), float(x1 + w / scale), float(y1 + h / scale), float(best[i]), int(cls[i])))
-    return dets
 
 
 def main():

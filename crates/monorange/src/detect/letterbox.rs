@@ -94,8 +94,7 @@ pub struct Letterboxer {
     dst_height: u32,
     resizer: Resizer,
     resized: Option<Image<'static>>,
-    /// The Y, U and V planes at the input's size (a plane already that size is
-    /// read where it is).
+    /// The Y, U and V planes at the input's size, filled frame by frame.
     planes: [Option<Image<'static>>; 3],
     /// A chroma plane spread to the frame's size, when the input is not half of it.
     spread: Vec<u8>,

@@ -27,6 +27,16 @@ named_enum! {
     }
 }
 
+impl PixelFormat {
+    /// Bytes of one `width` x `height` frame in this format.
+    pub fn frame_bytes(self, width: u32, height: u32) -> usize {
+        match self {
+            PixelFormat::Yuv420p => Yuv420Image::byte_len(width, height),
+            PixelFormat::Rgb24 => width as usize * height as usize * 3,
+        }
+    }
+}
+
 /// The pixels as decoded.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Pixels {

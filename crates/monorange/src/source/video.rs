@@ -1,8 +1,8 @@
 //! Video files and V4L2 cameras, decoded by the ffmpeg command-line tool into raw
 //! frames on a pipe: planar YUV 4:2:0 by default (half the bytes of RGB, and no
-//! conversion on ffmpeg's side), or RGB. ffmpeg conceals or drops damaged frames itself; what it reports
-//! on stderr is collected and returned as one error after the last good frame, so a
-//! damaged file still yields every frame that could be decoded.
+//! conversion on ffmpeg's side), or RGB. ffmpeg conceals or drops damaged frames
+//! itself; what it reports on stderr is collected and returned as one error after the
+//! last good frame, so a damaged file still yields every frame that could be decoded.
 
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -158,11 +158,7 @@ impl VideoSource {
             })?;
         let stdout = child.stdout.take();
         if let Some(pipe) = &stdout {
-            let frame_bytes = match format {
-                PixelFormat::Yuv420p => Yuv420Image::byte_len(info.width, info.height),
-                PixelFormat::Rgb24 => info.width as usize * info.height as usize * 3,
-            };
-            ffmpeg::widen_pipe(pipe, frame_bytes);
+            ffmpeg::widen_pipe(pipe, format.frame_bytes(info.width, info.height));
         }
         let stderr_lines = Arc::new(Mutex::new(Vec::new()));
         let stderr_thread = child.stderr.take().map(|stderr| {
@@ -230,10 +226,7 @@ impl FrameSource for VideoSource {
             return Ok(None);
         }
         let (w, h) = (self.info.width, self.info.height);
-        let frame_bytes = match self.format {
-            PixelFormat::Yuv420p => Yuv420Image::byte_len(w, h),
-            PixelFormat::Rgb24 => w as usize * h as usize * 3,
-        };
+        let frame_bytes = self.format.frame_bytes(w, h);
         let mut buf = match self.free_buffers.pop() {
             Some(b) if b.len() == frame_bytes => b,
             _ => vec![0u8; frame_bytes],
