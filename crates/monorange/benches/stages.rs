@@ -351,6 +351,16 @@ fn lanes(c: &mut Criterion) {
     c.bench_function("lanes, 1280x720 road photo, one core", |b| {
         b.iter(|| stage.find(black_box(&frame), &camera, &[]))
     });
+    // The same photo as a video decodes it: the grid reads the planes.
+    let planes = monorange::picture::Yuv420Image::from_rgb(frame.image.rgb());
+    let yuv_frame = Frame {
+        image: planes.into(),
+        ..frame
+    };
+    let mut stage = LaneStage::default();
+    c.bench_function("lanes, 1280x720 road photo as YUV 4:2:0, one core", |b| {
+        b.iter(|| stage.find(black_box(&yuv_frame), &camera, &[]))
+    });
 }
 
 criterion_group!(benches, stages, tracking, self_calibration, lanes);

@@ -205,6 +205,12 @@ impl Letterboxer {
                 halved_chroma(plane, w as usize, h as usize, &mut self.rows, dst.buffer_mut());
                 continue;
             }
+            if k == 0 && (w, h) == (2 * new_w, 2 * new_h) && new_w >= 2 && new_h >= 2 {
+                // Luma exactly halved (720p into 384x640): the resizer's bilinear
+                // kernel, [1 3 3 1] / 8 per direction, in a pass written for it.
+                halved_plane(plane, w as usize, h as usize, &mut self.rows, dst.buffer_mut());
+                continue;
+            }
             let (w, h, plane) = if k == 0 {
                 (w, h, plane)
             } else {
@@ -326,6 +332,55 @@ fn halved_chroma(src: &[u8], w: usize, h: usize, rows: &mut Vec<u16>, dst: &mut 
     }
 }
 
+/// A plane (`w` x `h`, both even, at least 4) halved as a bilinear resize halves it:
+/// each output pixel weighs its 4x4 source pixels [1 3 3 1] / 8 per direction,
+/// renormalised where the kernel leaves the plane. Each output row sums its four
+/// source rows into `sums` (weight 8, or 7 at the top and bottom), then pairs of
+/// columns across.
+fn halved_plane(src: &[u8], w: usize, h: usize, sums: &mut Vec<u16>, dst: &mut [u8]) {
+    let (nw, nh) = (w / 2, h / 2);
+    sums.resize(w, 0);
+    let row = |r: usize| &src[r * w..(r + 1) * w];
+    for y in 0..nh {
+        let (b, c) = (row(2 * y), row(2 * y + 1));
+        let (a, d) = (
+            y.checked_sub(1).map(|_| row(2 * y - 1)),
+            (2 * y + 2 < h).then(|| row(2 * y + 2)),
+        );
+        for ((s, &b), &c) in sums.iter_mut().zip(b).zip(c) {
+            *s = 3 * (u16::from(b) + u16::from(c));
+        }
+        for edge in [a, d].into_iter().flatten() {
+            for (s, &p) in sums.iter_mut().zip(edge) {
+                *s += u16::from(p);
+            }
+        }
+        let wy = 6 + u32::from(a.is_some()) + u32::from(d.is_some());
+        let out = &mut dst[y * nw..(y + 1) * nw];
+        let s = &sums[..];
+        // Output x (inside) reads sums 2x - 1 .. 2x + 2: the pairs starting at 2x - 1 and 2x + 1.
+        let pairs = s[1..w - 1].chunks_exact(2).zip(s[3..w - 1].chunks_exact(2));
+        let inner = &mut out[1..nw - 1];
+        if wy == 8 {
+            for (o, (p, q)) in inner.iter_mut().zip(pairs) {
+                // At most 64 x 255: fits 16 bits.
+                let sum = p[0] + 3 * (p[1] + q[0]) + q[1];
+                *o = ((sum + 32) >> 6) as u8;
+            }
+        } else {
+            for (o, (p, q)) in inner.iter_mut().zip(pairs) {
+                let sum = u32::from(p[0] + 3 * (p[1] + q[0]) + q[1]);
+                *o = ((sum + 4 * wy) / (8 * wy)) as u8;
+            }
+        }
+        let first = 3 * (u32::from(s[0]) + u32::from(s[1])) + u32::from(s[2]);
+        let last = u32::from(s[w - 3]) + 3 * (u32::from(s[w - 2]) + u32::from(s[w - 1]));
+        for (x, sum) in [(0, first), (nw - 1, last)] {
+            out[x] = ((sum + 7 * wy / 2) / (7 * wy)) as u8;
+        }
+    }
+}
+
 /// The image's rows in the network input: (row, index of its first pixel).
 fn inner_rows(t: &LetterboxTransform) -> impl Iterator<Item = (usize, usize)> {
     let (dst_w, pad_x, pad_y) = (t.dst_width as usize, t.pad_x as usize, t.pad_y as usize);
@@ -409,6 +464,20 @@ mod tests {
         let t = lb.apply(&RgbImage::new(1280, 720).into()).unwrap();
         assert_eq!((t.dst_width, t.dst_height), (640, 384));
         assert_eq!(lb.tensor.len(), 3 * 384 * 640);
+    }
+
+    #[test]
+    fn a_plane_halved_by_hand_is_the_resizers_bilinear_halving() {
+        for (w, h) in [(4, 4), (10, 6), (1280, 720)] {
+            let src: Vec<u8> = (0..w * h).map(|i| ((i * 37 + i / w * 11) % 256) as u8).collect();
+            let mut ours = vec![0u8; w * h / 4];
+            halved_plane(&src, w, h, &mut Vec::new(), &mut ours);
+            let from = ImageRef::new(w as u32, h as u32, &src, PixelType::U8).unwrap();
+            let mut theirs = Image::new(w as u32 / 2, h as u32 / 2, PixelType::U8);
+            Resizer::new().resize(&from, &mut theirs, &resize_options()).unwrap();
+            let worst = ours.iter().zip(theirs.buffer()).map(|(a, b)| a.abs_diff(*b)).max();
+            assert!(worst <= Some(1), "{w}x{h}: {worst:?} levels apart");
+        }
     }
 
     #[test]

@@ -7,7 +7,7 @@
 //! interpolation for every cell of every frame.
 
 use crate::camera::Camera;
-use crate::picture::{Picture, Pixels};
+use crate::picture::{Picture, Pixels, Yuv420Image};
 
 /// Across the road, metres either side of the camera: two lanes each way, and a
 /// curve of 150 m radius bending our lane's boundary 3 m aside at 30 m.
@@ -143,13 +143,43 @@ impl BirdsEye {
                     (p != OUTSIDE).then(|| paint([raw[i], raw[i + 1], raw[i + 2]]))
                 }));
             }
-            Pixels::Yuv420(yuv) => {
-                let ((luma, u, v), m) = (yuv.planes(), yuv.matrix());
-                out.extend(self.pixel.iter().zip(&self.chroma).map(|(&p, &c)| {
-                    let c = c as usize;
-                    (p != OUTSIDE).then(|| paint(m.rgb_of(luma[p as usize], u[c], v[c])))
-                }));
+            Pixels::Yuv420(yuv) => self.sample_planes(yuv, out),
+        }
+    }
+
+    /// [`Self::sample`] of YUV planes: the cells' samples are gathered a block at a
+    /// time and converted together in 16-bit fixed point, which the compiler
+    /// vectorises (a float conversion per cell cost twice the RGB path). It is
+    /// `ColorMatrix::rgb_of` within one level.
+    fn sample_planes(&self, yuv: &Yuv420Image, out: &mut Vec<Option<u8>>) {
+        const BLOCK: usize = 64;
+        const ONE: f32 = 65536.0;
+        let ((luma, u_plane, v_plane), m) = (yuv.planes(), yuv.matrix());
+        let [ys, rv, gu, gv, bu] = m.to_rgb_coefficients().map(|k| (k * ONE).round() as i32);
+        let level = |c: i32| ((c + (1 << 15)) >> 16).clamp(0, 255) as u16;
+        let (mut y, mut u, mut v) = ([0i32; BLOCK], [0i32; BLOCK], [0i32; BLOCK]);
+        let mut painted = [0u8; BLOCK];
+        for (pixels, chroma) in self.pixel.chunks(BLOCK).zip(self.chroma.chunks(BLOCK)) {
+            for (i, (&p, &c)) in pixels.iter().zip(chroma).enumerate() {
+                // Cells outside the image read pixel 0 and are dropped below.
+                let p = if p == OUTSIDE { 0 } else { p as usize };
+                y[i] = i32::from(luma[p]);
+                u[i] = i32::from(u_plane[c as usize]);
+                v[i] = i32::from(v_plane[c as usize]);
             }
+            for i in 0..BLOCK {
+                let (l, u, v) = (ys * (y[i] - 16), u[i] - 128, v[i] - 128);
+                let (r, g, b) = (level(l + rv * v), level(l + gu * u + gv * v), level(l + bu * u));
+                let red_green = (r + g) / 2;
+                let yellow = red_green.saturating_sub(b);
+                painted[i] = (red_green + yellow).min(255) as u8;
+            }
+            out.extend(
+                pixels
+                    .iter()
+                    .zip(painted)
+                    .map(|(&p, paint)| (p != OUTSIDE).then_some(paint)),
+            );
         }
     }
 }
@@ -172,6 +202,27 @@ mod tests {
         assert_eq!((u, v), (pu as u32, pv as u32));
         // 11 m to the side at the nearest row is outside a 1280 px image at f = 1000.
         assert!(grid.pixel(0, 0).is_none());
+        // The planes give every cell what converting each cell's pixel to RGB gives.
+        let mut rgb = image::RgbImage::new(1280, 720);
+        for (i, px) in rgb.pixels_mut().enumerate() {
+            let i = i as u32;
+            *px = image::Rgb([(i * 7 % 251) as u8, (i * 13 % 253) as u8, (i / 1280 % 256) as u8]);
+        }
+        let yuv = Yuv420Image::from_rgb(&rgb);
+        let mut cells = Vec::new();
+        grid.sample(&Picture::from(yuv.clone()), &mut cells);
+        let mut seen = 0;
+        for (i, cell) in cells.iter().enumerate() {
+            let expected = grid.pixel(i / grid.cols, i % grid.cols).map(|(u, v)| {
+                let [r, g, b] = yuv.rgb_at(u, v);
+                let red_green = (u16::from(r) + u16::from(g)) / 2;
+                (red_green + red_green.saturating_sub(u16::from(b))).min(255) as u8
+            });
+            let near = cell.zip(expected).is_some_and(|(a, b)| a.abs_diff(b) <= 1);
+            assert!(near || *cell == expected, "cell {i}: {cell:?}, not {expected:?}");
+            seen += usize::from(expected.is_some());
+        }
+        assert!(seen > cells.len() / 4, "{seen} of {} cells in the image", cells.len());
         camera.mount_height_m = None;
         assert!(BirdsEye::new(&camera).unwrap_err().contains("height"));
     }

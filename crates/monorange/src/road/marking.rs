@@ -33,7 +33,13 @@ pub struct Marks {
     pub points: Vec<MarkPoint>,
     /// For each row, the range of `x` the image shows, metres (`None`: none).
     pub visible_m: Vec<Option<(f64, f64)>>,
+    /// Scratch: the means of three cells around each cell of a row ([`NO_MEAN`]
+    /// where one is outside the image), so that each is summed once, not thrice.
+    means: Vec<i16>,
 }
+
+/// A mean of three cells that is not there: one of them is outside the image.
+const NO_MEAN: i16 = -1;
 
 /// The marks in a sampled grid. Cells inside `occluders` (vehicles, people) are not
 /// road and give none.
@@ -51,9 +57,10 @@ pub fn find_marks(grid: &BirdsEye, cells: &[Option<u8>], occluders: &[BBox], mar
         let (Some(first), Some(last)) = (first, last) else {
             continue;
         };
+        means_of_three(row, &mut marks.means);
         let mut run: Option<(usize, f64, f64)> = None; // start, sum of x·w, sum of w
         for c in first + SIDE_CELLS + 1..last.saturating_sub(SIDE_CELLS) {
-            let contrast = ridge(row, c);
+            let contrast = ridge(&marks.means, c);
             if let Some(k) = contrast {
                 let w = f64::from(k);
                 let r0 = run.get_or_insert((c, 0.0, 0.0));
@@ -85,15 +92,25 @@ pub fn inside(b: &BBox, u: f32, v: f32) -> bool {
     u >= b.x1 && u <= b.x2 && v >= b.y1 && v <= b.y2
 }
 
+/// `means[k]`: the mean of cells `k - 1 ..= k + 1` of `row`, or [`NO_MEAN`].
+fn means_of_three(row: &[Option<u8>], means: &mut Vec<i16>) {
+    means.clear();
+    means.resize(row.len(), NO_MEAN);
+    for (m, w) in means[1..].iter_mut().zip(row.windows(3)) {
+        if let [Some(a), Some(b), Some(c)] = *w {
+            // Means of three cells (0.15 m): the paint's width, and a third of the noise.
+            *m = (i16::from(a) + i16::from(b) + i16::from(c)) / 3;
+        }
+    }
+}
+
 /// How much cell `c` stands above the road on both sides, when it does enough to
-/// be paint.
-fn ridge(row: &[Option<u8>], c: usize) -> Option<i16> {
-    // Means of three cells (0.15 m): the paint's width, and a third of the noise.
-    let mean3 =
-        |k: usize| -> Option<i16> { Some((i16::from(row[k - 1]?) + i16::from(row[k]?) + i16::from(row[k + 1]?)) / 3) };
-    let centre = mean3(c)?;
-    let left = mean3(c - SIDE_CELLS)?;
-    let right = mean3(c + SIDE_CELLS)?;
+/// be paint; `means` are the row's [`means_of_three`].
+fn ridge(means: &[i16], c: usize) -> Option<i16> {
+    let mean = |k: usize| (means[k] != NO_MEAN).then_some(means[k]);
+    let centre = mean(c)?;
+    let left = mean(c - SIDE_CELLS)?;
+    let right = mean(c + SIDE_CELLS)?;
     let contrast = (centre - left).min(centre - right);
     let road = f32::from(left.max(right));
     let needed = MIN_CONTRAST.max((road * MIN_CONTRAST_SHARE) as i16);
