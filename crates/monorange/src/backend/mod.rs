@@ -1,6 +1,7 @@
 //! Inference runtimes behind one trait. A backend runs an image model with one NCHW
 //! f32 input and hands back its first output tensor.
 
+pub(crate) mod head;
 mod onnx_meta;
 mod onnxruntime;
 mod openvino;
@@ -124,6 +125,49 @@ pub struct Tensor {
     pub shape: Vec<usize>,
     /// Values, row-major.
     pub data: Vec<f32>,
+}
+
+impl Tensor {
+    /// Becomes the outputs of one inference, each a shape and its values. One output
+    /// is copied as it is. Several are the levels of a cut detection head (see
+    /// [`head`]), each `[1, C, h, w]`: they are joined as `[1, C, sum of h x w]`, each
+    /// channel's row holding the levels' rows in turn, as the export's own reshape
+    /// and concatenation joined them.
+    pub fn set_outputs(&mut self, parts: &[(Vec<usize>, &[f32])]) -> std::result::Result<(), String> {
+        self.shape.clear();
+        self.data.clear();
+        match parts {
+            [] => Err("the model gave no output".into()),
+            [(shape, data)] => {
+                self.shape.extend_from_slice(shape);
+                self.data.extend_from_slice(data);
+                Ok(())
+            }
+            _ => {
+                let mut channels = None;
+                let mut cells = Vec::with_capacity(parts.len());
+                for (shape, data) in parts {
+                    let &[1, c, h, w] = shape.as_slice() else {
+                        return Err(format!("a head output has shape {shape:?}, not [1, C, h, w]"));
+                    };
+                    if *channels.get_or_insert(c) != c || data.len() != c * h * w {
+                        return Err(format!(
+                            "head outputs of {channels:?} and {c} channels ({shape:?}) do not join"
+                        ));
+                    }
+                    cells.push(h * w);
+                }
+                let c = channels.unwrap_or(0);
+                for row in 0..c {
+                    for ((_, data), &n) in parts.iter().zip(&cells) {
+                        self.data.extend_from_slice(&data[row * n..(row + 1) * n]);
+                    }
+                }
+                self.shape.extend([1, c, cells.iter().sum()]);
+                Ok(())
+            }
+        }
+    }
 }
 
 /// What the model declares about itself.
@@ -305,6 +349,23 @@ pub fn parse_imgsz(text: &str) -> Option<(usize, usize)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn head_levels_join_channel_by_channel_and_one_output_stays_as_it_is() {
+        let (fine, coarse) = ([1.0, 2.0, 3.0, 4.0], [5.0, 6.0]);
+        let mut t = Tensor::default();
+        t.set_outputs(&[(vec![1, 2, 1, 2], &fine[..]), (vec![1, 2, 1, 1], &coarse[..])])
+            .unwrap();
+        assert_eq!(t.shape, [1, 2, 3]);
+        assert_eq!(t.data, [1.0, 2.0, 5.0, 3.0, 4.0, 6.0]);
+        t.set_outputs(&[(vec![1, 6], &[0.5; 6][..])]).unwrap();
+        assert_eq!((t.shape.as_slice(), t.data.len()), (&[1, 6][..], 6));
+        let err = t
+            .set_outputs(&[(vec![1, 2, 1, 2], &fine[..]), (vec![1, 1, 1, 2], &coarse[..])])
+            .unwrap_err();
+        assert!(err.contains("do not join"), "{err}");
+        assert!(t.set_outputs(&[]).is_err());
+    }
 
     #[test]
     fn imgsz_forms() {

@@ -164,13 +164,13 @@ impl Backend for OrtBackend {
             .session
             .run(ort::inputs![self.input_name.as_str() => tensor])
             .map_err(|e| Error::Inference(e.to_string()))?;
-        let (shape, data) = outputs[0]
-            .try_extract_tensor::<f32>()
-            .map_err(|e| Error::Inference(format!("output is not an f32 tensor: {e}")))?;
-        output.shape.clear();
-        output.shape.extend(shape.iter().map(|&d| d.max(0) as usize));
-        output.data.clear();
-        output.data.extend_from_slice(data);
-        Ok(())
+        let mut parts = Vec::with_capacity(outputs.len());
+        for i in 0..outputs.len() {
+            let (shape, data) = outputs[i]
+                .try_extract_tensor::<f32>()
+                .map_err(|e| Error::Inference(format!("output is not an f32 tensor: {e}")))?;
+            parts.push((shape.iter().map(|&d| d.max(0) as usize).collect(), data));
+        }
+        output.set_outputs(&parts).map_err(Error::Inference)
     }
 }

@@ -51,6 +51,8 @@ pub struct OvBackend {
     info: ModelInfo,
     /// The precision the compiled model reports.
     precision: String,
+    /// Outputs of the model: one, or a cut head's levels.
+    outputs: usize,
 }
 
 fn ov_err(path: &Path) -> impl Fn(String) -> Error + '_ {
@@ -125,6 +127,7 @@ impl OvBackend {
             .read_model_from_file(path_text, "")
             .map_err(|e| model_err(format!("not a model OpenVINO can read ({e})")))?;
         let info = model_info(&ov_model, metadata).map_err(&model_err)?;
+        let outputs = ov_model.get_outputs_len().map_err(|e| model_err(text(e)))?;
         let mut compiled = core.compile_model(&ov_model, cpu).map_err(|e| model_err(text(e)))?;
         let precision = compiled
             .get_property(&openvino::PropertyKey::Rw(RwPropertyKey::HintInferencePrecision))
@@ -140,6 +143,7 @@ impl OvBackend {
             _core: core,
             info,
             precision,
+            outputs,
         })
     }
 
@@ -199,18 +203,17 @@ fn fill_input(request: &mut InferRequest, input: &[f32], (h, w): (usize, usize))
     Ok(())
 }
 
-fn read_output(request: &InferRequest, output: &mut Tensor) -> Result<()> {
-    let out = request.get_output_tensor_by_index(0).map_err(inference_err)?;
-    let shape = out.get_shape().map_err(inference_err)?;
-    output.shape.clear();
-    output
-        .shape
-        .extend(shape.get_dimensions().iter().map(|&d| d.max(0) as usize));
-    output.data.clear();
-    output
-        .data
-        .extend_from_slice(out.get_data::<f32>().map_err(inference_err)?);
-    Ok(())
+fn read_output(request: &InferRequest, outputs: usize, output: &mut Tensor) -> Result<()> {
+    let tensors = (0..outputs)
+        .map(|i| request.get_output_tensor_by_index(i).map_err(inference_err))
+        .collect::<Result<Vec<_>>>()?;
+    let mut parts = Vec::with_capacity(outputs);
+    for t in &tensors {
+        let shape = t.get_shape().map_err(inference_err)?;
+        let dims = shape.get_dimensions().iter().map(|&d| d.max(0) as usize).collect();
+        parts.push((dims, t.get_data::<f32>().map_err(inference_err)?));
+    }
+    output.set_outputs(&parts).map_err(Error::Inference)
 }
 
 impl Backend for OvBackend {
@@ -253,6 +256,6 @@ impl Backend for OvBackend {
         let request = &mut self.requests[index];
         // No inference of this model takes a minute; one that does has hung.
         request.wait(60_000).map_err(inference_err)?;
-        read_output(request, output)
+        read_output(request, self.outputs, output)
     }
 }

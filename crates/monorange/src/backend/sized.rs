@@ -6,7 +6,7 @@
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
-use super::resize;
+use super::{head, resize};
 use super::{Backend, ModelInfo, Tensor};
 use crate::error::{Error, Result};
 
@@ -137,11 +137,21 @@ fn load_size(
         reason: format!("cannot run it at {h}x{w}: {reason}; choose another size with detector.imgsz"),
     };
     let file = resized_file(model, model_bytes, (h, w), cache_dir);
+    let cut_file = file.with_extension("head.onnx");
     if !file.exists() {
         let bytes = resize::resize(model_bytes, h, w).map_err(refuse)?;
         write_atomically(&file, &bytes).map_err(|e| refuse(format!("cannot write {} ({e})", file.display())))?;
     }
-    loader(&file)
+    if !cut_file.exists() {
+        // The rewrite with its head cut, decoded for candidates only (see
+        // `head`); a head this does not recognise keeps the export's decoding.
+        let bytes = std::fs::read(&file).map_err(|e| refuse(format!("cannot read {} ({e})", file.display())))?;
+        if let Ok(cut) = head::cut(&bytes) {
+            write_atomically(&cut_file, &cut)
+                .map_err(|e| refuse(format!("cannot write {} ({e})", cut_file.display())))?;
+        }
+    }
+    loader(if cut_file.exists() { &cut_file } else { &file })
 }
 
 /// Where the rewrite of `model` for `hw` lives: named by the model and a hash of its

@@ -1,6 +1,7 @@
 //! Pure decoding of a detector output into scored boxes in network-input pixels.
 
 use super::layout::OutputLayout;
+use crate::backend::head::REG_MAX;
 use crate::geometry::BBox;
 
 /// A scored box before NMS, in network-input pixels.
@@ -121,6 +122,88 @@ pub fn decode(
     Ok(out)
 }
 
+/// The strides of an Ultralytics head's levels, finest first.
+const HEAD_STRIDES: [usize; 3] = [8, 16, 32];
+
+/// Rows of a cut head's output for `num_classes` (see [`crate::backend::head`]).
+pub fn head_rows(num_classes: usize) -> usize {
+    4 * REG_MAX + num_classes
+}
+
+/// Candidates from a cut detection head, `[1, 4 x 16 + C, N]` for an input of
+/// `input_hw`: per anchor the best kept class logit (the sigmoid keeps the order),
+/// and for the anchors that pass `conf` only, the box from the softmax expectation
+/// of each side's 16 distance bins, in strides from the anchor's cell centre.
+pub fn decode_heads(
+    data: &[f32],
+    shape: &[usize],
+    num_classes: usize,
+    (input_h, input_w): (usize, usize),
+    conf: f32,
+    keep_class: &dyn Fn(usize) -> bool,
+) -> Result<Vec<Candidate>, String> {
+    let levels: Vec<(usize, usize, usize)> = HEAD_STRIDES
+        .iter()
+        .map(|&s| (input_w.div_ceil(s), input_h.div_ceil(s), s))
+        .collect();
+    let n: usize = levels.iter().map(|(w, h, _)| w * h).sum();
+    let rows = head_rows(num_classes);
+    if shape != [1, rows, n] || data.len() != rows * n {
+        return Err(format!(
+            "the model's head output has shape {shape:?} and {} values; a {input_h}x{input_w} input \
+             gives [1, {rows}, {n}]",
+            data.len()
+        ));
+    }
+    let mut best = vec![(f32::MIN, 0usize); n];
+    for c in (0..num_classes).filter(|&c| keep_class(c)) {
+        let plane = &data[(4 * REG_MAX + c) * n..(4 * REG_MAX + c + 1) * n];
+        for (slot, &logit) in best.iter_mut().zip(plane) {
+            if logit > slot.0 {
+                *slot = (logit, c);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for (j, &(logit, class_id)) in best.iter().enumerate() {
+        let score = 1.0 / (1.0 + (-logit).exp());
+        if score < conf {
+            continue;
+        }
+        let (mut k, mut level) = (j, 0);
+        while k >= levels[level].0 * levels[level].1 {
+            k -= levels[level].0 * levels[level].1;
+            level += 1;
+        }
+        let (w, _, stride) = levels[level];
+        let (cx, cy) = ((k % w) as f32 + 0.5, (k / w) as f32 + 0.5);
+        // Left, top, right, bottom, in strides.
+        let side = |s: usize| -> f32 {
+            let bins = (0..REG_MAX).map(|b| data[(s * REG_MAX + b) * n + j]);
+            let top = bins.clone().fold(f32::MIN, f32::max);
+            let (mut sum, mut weighted) = (0.0, 0.0);
+            for (b, v) in bins.enumerate() {
+                let e = (v - top).exp();
+                sum += e;
+                weighted += e * b as f32;
+            }
+            weighted / sum
+        };
+        let s = stride as f32;
+        out.push(Candidate {
+            bbox: BBox::new(
+                (cx - side(0)) * s,
+                (cy - side(1)) * s,
+                (cx + side(2)) * s,
+                (cy + side(3)) * s,
+            ),
+            score,
+            class_id,
+        });
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -214,6 +297,45 @@ mod tests {
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].class_id, 2);
         assert_eq!(out[0].bbox, BBox::new(1.0, 2.0, 30.0, 40.0));
+    }
+
+    #[test]
+    fn a_cut_head_gives_the_box_of_its_bins_around_its_cell() {
+        // A 64x64 input: levels of 8x8, 4x4 and 2x2 cells; two classes.
+        let (n, rows) = (64 + 16 + 4, head_rows(2));
+        let mut data = vec![0.0f32; rows * n];
+        for row in data.chunks_exact_mut(n).skip(4 * REG_MAX) {
+            row.fill(-10.0);
+        }
+        // Stride 16, cell (x 2, y 1): anchor 64 + 4 + 2, centre (40, 24) px.
+        let j = 64 + 4 + 2;
+        data[(4 * REG_MAX + 1) * n + j] = 2.0;
+        data[(4 * REG_MAX) * n + j] = 1.0;
+        // Sides of 1, 2, 3 and 0.5 strides: one sure bin each, two even ones for 0.5.
+        for (side, bins) in [(0, &[1][..]), (1, &[2]), (2, &[3]), (3, &[0, 1])] {
+            for b in 0..REG_MAX {
+                data[(side * REG_MAX + b) * n + j] = if bins.contains(&b) { 30.0 } else { -30.0 };
+            }
+        }
+        let out = decode_heads(&data, &[1, rows, n], 2, (64, 64), 0.25, ALL).unwrap();
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].class_id, 1);
+        assert!((out[0].score - 1.0 / (1.0 + (-2.0f32).exp())).abs() < 1e-6);
+        let b = out[0].bbox;
+        let expected = [40.0 - 16.0, 24.0 - 32.0, 40.0 + 48.0, 24.0 + 8.0];
+        for (got, want) in [b.x1, b.y1, b.x2, b.y2].into_iter().zip(expected) {
+            assert!((got - want).abs() < 1e-3, "{b:?}");
+        }
+        // The filter's best class, and nothing below the threshold.
+        let only_zero = |c: usize| c == 0;
+        let out = decode_heads(&data, &[1, rows, n], 2, (64, 64), 0.25, &only_zero).unwrap();
+        assert_eq!((out.len(), out[0].class_id), (1, 0));
+        assert!(decode_heads(&data, &[1, rows, n], 2, (64, 64), 0.9, ALL)
+            .unwrap()
+            .is_empty());
+        // A head of another input size is an error naming both.
+        let err = decode_heads(&data, &[1, rows, n], 2, (64, 96), 0.25, ALL).unwrap_err();
+        assert!(err.contains("64x96") && err.contains("[1, 66, 126]"), "{err}");
     }
 
     #[test]

@@ -5,6 +5,8 @@
 
 pub(crate) mod classes;
 pub(crate) mod decode;
+#[cfg(test)]
+mod head_parity;
 pub(crate) mod input_size;
 pub(crate) mod layout;
 pub(crate) mod letterbox;
@@ -211,13 +213,15 @@ impl<B: Backend> YoloDetector<B> {
     /// Decodes the last output, applies NMS, and maps boxes to the original frame.
     pub fn postprocess(&self, transform: &LetterboxTransform) -> Result<Vec<Detection>> {
         let keep = |c: usize| self.keep.get(c).copied().unwrap_or(false);
-        let candidates = decode::decode(
-            self.layout,
-            &self.output.data,
-            &self.output.shape,
-            self.config.conf as f32,
-            &keep,
-        )
+        let (data, shape, conf) = (&self.output.data, &self.output.shape, self.config.conf as f32);
+        let candidates = match self.layout {
+            // A rewritten model's head, cut before its decoding (see `backend::head`).
+            OutputLayout::ChannelsFirst { num_classes } if shape.get(1) == Some(&decode::head_rows(num_classes)) => {
+                let input_hw = (transform.dst_height as usize, transform.dst_width as usize);
+                decode::decode_heads(data, shape, num_classes, input_hw, conf, &keep)
+            }
+            layout => decode::decode(layout, data, shape, conf, &keep),
+        }
         .map_err(Error::Inference)?;
         let kept = if self.layout == OutputLayout::EndToEnd {
             let mut c = candidates;
