@@ -8,27 +8,12 @@
 //! head, `[1, 4 x 16 + C, h, w]` (box distributions, then class logits);
 //! `detect::decode::decode_heads` decodes the candidates only.
 
+use super::onnx_fields::*;
 use super::proto::{self, Field, Value};
 use std::collections::{HashMap, HashSet};
 
 /// Distance bins per box side in the raw head (Ultralytics' `reg_max`).
 pub const REG_MAX: usize = 16;
-
-const MODEL_GRAPH: u64 = 7;
-const GRAPH_NODE: u64 = 1;
-const GRAPH_INITIALIZER: u64 = 5;
-const GRAPH_OUTPUT: u64 = 12;
-const GRAPH_VALUE_INFO: u64 = 13;
-const NODE_INPUT: u64 = 1;
-const NODE_OUTPUT: u64 = 2;
-const NODE_NAME: u64 = 3;
-const NODE_OP_TYPE: u64 = 4;
-const TENSOR_NAME: u64 = 8;
-const VALUE_INFO_NAME: u64 = 1;
-const VALUE_INFO_TYPE: u64 = 2;
-const TYPE_TENSOR: u64 = 1;
-const TENSOR_ELEM_TYPE: u64 = 1;
-const FLOAT: u64 = 1;
 
 struct Node {
     name: String,
@@ -160,8 +145,8 @@ fn cut_graph(graph: Vec<Field>) -> Result<Vec<Field>, String> {
 /// A graph output of f32 values, its shape left to the runtime.
 fn float_output(name: &str) -> Vec<u8> {
     let tensor = proto::encode(&[Field {
-        number: TENSOR_ELEM_TYPE,
-        value: Value::Varint(FLOAT),
+        number: TENSOR_TYPE_ELEM_TYPE,
+        value: Value::Varint(FLOAT as u64),
     }]);
     let ty = proto::encode(&[Field::bytes(TYPE_TENSOR, tensor)]);
     proto::encode(&[

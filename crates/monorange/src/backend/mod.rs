@@ -2,6 +2,7 @@
 //! f32 input and hands back its first output tensor.
 
 pub(crate) mod head;
+mod onnx_fields;
 mod onnx_meta;
 mod onnxruntime;
 mod openvino;

@@ -3,20 +3,18 @@
 
 use std::collections::HashMap;
 
+use super::onnx_fields::{ENTRY_KEY, ENTRY_VALUE, MODEL_METADATA};
 use super::proto;
-
-/// `ModelProto.metadata_props` is field 14; each entry has key = 1 and value = 2.
-const METADATA_PROPS_FIELD: u64 = 14;
 
 /// The model's custom metadata, such as Ultralytics' `names` and `imgsz`.
 pub fn read_metadata(model_bytes: &[u8]) -> HashMap<String, String> {
     let mut out = HashMap::new();
     let fields = proto::parse(model_bytes).unwrap_or_default();
-    for entry in fields.iter().filter(|f| f.number == METADATA_PROPS_FIELD) {
+    for entry in fields.iter().filter(|f| f.number == MODEL_METADATA) {
         let Some(entry) = entry.payload().and_then(proto::parse) else {
             continue;
         };
-        if let (Some(k), Some(v)) = (proto::string(&entry, 1), proto::string(&entry, 2)) {
+        if let (Some(k), Some(v)) = (proto::string(&entry, ENTRY_KEY), proto::string(&entry, ENTRY_VALUE)) {
             out.insert(k, v);
         }
     }

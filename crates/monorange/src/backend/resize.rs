@@ -13,35 +13,8 @@
 //! again. A model with anything else of the old size in it is refused, so a rewrite
 //! never runs silently wrong: the caller falls back to the model's own size.
 
+use super::onnx_fields::*;
 use super::proto::{self, Field, Value};
-
-// ONNX field numbers (onnx.proto3).
-const MODEL_GRAPH: u64 = 7;
-const MODEL_METADATA: u64 = 14;
-const GRAPH_NODE: u64 = 1;
-const GRAPH_INITIALIZER: u64 = 5;
-const GRAPH_INPUT: u64 = 11;
-const GRAPH_OUTPUT: u64 = 12;
-const GRAPH_VALUE_INFO: u64 = 13;
-const NODE_INPUT: u64 = 1;
-const NODE_OP_TYPE: u64 = 4;
-const TENSOR_DIMS: u64 = 1;
-const TENSOR_DATA_TYPE: u64 = 2;
-const TENSOR_FLOAT_DATA: u64 = 4;
-const TENSOR_INT64_DATA: u64 = 7;
-const TENSOR_NAME: u64 = 8;
-const TENSOR_RAW_DATA: u64 = 9;
-const TENSOR_DATA_LOCATION: u64 = 14;
-const VALUE_INFO_TYPE: u64 = 2;
-const TYPE_TENSOR: u64 = 1;
-const TYPE_TENSOR_SHAPE: u64 = 2;
-const SHAPE_DIM: u64 = 1;
-const DIM_VALUE: u64 = 1;
-const DIM_PARAM: u64 = 2;
-const ENTRY_KEY: u64 = 1;
-const ENTRY_VALUE: u64 = 2;
-const FLOAT: i64 = 1;
-const INT64: i64 = 7;
 
 /// Detection heads of YOLOv8 and later: P3, P4, P5.
 const STRIDES: [usize; 3] = [8, 16, 32];
