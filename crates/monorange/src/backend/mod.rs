@@ -131,7 +131,7 @@ pub struct Tensor {
 impl Tensor {
     /// Becomes the outputs of one inference, each a shape and its values. One output
     /// is copied as it is. Several are the levels of a cut detection head (see
-    /// [`head`]), each `[1, C, h, w]`: they are joined as `[1, C, sum of h x w]`, each
+    /// `backend::head`), each `[1, C, h, w]`: they are joined as `[1, C, sum of h x w]`, each
     /// channel's row holding the levels' rows in turn, as the export's own reshape
     /// and concatenation joined them.
     pub fn set_outputs(&mut self, parts: &[(Vec<usize>, &[f32])]) -> std::result::Result<(), String> {
