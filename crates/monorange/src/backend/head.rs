@@ -15,6 +15,9 @@ use std::collections::{HashMap, HashSet};
 /// Distance bins per box side in the raw head (Ultralytics' `reg_max`).
 pub const REG_MAX: usize = 16;
 
+/// Strides of the head's levels (P3, P4, P5 of YOLOv8 and later), finest first.
+pub const STRIDES: [usize; 3] = [8, 16, 32];
+
 struct Node {
     name: String,
     op_type: String,

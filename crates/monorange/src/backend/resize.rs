@@ -13,11 +13,9 @@
 //! again. A model with anything else of the old size in it is refused, so a rewrite
 //! never runs silently wrong: the caller falls back to the model's own size.
 
+use super::head::STRIDES;
 use super::onnx_fields::*;
 use super::proto::{self, Field, Value};
-
-/// Detection heads of YOLOv8 and later: P3, P4, P5.
-const STRIDES: [usize; 3] = [8, 16, 32];
 
 /// How a model's input size is declared.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

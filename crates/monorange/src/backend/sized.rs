@@ -138,14 +138,19 @@ fn load_size(
     };
     let file = resized_file(model, model_bytes, (h, w), cache_dir);
     let cut_file = file.with_extension("head.onnx");
+    let mut rewritten = None;
     if !file.exists() {
         let bytes = resize::resize(model_bytes, h, w).map_err(refuse)?;
         write_atomically(&file, &bytes).map_err(|e| refuse(format!("cannot write {} ({e})", file.display())))?;
+        rewritten = Some(bytes);
     }
     if !cut_file.exists() {
         // The rewrite with its head cut, decoded for candidates only (see
         // `head`); a head this does not recognise keeps the export's decoding.
-        let bytes = std::fs::read(&file).map_err(|e| refuse(format!("cannot read {} ({e})", file.display())))?;
+        let bytes = match rewritten {
+            Some(bytes) => bytes,
+            None => std::fs::read(&file).map_err(|e| refuse(format!("cannot read {} ({e})", file.display())))?,
+        };
         if let Ok(cut) = head::cut(&bytes) {
             write_atomically(&cut_file, &cut)
                 .map_err(|e| refuse(format!("cannot write {} ({e})", cut_file.display())))?;

@@ -1,7 +1,7 @@
 //! Pure decoding of a detector output into scored boxes in network-input pixels.
 
 use super::layout::OutputLayout;
-use crate::backend::head::REG_MAX;
+use crate::backend::head::{REG_MAX, STRIDES};
 use crate::geometry::BBox;
 
 /// A scored box before NMS, in network-input pixels.
@@ -49,6 +49,14 @@ pub fn decode(
         return Err(format!(
             "the model's output shape {shape:?} does not fit the {layout:?} layout"
         ));
+    }
+    if let OutputLayout::ChannelsFirst { num_classes } = layout {
+        if rows == head_rows(num_classes) {
+            // Its rows are bins and logits, not boxes and scores.
+            return Err(format!(
+                "the model's output {shape:?} is a cut detection head; decode it with decode_heads"
+            ));
+        }
     }
     let mut out = Vec::new();
     match layout {
@@ -122,9 +130,6 @@ pub fn decode(
     Ok(out)
 }
 
-/// The strides of an Ultralytics head's levels, finest first.
-const HEAD_STRIDES: [usize; 3] = [8, 16, 32];
-
 /// Rows of a cut head's output for `num_classes` (see [`crate::backend::head`]).
 pub fn head_rows(num_classes: usize) -> usize {
     4 * REG_MAX + num_classes
@@ -142,7 +147,7 @@ pub fn decode_heads(
     conf: f32,
     keep_class: &dyn Fn(usize) -> bool,
 ) -> Result<Vec<Candidate>, String> {
-    let levels: Vec<(usize, usize, usize)> = HEAD_STRIDES
+    let levels: Vec<(usize, usize, usize)> = STRIDES
         .iter()
         .map(|&s| (input_w.div_ceil(s), input_h.div_ceil(s), s))
         .collect();
@@ -333,6 +338,16 @@ mod tests {
         assert!(decode_heads(&data, &[1, rows, n], 2, (64, 64), 0.9, ALL)
             .unwrap()
             .is_empty());
+        // The decoding of whole outputs refuses it rather than read bins as boxes.
+        let err = decode(
+            OutputLayout::ChannelsFirst { num_classes: 2 },
+            &data,
+            &[1, rows, n],
+            0.25,
+            ALL,
+        )
+        .unwrap_err();
+        assert!(err.contains("cut detection head"), "{err}");
         // A head of another input size is an error naming both.
         let err = decode_heads(&data, &[1, rows, n], 2, (64, 96), 0.25, ALL).unwrap_err();
         assert!(err.contains("64x96") && err.contains("[1, 66, 126]"), "{err}");

@@ -217,6 +217,11 @@ impl Yuv420Image {
         let [ys_k, rv, gu, gv, bu] = self.matrix.to_rgb_coefficients().map(|k| (k * 65536.0).round() as i32);
         let mut out = vec![0u8; w * h * 3];
         let clip = |x: i32| (x >> 16).clamp(0, 255) as u8;
+        // A chroma sample's red, green and blue terms, rounding included.
+        let terms = |u: u8, v: u8| {
+            let (u, v) = (i32::from(u) - 128, i32::from(v) - 128);
+            (rv * v + 32768, gu * u + gv * v + 32768, bu * u + 32768)
+        };
         let pixel = |px: &mut [u8], l: u8, (dr, dg, db): (i32, i32, i32)| {
             let l = ys_k * (i32::from(l) - 16);
             px[0] = clip(l + dr);
@@ -226,22 +231,17 @@ impl Yuv420Image {
         for (y, row) in out.chunks_exact_mut(w * 3).enumerate() {
             let ys = &luma[y * w..(y + 1) * w];
             let (ur, vr) = (&us[(y / 2) * cw..(y / 2 + 1) * cw], &vs[(y / 2) * cw..(y / 2 + 1) * cw]);
-            let terms = |k: usize| {
-                let (u, v) = (i32::from(ur[k]) - 128, i32::from(vr[k]) - 128);
-                (rv * v + 32768, gu * u + gv * v + 32768, bu * u + 32768)
-            };
             let pairs = row
                 .chunks_exact_mut(6)
                 .zip(ys.chunks_exact(2))
                 .zip(ur.iter().zip(vr.iter()));
             for ((px, l), (&u, &v)) in pairs {
-                let (u, v) = (i32::from(u) - 128, i32::from(v) - 128);
-                let t = (rv * v + 32768, gu * u + gv * v + 32768, bu * u + 32768);
+                let t = terms(u, v);
                 pixel(&mut px[..3], l[0], t);
                 pixel(&mut px[3..], l[1], t);
             }
             if w % 2 == 1 {
-                pixel(&mut row[(w - 1) * 3..], ys[w - 1], terms(cw - 1));
+                pixel(&mut row[(w - 1) * 3..], ys[w - 1], terms(ur[cw - 1], vr[cw - 1]));
             }
         }
         RgbImage::from_raw(self.width, self.height, out).unwrap_or_default()
