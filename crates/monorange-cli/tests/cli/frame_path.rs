@@ -28,63 +28,121 @@ fn run(dir: &Path, video: &str, decode: &str, extra: &[&str]) -> Vec<Value> {
     json_lines(&json)
 }
 
+/// How closely the YUV path's confident boxes (score >= 0.5) follow the RGB path's.
+struct Agreement {
+    boxes: usize,
+    min_iou: f64,
+    median_iou: f64,
+    /// Shares of the boxes: IoU >= 0.99, every edge within a pixel, distance within
+    /// 1 % and within 5 %.
+    iou_99: f64,
+    within_px: f64,
+    within_1pc: f64,
+    within_5pc: f64,
+}
+
+/// Runs `video` decoded both ways (with `extra` arguments) and matches each confident
+/// RGB-path box with its best YUV-path twin of the same class.
+fn agreement(dir: &Path, video: &str, extra: &[&str]) -> Agreement {
+    let rgb = run(dir, video, "rgb24", extra);
+    let yuv = run(dir, video, "yuv420p", extra);
+    assert_eq!(rgb.len(), yuv.len(), "{video}: frames");
+    let (mut ious, mut edges, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    for (a, b) in rgb.iter().zip(&yuv) {
+        for o in a["objects"].as_array().unwrap() {
+            if o["score"].as_f64().unwrap() < 0.5 {
+                continue;
+            }
+            let twin = b["objects"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter(|t| t["class"] == o["class"])
+                .max_by(|x, y| iou(bbox_of(o), bbox_of(x)).total_cmp(&iou(bbox_of(o), bbox_of(y))));
+            let Some(t) = twin else {
+                panic!("{video} frame {}: {o} has no twin", a["frame"]);
+            };
+            ious.push(iou(bbox_of(o), bbox_of(t)));
+            edges.push(
+                (0..4)
+                    .map(|k| (bbox_of(o)[k] - bbox_of(t)[k]).abs())
+                    .fold(0.0, f64::max),
+            );
+            let d = |v: &Value| v["distance_m"].as_f64().unwrap();
+            ratios.push((d(t) / d(o) - 1.0).abs());
+        }
+    }
+    let n = ious.len();
+    assert!(n >= 50, "{video}: {n} confident boxes");
+    let share = |v: &[f64], ok: &dyn Fn(f64) -> bool| v.iter().filter(|&&x| ok(x)).count() as f64 / n as f64;
+    ious.sort_by(f64::total_cmp);
+    let a = Agreement {
+        boxes: n,
+        min_iou: ious[0],
+        median_iou: ious[n / 2],
+        iou_99: share(&ious, &|i| i >= 0.99),
+        within_px: share(&edges, &|e| e <= 1.0),
+        within_1pc: share(&ratios, &|r| r <= 0.01),
+        within_5pc: share(&ratios, &|r| r <= 0.05),
+    };
+    eprintln!(
+        "{video} {extra:?}: {} confident boxes; IoU min {:.3}, median {:.4}, >= 0.99 for {:.1} %; \
+         edges within 1 px {:.1} %; distance within 1 % {:.1} %, within 5 % {:.1} %",
+        a.boxes,
+        a.min_iou,
+        a.median_iou,
+        100.0 * a.iou_99,
+        100.0 * a.within_px,
+        100.0 * a.within_1pc,
+        100.0 * a.within_5pc
+    );
+    a
+}
+
 #[test]
 fn yuv_frames_give_the_boxes_and_distances_rgb_frames_give() {
     let dir = tempfile::tempdir().unwrap();
     for video in ["udacity/test_video.mp4", "udacity/solidWhiteRight.mp4"] {
         let video = fixture(video);
-        let rgb = run(dir.path(), &video, "rgb24", &[]);
-        let yuv = run(dir.path(), &video, "yuv420p", &[]);
-        assert_eq!(rgb.len(), yuv.len(), "{video}: frames");
-        let (mut ious, mut edges, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
-        for (a, b) in rgb.iter().zip(&yuv) {
-            for o in a["objects"].as_array().unwrap() {
-                if o["score"].as_f64().unwrap() < 0.5 {
-                    continue;
-                }
-                let twin = b["objects"]
-                    .as_array()
-                    .unwrap()
-                    .iter()
-                    .filter(|t| t["class"] == o["class"])
-                    .max_by(|x, y| iou(bbox_of(o), bbox_of(x)).total_cmp(&iou(bbox_of(o), bbox_of(y))));
-                let Some(t) = twin else {
-                    panic!("{video} frame {}: {o} has no twin", a["frame"]);
-                };
-                ious.push(iou(bbox_of(o), bbox_of(t)));
-                edges.push(
-                    (0..4)
-                        .map(|k| (bbox_of(o)[k] - bbox_of(t)[k]).abs())
-                        .fold(0.0, f64::max),
-                );
-                let d = |v: &Value| v["distance_m"].as_f64().unwrap();
-                ratios.push((d(t) / d(o) - 1.0).abs());
-            }
-        }
-        let n = ious.len() as f64;
-        assert!(n >= 50.0, "{video}: {n} confident boxes");
-        let share = |v: &[f64], ok: &dyn Fn(f64) -> bool| v.iter().filter(|&&x| ok(x)).count() as f64 / n;
-        ious.sort_by(f64::total_cmp);
-        let (min_iou, median_iou) = (ious[0], ious[ious.len() / 2]);
-        let within_px = share(&edges, &|e| e <= 1.0);
-        let within_1pc = share(&ratios, &|r| r <= 0.01);
-        let within_5pc = share(&ratios, &|r| r <= 0.05);
-        eprintln!(
-            "{video}: {n} confident boxes; IoU min {min_iou:.3}, median {median_iou:.4}, >= 0.99 for {:.1} %; \
-             edges within 1 px {:.1} %; distance within 1 % {:.1} %, within 5 % {:.1} %",
-            100.0 * share(&ious, &|i| i >= 0.99),
-            100.0 * within_px,
-            100.0 * within_1pc,
-            100.0 * within_5pc
-        );
-        assert!(min_iou >= 0.8, "{video}: a box moved: IoU {min_iou}");
-        assert!(median_iou >= 0.99, "{video}: median IoU {median_iou}");
-        assert!(within_px >= 0.95, "{video}: {within_px} of boxes within a pixel");
+        let a = agreement(dir.path(), &video, &[]);
+        assert!(a.min_iou >= 0.8, "{video}: a box moved: IoU {}", a.min_iou);
+        assert!(a.median_iou >= 0.99, "{video}: median IoU {}", a.median_iou);
+        assert!(a.within_px >= 0.95, "{video}: {} of boxes within a pixel", a.within_px);
         assert!(
-            within_1pc >= 0.85 && within_5pc >= 0.97,
-            "{video}: distances {within_1pc} / {within_5pc}"
+            a.within_1pc >= 0.85 && a.within_5pc >= 0.97,
+            "{video}: distances {} / {}",
+            a.within_1pc,
+            a.within_5pc
         );
     }
+}
+
+/// In f32 the network does not round its own activations, so what is left between
+/// the paths is what the pixels differ by (each path rounds to whole levels in its
+/// own colour space): the 720p video meets IoU >= 0.99 for 99 % of its boxes, and
+/// the 960x540 one, whose small far cars move most for a tenth of a pixel, comes
+/// close.
+#[test]
+fn in_f32_the_yuv_path_moves_boxes_by_less_than_a_pixel() {
+    let dir = tempfile::tempdir().unwrap();
+    let f32 = ["--precision", "f32"];
+    let a = agreement(dir.path(), &fixture("udacity/test_video.mp4"), &f32);
+    assert!(
+        a.iou_99 >= 0.99 && a.within_px >= 0.99 && a.within_1pc >= 0.99,
+        "720p: IoU >= 0.99 for {}, within a pixel {}, distance within 1 % {}",
+        a.iou_99,
+        a.within_px,
+        a.within_1pc
+    );
+    let b = agreement(dir.path(), &fixture("udacity/solidWhiteRight.mp4"), &f32);
+    assert!(
+        b.median_iou >= 0.995 && b.iou_99 >= 0.85 && b.within_px >= 0.97 && b.within_5pc >= 0.99,
+        "960x540: median IoU {}, IoU >= 0.99 for {}, within a pixel {}, distance within 5 % {}",
+        b.median_iou,
+        b.iou_99,
+        b.within_px,
+        b.within_5pc
+    );
 }
 
 /// PSNR, dB, of `a` against `b`, both decoded to RGB (so each file's colour matrix

@@ -106,6 +106,18 @@ const MAX_FREE_BUFFERS: usize = 8;
 /// 200 frames a second.
 const DECODE_THREADS: &str = "1";
 
+/// How ffmpeg converts the decoded planes to `format`. Its default YUV to RGB
+/// conversion (table-driven, for speed) leaves RGB about a level dark and up to three
+/// levels off; exact rounding with each chroma sample spread over its 2x2 pixels is
+/// what [`Yuv420Image::to_rgb`] and the letterbox compute from planes, so a frame's
+/// RGB is the same whichever format it was decoded to. YUV needs no conversion.
+fn conversion_args(format: PixelFormat) -> &'static [&'static str] {
+    match format {
+        PixelFormat::Rgb24 => &["-sws_flags", "neighbor+accurate_rnd+full_chroma_int"],
+        PixelFormat::Yuv420p => &[],
+    }
+}
+
 impl VideoSource {
     /// Opens a video file, decoded to YUV.
     pub fn open(path: &Path) -> Result<VideoSource> {
@@ -147,6 +159,7 @@ impl VideoSource {
             .arg("-i")
             .arg(path)
             .args(["-map", "0:v:0", "-fps_mode", "passthrough"])
+            .args(conversion_args(format))
             .args(["-f", "rawvideo", "-pix_fmt", format.as_str(), "-"])
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
@@ -334,5 +347,33 @@ mod tests {
         assert!((parse_rate("30000/1001").unwrap() - 29.97).abs() < 0.01);
         assert_eq!(parse_rate("0/0"), None);
         assert_eq!(parse_rate("abc"), None);
+    }
+
+    #[test]
+    fn a_frame_decoded_to_rgb_is_the_rgb_of_its_planes() {
+        // 960x540, BT.601: ffmpeg's fast conversion left it about a level dark.
+        let video = Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../fixtures/udacity/solidWhiteRight.mp4"
+        ));
+        let first = |format| {
+            let mut source = VideoSource::open_as(video, format).unwrap();
+            source.next_frame().unwrap().unwrap().image
+        };
+        let (decoded, planes) = (first(PixelFormat::Rgb24), first(PixelFormat::Yuv420p));
+        let ours = planes.yuv().expect("decoded as planes").to_rgb();
+        let theirs = decoded.rgb();
+        assert_eq!(theirs.dimensions(), ours.dimensions());
+        let (mut worst, mut sum) = (0i32, 0i64);
+        for (a, b) in theirs.as_raw().iter().zip(ours.as_raw()) {
+            let d = i32::from(*a) - i32::from(*b);
+            worst = worst.max(d.abs());
+            sum += i64::from(d);
+        }
+        let bias = sum as f64 / ours.as_raw().len() as f64;
+        assert!(
+            worst <= 1 && bias.abs() < 0.05,
+            "largest difference {worst} levels, mean {bias:.3}"
+        );
     }
 }
