@@ -18,6 +18,16 @@ pub const REG_MAX: usize = 16;
 /// Strides of the head's levels (P3, P4, P5 of YOLOv8 and later), finest first.
 pub const STRIDES: [usize; 3] = [8, 16, 32];
 
+/// The version of what [`cut`] writes, part of the cached cut's file name: raise it
+/// when the cut graph changes, so that a cache written by an older build is not read
+/// as the new one.
+pub const VERSION: u32 = 1;
+
+/// The file name ending of a cut model beside its rewrite, e.g. `head-v1.onnx`.
+pub fn file_extension() -> String {
+    format!("head-v{VERSION}.onnx")
+}
+
 struct Node {
     name: String,
     op_type: String,

@@ -137,7 +137,7 @@ fn load_size(
         reason: format!("cannot run it at {h}x{w}: {reason}; choose another size with detector.imgsz"),
     };
     let file = resized_file(model, model_bytes, (h, w), cache_dir);
-    let cut_file = file.with_extension("head.onnx");
+    let cut_file = file.with_extension(head::file_extension());
     let mut rewritten = None;
     if !file.exists() {
         let bytes = resize::resize(model_bytes, h, w).map_err(refuse)?;
@@ -237,5 +237,26 @@ mod tests {
         assert!(a.starts_with(dir) && a.to_string_lossy().ends_with("-384x640.onnx"));
         assert!(a != b && a != c);
         assert_eq!(fnv1a(b""), 0xcbf2_9ce4_8422_2325);
+    }
+
+    #[test]
+    fn a_cut_cached_by_another_version_is_not_loaded() {
+        let cache = tempfile::tempdir().unwrap();
+        let (model, bytes) = (Path::new("m/yolo.onnx"), b"not a model".as_slice());
+        let rewrite = resized_file(model, bytes, (384, 640), Some(cache.path()));
+        std::fs::write(&rewrite, b"a rewrite").unwrap();
+        // The name cuts had before their version was part of it.
+        std::fs::write(rewrite.with_extension("head.onnx"), b"a stale cut").unwrap();
+        let loader: Loader = Box::new(|path: &Path| {
+            Err(Error::Inference(format!(
+                "loaded {}",
+                std::fs::read_to_string(path).unwrap()
+            )))
+        });
+        let err = load_size(model, bytes, Some(cache.path()), (384, 640), &loader)
+            .err()
+            .unwrap();
+        // These bytes have no head to cut, so the rewrite itself is what runs.
+        assert!(err.to_string().contains("loaded a rewrite"), "{err}");
     }
 }
