@@ -51,6 +51,8 @@ pub mod frame;
 mod fuzz;
 pub mod geometry;
 pub mod latency;
+#[cfg(feature = "libav")]
+mod libav;
 pub mod mount;
 pub mod picture;
 pub mod pipeline;

@@ -110,6 +110,13 @@ impl Yuv420Image {
         width as usize * height as usize + 2 * cw * ch
     }
 
+    /// Width and height of the Y, U and V planes of a `width` x `height` frame, in the
+    /// order they are packed.
+    pub fn plane_dims(width: u32, height: u32) -> [(usize, usize); 3] {
+        let chroma = chroma_dims(width, height);
+        [(width as usize, height as usize), chroma, chroma]
+    }
+
     /// A frame from its packed planes, in `matrix`'s colours; `None` when `data` is
     /// not [`Self::byte_len`] long.
     pub fn from_raw(width: u32, height: u32, data: Vec<u8>, matrix: ColorMatrix) -> Option<Self> {

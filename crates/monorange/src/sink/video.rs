@@ -1,15 +1,17 @@
-//! Annotated video written by the ffmpeg command-line tool from raw YUV 4:2:0 frames
-//! on a pipe (H.264, yuv420p, so every player opens it). A frame decoded as YUV is
-//! drawn on a copy of its planes and handed over as it is: no RGB on the way.
+//! Annotated video encoded by x264 (H.264, yuv420p, so every player opens it), through
+//! ffmpeg's libraries in this process, or the ffmpeg program where monorange is built
+//! without them. A frame decoded as YUV is drawn on a copy of its planes and handed
+//! over as it is: no RGB on the way.
 
-use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStdin, Stdio};
 
 use super::{draw_frame, FrameResult, Sink};
 use crate::error::{Error, Result};
-use crate::ffmpeg::{self, FFMPEG_HINT};
+#[cfg(not(feature = "libav"))]
+use crate::ffmpeg::Encoder as FileEncoder;
 use crate::frame::{Frame, SourceKind};
+#[cfg(feature = "libav")]
+use crate::libav::Encoder as FileEncoder;
 use crate::picture::{rgb_to_yuv420p, ColorMatrix, RgbImage, Yuv420Image};
 
 /// Frame rate of a video made from still images.
@@ -42,8 +44,7 @@ enum VideoTarget {
 struct Encoding {
     source: String,
     path: PathBuf,
-    child: Child,
-    stdin: Option<ChildStdin>,
+    encoder: FileEncoder,
     width: u32,
     height: u32,
     /// The frame drawn on, as YUV planes, and its even-sized part when it is odd.
@@ -51,7 +52,7 @@ struct Encoding {
     even: Yuv420Image,
     /// The frame drawn on as RGB, for frames that came as RGB (made when first needed).
     scratch: Option<RgbImage>,
-    /// The bytes that go to ffmpeg, for those frames.
+    /// The planes that go to the encoder, for those frames.
     yuv: Vec<u8>,
 }
 
@@ -98,41 +99,19 @@ impl VideoEncoder {
         let (w, h) = (frame.width(), frame.height());
         // yuv420p needs even dimensions: the odd pixel, if any, is cut.
         let (even_w, even_h) = (w & !1, h & !1);
-        let mut cmd = ffmpeg::command("ffmpeg");
-        cmd.args(["-nostdin", "-hide_banner", "-v", "error", "-y"])
-            .args([
-                "-f",
-                "rawvideo",
-                "-pix_fmt",
-                "yuv420p",
-                "-s",
-                &format!("{even_w}x{even_h}"),
-            ])
-            .args(["-r", &format!("{fps}"), "-i", "-"]);
         // The planes keep the source's colours (RGB frames are converted in BT.601):
         // the file says which, so that players do not guess from the frame size.
         let matrix = frame.image.yuv().map_or(ColorMatrix::Bt601, Yuv420Image::matrix);
-        let mut child = cmd
-            .args(["-c:v", "libx264", "-preset", &self.preset, "-pix_fmt", "yuv420p"])
-            .args(["-colorspace", matrix.as_str()])
-            .arg(&path)
-            .stdin(Stdio::piped())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .map_err(|e| Error::MissingAsset {
-                what: format!("ffmpeg ({e})"),
-                hint: FFMPEG_HINT.into(),
-            })?;
-        let stdin = child.stdin.take();
-        if let Some(pipe) = &stdin {
-            ffmpeg::widen_pipe(pipe, Yuv420Image::byte_len(even_w, even_h));
-        }
+        let encoder = FileEncoder::create(&path, (even_w, even_h), fps, &self.preset, matrix).map_err(|reason| {
+            Error::Output {
+                path: path.clone(),
+                reason: format!("ffmpeg could not encode the video: {reason}"),
+            }
+        })?;
         Ok(Encoding {
             source: frame.source.clone(),
             path,
-            child,
-            stdin,
+            encoder,
             width: w,
             height: h,
             drawn: Yuv420Image::from_pixel(w, h, [0, 0, 0], matrix),
@@ -143,29 +122,13 @@ impl VideoEncoder {
     }
 
     fn close_current(&mut self) -> Result<()> {
-        let Some(mut enc) = self.current.take() else {
+        let Some(enc) = self.current.take() else {
             return Ok(());
         };
-        drop(enc.stdin.take());
-        let mut stderr = String::new();
-        if let Some(mut e) = enc.child.stderr.take() {
-            let _ = e.read_to_string(&mut stderr);
-        }
-        let status = enc.child.wait().map_err(|e| Error::io(&enc.path, e))?;
-        if !status.success() {
-            // ffmpeg names the file too; once is enough.
-            let path_text = enc.path.to_string_lossy().to_string();
-            let said = stderr
-                .lines()
-                .map(|l| l.trim().trim_start_matches(&*path_text).trim_start_matches(':').trim())
-                .collect::<Vec<_>>()
-                .join("\n")
-                .replace(&*path_text, "the file");
-            return Err(Error::Output {
-                path: enc.path,
-                reason: format!("ffmpeg could not encode the video: {}", crate::error::one_line(&said)),
-            });
-        }
+        enc.encoder.finish().map_err(|reason| Error::Output {
+            path: enc.path.clone(),
+            reason: format!("ffmpeg could not finish the video: {reason}"),
+        })?;
         self.written.push(enc.path);
         Ok(())
     }
@@ -230,14 +193,12 @@ impl Sink for VideoEncoder {
                 &enc.yuv
             }
         };
-        let path = enc.path.clone();
-        let write = enc.stdin.as_mut().map(|s| s.write_all(bytes)).unwrap_or(Ok(()));
-        if let Err(e) = write {
-            // ffmpeg died; its own message says why.
-            self.close_current()?;
+        if let Err(reason) = enc.encoder.write(bytes) {
+            let path = enc.path.clone();
+            self.current = None;
             return Err(Error::Output {
                 path,
-                reason: e.to_string(),
+                reason: format!("ffmpeg could not encode the video: {reason}"),
             });
         }
         Ok(())
@@ -245,5 +206,67 @@ impl Sink for VideoEncoder {
 
     fn finish(&mut self) -> Result<()> {
         self.close_current()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(image: crate::frame::Picture, index: u64) -> Frame {
+        Frame {
+            image,
+            source: "in.mp4".into(),
+            index,
+            ts_ms: index as f64 * 40.0,
+            kind: SourceKind::Video { fps: 25.0 },
+        }
+    }
+
+    fn probe(path: &Path) -> String {
+        let out = std::process::Command::new("ffprobe")
+            .args(["-v", "error", "-count_frames", "-show_entries"])
+            .args([
+                "stream=codec_name,width,height,nb_read_frames,avg_frame_rate,color_space",
+                "-of",
+                "csv=p=0",
+            ])
+            .arg(path)
+            .output()
+            .unwrap();
+        String::from_utf8_lossy(&out.stdout).trim().to_string()
+    }
+
+    #[test]
+    fn writes_yuv_and_rgb_frames_of_odd_size_as_an_even_h264_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.mp4");
+        let mut video = VideoEncoder::to_file(&path);
+        for i in 0..3 {
+            let yuv = Yuv420Image::from_pixel(65, 49, [200, 40, 40], ColorMatrix::Bt709);
+            video.write(&frame(yuv.into(), i), &FrameResult::default()).unwrap();
+        }
+        // An RGB frame of the same size goes into the same file.
+        video
+            .write(&frame(RgbImage::new(65, 49).into(), 3), &FrameResult::default())
+            .unwrap();
+        video.finish().unwrap();
+        assert_eq!(video.written, vec![path.clone()]);
+        assert_eq!(probe(&path), "h264,64,48,bt709,25/1,4");
+    }
+
+    #[test]
+    fn a_file_that_cannot_be_made_is_an_error_naming_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.notacontainer");
+        let mut video = VideoEncoder::to_file(&path);
+        let yuv = Yuv420Image::from_pixel(64, 48, [0, 0, 0], ColorMatrix::Bt601);
+        // In this process it fails at once; through the program, when ffmpeg gives up.
+        let err = match video.write(&frame(yuv.into(), 0), &FrameResult::default()) {
+            Err(e) => e,
+            Ok(()) => video.finish().unwrap_err(),
+        };
+        assert!(err.to_string().contains("out.notacontainer"), "{err}");
+        assert!(video.written.is_empty());
     }
 }

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 pub use images::{decode_image, decode_image_within, ImageFiles};
 pub use paced::{Clock, Paced, WallClock};
-pub use video::{probe_video, VideoInfo, VideoSource};
+pub use video::{probe_video, Decoding, VideoInfo, VideoSource};
 
 use crate::error::{Error, Result};
 pub use crate::frame::{Frame, RgbImage, SourceKind};

@@ -1,8 +1,10 @@
-//! Video files and V4L2 cameras, decoded by the ffmpeg command-line tool into raw
-//! frames on a pipe: planar YUV 4:2:0 by default (half the bytes of RGB, and no
-//! conversion on ffmpeg's side), or RGB. ffmpeg conceals or drops damaged frames
-//! itself; what it reports on stderr is collected and returned as one error after the
-//! last good frame, so a damaged file still yields every frame that could be decoded.
+//! Video files and V4L2 cameras, decoded to planar YUV 4:2:0 by default (half the
+//! bytes of RGB, and no conversion), or to RGB. A file whose video is already 8-bit
+//! 4:2:0 is decoded by ffmpeg's libraries in this process ([`crate::libav`]); cameras,
+//! RGB and other pixel formats by the ffmpeg command-line tool into raw frames on a
+//! pipe. ffmpeg conceals or drops damaged frames itself; what it reports is collected
+//! and returned as one error after the last good frame, so a damaged file still
+//! yields every frame that could be decoded.
 
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -13,6 +15,8 @@ use std::thread::JoinHandle;
 use super::{Frame, FrameSource, RgbImage, SourceKind};
 use crate::error::{Error, Result};
 use crate::ffmpeg::{self, FFMPEG_HINT};
+#[cfg(feature = "libav")]
+use crate::libav;
 use crate::picture::{ColorMatrix, Picture, PixelFormat, Pixels, Yuv420Image};
 
 /// Stream facts from ffprobe.
@@ -95,15 +99,26 @@ pub struct VideoSource {
     format: PixelFormat,
     /// Pixel buffers handed back by the consumer, reused for the next frames.
     free_buffers: Vec<Vec<u8>>,
+    /// The decoder in this process, when it decodes this video (no ffmpeg program).
+    #[cfg(feature = "libav")]
+    in_process: Option<Box<libav::Decoder>>,
+}
+
+/// Who decodes a video file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Decoding {
+    /// ffmpeg's libraries in this process where they can hand over the frames as
+    /// they are (8-bit 4:2:0 to YUV), the ffmpeg program otherwise.
+    Best,
+    /// The ffmpeg program on a pipe, always.
+    Program,
 }
 
 /// Buffers kept for reuse; more than the engine ever has in flight is waste.
 const MAX_FREE_BUFFERS: usize = 8;
 
-/// ffmpeg's decoding threads. H.264 decodes on one thread in less CPU time than on
-/// several (frame threads cost a frame of latency each and spin on each other), and
-/// the pipeline already keeps both cores busy; one thread decodes 720p at well over
-/// 200 frames a second.
+/// The ffmpeg program's decoding threads: one, as in this process
+/// ([`libav::Decoder`] says why).
 const DECODE_THREADS: &str = "1";
 
 /// How ffmpeg converts the decoded planes to `format`. Its default YUV to RGB
@@ -126,7 +141,24 @@ impl VideoSource {
 
     /// Opens a video file, decoded to `format`.
     pub fn open_as(path: &Path, format: PixelFormat) -> Result<VideoSource> {
+        Self::open_with(path, format, Decoding::Best)
+    }
+
+    /// Opens a video file, decoded to `format` by `decoding`.
+    pub fn open_with(path: &Path, format: PixelFormat, decoding: Decoding) -> Result<VideoSource> {
         let info = probe_video(path)?;
+        #[cfg(feature = "libav")]
+        if decoding == Decoding::Best && format == PixelFormat::Yuv420p {
+            // Where the libraries cannot take it, the program says what is wrong.
+            if let Ok(Some(decoder)) = libav::Decoder::open(path) {
+                if decoder.size() == (info.width, info.height) {
+                    let mut source = Self::new(path, info, None, format);
+                    source.in_process = Some(Box::new(decoder));
+                    return Ok(source);
+                }
+            }
+        }
+        let _ = decoding;
         Self::spawn(path, info, &[], format)
     }
 
@@ -184,19 +216,38 @@ impl VideoSource {
                 }
             })
         });
-        Ok(VideoSource {
+        let mut source = Self::new(path, info, Some(child), format);
+        source.stdout = stdout;
+        source.stderr_lines = stderr_lines;
+        source.stderr_thread = stderr_thread;
+        source.live = input_args.contains(&"v4l2");
+        Ok(source)
+    }
+
+    fn new(path: &Path, info: VideoInfo, child: Option<Child>, format: PixelFormat) -> VideoSource {
+        VideoSource {
             path: path.to_path_buf(),
             info,
-            child: Some(child),
-            stdout,
-            stderr_lines,
-            stderr_thread,
+            child,
+            stdout: None,
+            stderr_lines: Arc::default(),
+            stderr_thread: None,
             next_index: 0,
             finished: false,
-            live: input_args.contains(&"v4l2"),
+            live: false,
             format,
             free_buffers: Vec::new(),
-        })
+            #[cfg(feature = "libav")]
+            in_process: None,
+        }
+    }
+
+    /// Whether ffmpeg's libraries decode this video in this process.
+    pub fn decodes_in_process(&self) -> bool {
+        #[cfg(feature = "libav")]
+        return self.in_process.is_some();
+        #[cfg(not(feature = "libav"))]
+        false
     }
 
     /// Waits for ffmpeg and turns what it reported into one error, if anything.
@@ -207,8 +258,19 @@ impl VideoSource {
         if let Some(t) = self.stderr_thread.take() {
             let _ = t.join();
         }
-        let lines = self.stderr_lines.lock().map(|v| v.clone()).unwrap_or_default();
-        let failed = !matches!(status, Some(Ok(s)) if s.success());
+        #[cfg_attr(not(feature = "libav"), allow(unused_mut))]
+        let mut lines = self.stderr_lines.lock().map(|v| v.clone()).unwrap_or_default();
+        #[cfg_attr(not(feature = "libav"), allow(unused_mut))]
+        let mut failed = !matches!(status, Some(Ok(s)) if s.success());
+        #[cfg(feature = "libav")]
+        if let Some(decoder) = self.in_process.take() {
+            lines.extend(decoder.problems().iter().cloned());
+            let damaged = decoder.damaged_frames();
+            if damaged > 0 {
+                lines.push(format!("{damaged} frame(s) had damage concealed"));
+            }
+            failed = false;
+        }
         if lines.is_empty() && !failed && partial_bytes == 0 {
             return Ok(None);
         }
@@ -245,6 +307,12 @@ impl FrameSource for VideoSource {
             _ => vec![0u8; frame_bytes],
         };
         let mut filled = 0;
+        #[cfg(feature = "libav")]
+        if let Some(decoder) = self.in_process.as_mut() {
+            if decoder.next_into(&mut buf) {
+                filled = frame_bytes;
+            }
+        }
         if let Some(stdout) = self.stdout.as_mut() {
             while filled < frame_bytes {
                 match stdout.read(&mut buf[filled..]) {
@@ -339,6 +407,55 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn files_are_decoded_in_process_to_planes_and_by_the_program_otherwise() {
+        let video = Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../fixtures/udacity/test_video.mp4"
+        ));
+        let frames = |mut source: VideoSource| {
+            let mut all = Vec::new();
+            while let Some(f) = source.next_frame().unwrap() {
+                all.push(f.image.yuv().expect("planes").as_raw().to_vec());
+            }
+            all
+        };
+        let best = VideoSource::open(video).unwrap();
+        assert_eq!(best.decodes_in_process(), cfg!(feature = "libav"));
+        let program = VideoSource::open_with(video, PixelFormat::Yuv420p, Decoding::Program).unwrap();
+        assert!(!program.decodes_in_process());
+        let (a, b) = (frames(best), frames(program));
+        assert_eq!(a.len(), 38);
+        assert!(a == b, "the same frames either way");
+        assert!(!VideoSource::open_as(video, PixelFormat::Rgb24)
+            .unwrap()
+            .decodes_in_process());
+    }
+
+    #[test]
+    fn a_cut_file_gives_its_good_frames_then_one_error_naming_it() {
+        let bytes = std::fs::read(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../fixtures/udacity/test_video.mp4"
+        ))
+        .unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let cut = dir.path().join("cut.mp4");
+        std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+        let mut source = VideoSource::open(&cut).unwrap();
+        let mut good = 0;
+        let err = loop {
+            match source.next_frame() {
+                Ok(Some(_)) => good += 1,
+                Ok(None) => panic!("the cut went unreported after {good} frames"),
+                Err(e) => break e.to_string(),
+            }
+        };
+        assert!(good >= 10, "{good} frames");
+        assert!(err.contains("cut.mp4") && err.contains("damaged or truncated"), "{err}");
+        assert!(source.next_frame().unwrap().is_none());
     }
 
     #[test]

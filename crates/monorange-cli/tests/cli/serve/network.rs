@@ -181,7 +181,19 @@ fn sigterm_answers_the_request_in_flight_then_exits_0() {
 
 #[test]
 fn sigint_with_open_streams_ends_them_with_a_last_status_and_exits_0() {
-    let mut server = start(&["--source", &fixture("udacity/test_video.mp4"), "--loop"], None);
+    // Full-range 4:2:0 needs a conversion, so the ffmpeg program decodes it (8-bit
+    // limited-range video is decoded inside the process): its process must not
+    // outlive the server.
+    let dir = tempfile::tempdir().unwrap();
+    let full_range = dir.path().join("full_range.mp4");
+    let made = std::process::Command::new("ffmpeg")
+        .args(["-v", "error", "-i", &fixture("udacity/test_video.mp4")])
+        .args(["-pix_fmt", "yuvj420p", "-c:v", "libx264", "-preset", "ultrafast"])
+        .arg(&full_range)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    let mut server = start(&["--source", full_range.to_str().unwrap(), "--loop"], None);
     let mut events = agent().get(&format!("{}/v1/events", server.url)).call().unwrap();
     let mut video = agent().get(&format!("{}/v1/video.mjpg", server.url)).call().unwrap();
     let mut lines = BufReader::new(events.body_mut().as_reader()).lines();

@@ -1,5 +1,12 @@
-//! What the video source and the video encoder share about running the ffmpeg
-//! command-line tools.
+//! Running the ffmpeg command-line tools: what the video source needs to start them,
+//! and the encoder that writes annotated video through the program (where monorange
+//! is built without ffmpeg's libraries, as its Python package is).
+
+#[cfg(not(feature = "libav"))]
+mod encode;
+
+#[cfg(not(feature = "libav"))]
+pub use encode::Encoder;
 
 use std::os::fd::AsFd;
 use std::process::Command;
