@@ -124,6 +124,9 @@ impl Decoder {
     /// or at a read error, tells the decoder to drain.
     fn feed(&mut self) {
         loop {
+            // Reading into a packet that still holds the last one's buffer would leak
+            // that buffer: the demuxer overwrites the packet without releasing it.
+            self.packet = ff::Packet::empty();
             match self.packet.read(&mut self.input) {
                 Ok(()) if self.packet.stream() != self.stream => continue,
                 Ok(()) => {
