@@ -18,7 +18,6 @@ pub struct Decoder {
     input: ff::format::context::Input,
     decoder: ff::decoder::Video,
     stream: usize,
-    packet: ff::Packet,
     frame: ff::frame::Video,
     width: u32,
     height: u32,
@@ -61,7 +60,6 @@ impl Decoder {
             input,
             decoder,
             stream: index,
-            packet: ff::Packet::empty(),
             frame: ff::frame::Video::empty(),
             width,
             height,
@@ -124,13 +122,13 @@ impl Decoder {
     /// or at a read error, tells the decoder to drain.
     fn feed(&mut self) {
         loop {
-            // Reading into a packet that still holds the last one's buffer would leak
-            // that buffer: the demuxer overwrites the packet without releasing it.
-            self.packet = ff::Packet::empty();
-            match self.packet.read(&mut self.input) {
-                Ok(()) if self.packet.stream() != self.stream => continue,
+            // A fresh packet per read, released when it goes out of scope: the demuxer
+            // overwrites a packet without releasing the buffer it still holds.
+            let mut packet = ff::Packet::empty();
+            match packet.read(&mut self.input) {
+                Ok(()) if packet.stream() != self.stream => continue,
                 Ok(()) => {
-                    if let Err(e) = self.decoder.send_packet(&self.packet) {
+                    if let Err(e) = self.decoder.send_packet(&packet) {
                         self.problems.push(format!("decoding: {e}"));
                     }
                     return;
