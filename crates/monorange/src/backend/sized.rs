@@ -99,12 +99,9 @@ impl SizedBackend {
             let entry = self.loaded.remove(i);
             self.loaded.push(entry);
         } else {
-            let backend = if hw == own_hw {
-                (self.loader)(&self.model)?
-            } else {
-                load_size(&self.model, model_bytes, cache_dir.as_deref(), hw, &self.loader)?
-            };
-            // The own size, loaded only to read the model, goes once another is used.
+            // Room is made before the new size compiles, not after: two compiled
+            // models at once were the run's peak memory. The own size, loaded only to
+            // read the model, goes once another is used.
             if std::mem::take(&mut self.own_unused) && !self.running.contains(&own_hw) {
                 self.loaded.retain(|(s, _)| *s != own_hw);
             }
@@ -114,6 +111,11 @@ impl SizedBackend {
                     self.loaded.remove(i);
                 }
             }
+            let backend = if hw == own_hw {
+                (self.loader)(&self.model)?
+            } else {
+                load_size(&self.model, model_bytes, cache_dir.as_deref(), hw, &self.loader)?
+            };
             self.loaded.push((hw, backend));
         }
         if hw == own_hw {
@@ -226,6 +228,8 @@ impl Backend for SizedBackend {
 
 #[cfg(test)]
 mod tests {
+    use std::collections::HashMap;
+
     use super::*;
 
     #[test]
@@ -237,6 +241,74 @@ mod tests {
         assert!(a.starts_with(dir) && a.to_string_lossy().ends_with("-384x640.onnx"));
         assert!(a != b && a != c);
         assert_eq!(fnv1a(b""), 0xcbf2_9ce4_8422_2325);
+    }
+
+    /// A backend that counts how many of its kind are alive.
+    struct Counted {
+        info: ModelInfo,
+        alive: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+    }
+
+    impl Drop for Counted {
+        fn drop(&mut self) {
+            self.alive.fetch_sub(1, std::sync::atomic::Ordering::SeqCst);
+        }
+    }
+
+    impl Backend for Counted {
+        fn name(&self) -> &str {
+            "counted"
+        }
+        fn model_info(&self) -> &ModelInfo {
+            &self.info
+        }
+        fn infer_at(&mut self, _: &[f32], _: (usize, usize), _: &mut Tensor) -> Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn the_size_loaded_only_to_read_the_model_goes_before_the_next_loads() {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        use std::sync::{Arc, Mutex};
+        let cache = tempfile::tempdir().unwrap();
+        let (model, bytes) = (Path::new("m/yolo.onnx"), b"model bytes".to_vec());
+        // A rewrite already cached, so that loading 384x640 only calls the loader.
+        let rewrite = resized_file(model, &bytes, (384, 640), Some(cache.path()));
+        std::fs::write(&rewrite, b"a rewrite").unwrap();
+        std::fs::write(rewrite.with_extension(head::file_extension()), b"a cut").unwrap();
+        let info = ModelInfo::from_declared(&[1, 3, 640, 640], &[1, 84, 8400], HashMap::new()).unwrap();
+        let alive = Arc::new(AtomicUsize::new(0));
+        let alive_at_loads = Arc::new(Mutex::new(Vec::new()));
+        let loader: Loader = {
+            let (alive, at_loads, info) = (alive.clone(), alive_at_loads.clone(), info.clone());
+            Box::new(move |_: &Path| {
+                // Compiled models are large: how many exist while another compiles.
+                at_loads.lock().unwrap().push(alive.fetch_add(1, Ordering::SeqCst));
+                Ok(Box::new(Counted {
+                    info: info.clone(),
+                    alive: alive.clone(),
+                }) as Box<dyn Backend>)
+            })
+        };
+        let own = loader(model).unwrap();
+        let mut sized = SizedBackend {
+            info,
+            model: model.to_path_buf(),
+            sizes: Sizes::Rewrite {
+                model_bytes: bytes,
+                cache_dir: Some(cache.path().to_path_buf()),
+            },
+            loader,
+            loaded: vec![((640, 640), own)],
+            own_unused: true,
+            running: VecDeque::new(),
+            note: None,
+        };
+        let mut out = Tensor::default();
+        sized.infer_at(&[], (384, 640), &mut out).unwrap();
+        assert_eq!(*alive_at_loads.lock().unwrap(), vec![0, 0]);
+        assert_eq!(alive.load(Ordering::SeqCst), 1);
     }
 
     #[test]

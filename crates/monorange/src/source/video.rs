@@ -117,8 +117,8 @@ pub enum Decoding {
 /// Buffers kept for reuse; more than the engine ever has in flight is waste.
 const MAX_FREE_BUFFERS: usize = 8;
 
-/// The ffmpeg program's decoding threads: one, as in this process
-/// ([`libav::Decoder`] says why).
+/// The ffmpeg program's decoding threads: one, as in this process (the `DECODE_THREADS`
+/// of `libav/decode.rs` says why).
 const DECODE_THREADS: &str = "1";
 
 /// How ffmpeg converts the decoded planes to `format`. Its default YUV to RGB
