@@ -78,13 +78,13 @@ impl OvBackend {
             reason: format!("cannot load it ({reason})"),
         })?;
         let model_err = ov_err(model);
-        let bytes = std::fs::read(model).map_err(|e| match e.kind() {
+        // The bytes are read for the metadata only and go before the model compiles.
+        let metadata = read_metadata(&std::fs::read(model).map_err(|e| match e.kind() {
             std::io::ErrorKind::NotFound => {
                 model_err("file not found; run scripts/setup for the default model, or pass --model PATH".into())
             }
             _ => Error::io(model, e),
-        })?;
-        let metadata = read_metadata(&bytes);
+        })?);
         let mut core = Core::new().map_err(|e| Error::Runtime {
             runtime: "OpenVINO",
             path: library.to_path_buf(),

@@ -20,9 +20,10 @@ const MAX_LOADED_SIZES: usize = 3;
 enum Sizes {
     /// The runtime takes any size.
     Dynamic,
-    /// Rewritten per size from these bytes.
+    /// Rewritten per size from the model file, whose bytes hash to `model_hash`.
+    /// The bytes are read again for each new size rather than kept for the run.
     Rewrite {
-        model_bytes: Vec<u8>,
+        model_hash: u64,
         cache_dir: Option<PathBuf>,
     },
     /// Its own size only.
@@ -62,7 +63,7 @@ impl SizedBackend {
             match resize::resize(&bytes, h, w) {
                 Ok(_) => (
                     Sizes::Rewrite {
-                        model_bytes: bytes,
+                        model_hash: fnv1a(&bytes),
                         cache_dir,
                     },
                     None,
@@ -92,7 +93,7 @@ impl SizedBackend {
     /// The backend for inputs of `hw`, loaded (and the model rewritten) on first use.
     fn at(&mut self, hw: (usize, usize)) -> Result<&mut Box<dyn Backend>> {
         let own_hw = self.info.input_hw();
-        let Sizes::Rewrite { model_bytes, cache_dir } = &self.sizes else {
+        let Sizes::Rewrite { model_hash, cache_dir } = &self.sizes else {
             return Ok(&mut self.loaded[0].1);
         };
         if let Some(i) = self.loaded.iter().position(|(s, _)| *s == hw) {
@@ -114,7 +115,7 @@ impl SizedBackend {
             let backend = if hw == own_hw {
                 (self.loader)(&self.model)?
             } else {
-                load_size(&self.model, model_bytes, cache_dir.as_deref(), hw, &self.loader)?
+                load_size(&self.model, *model_hash, cache_dir.as_deref(), hw, &self.loader)?
             };
             self.loaded.push((hw, backend));
         }
@@ -129,7 +130,7 @@ impl SizedBackend {
 /// The model rewritten for `hw` (or its cached rewrite), loaded.
 fn load_size(
     model: &Path,
-    model_bytes: &[u8],
+    model_hash: u64,
     cache_dir: Option<&Path>,
     (h, w): (usize, usize),
     loader: &Loader,
@@ -138,11 +139,16 @@ fn load_size(
         path: model.to_path_buf(),
         reason: format!("cannot run it at {h}x{w}: {reason}; choose another size with detector.imgsz"),
     };
-    let file = resized_file(model, model_bytes, (h, w), cache_dir);
+    let file = resized_file(model, model_hash, (h, w), cache_dir);
     let cut_file = file.with_extension(head::file_extension());
     let mut rewritten = None;
     if !file.exists() {
-        let bytes = resize::resize(model_bytes, h, w).map_err(refuse)?;
+        let model_bytes = std::fs::read(model).map_err(|e| refuse(format!("cannot read it again ({e})")))?;
+        // A rewrite named by the old bytes must not hold the new ones.
+        if fnv1a(&model_bytes) != model_hash {
+            return Err(refuse("the file changed during this run".into()));
+        }
+        let bytes = resize::resize(&model_bytes, h, w).map_err(refuse)?;
         write_atomically(&file, &bytes).map_err(|e| refuse(format!("cannot write {} ({e})", file.display())))?;
         rewritten = Some(bytes);
     }
@@ -163,10 +169,10 @@ fn load_size(
 
 /// Where the rewrite of `model` for `hw` lives: named by the model and a hash of its
 /// bytes, so that an edited model never meets a stale copy.
-fn resized_file(model: &Path, bytes: &[u8], (h, w): (usize, usize), cache_dir: Option<&Path>) -> PathBuf {
+fn resized_file(model: &Path, model_hash: u64, (h, w): (usize, usize), cache_dir: Option<&Path>) -> PathBuf {
     let stem = model.file_stem().and_then(|s| s.to_str()).unwrap_or("model");
     let dir = cache_dir.map_or_else(std::env::temp_dir, Path::to_path_buf);
-    dir.join(format!("{stem}-{:016x}-{h}x{w}.onnx", fnv1a(bytes)))
+    dir.join(format!("{stem}-{model_hash:016x}-{h}x{w}.onnx"))
 }
 
 /// FNV-1a: stable across builds and platforms, unlike std's hasher.
@@ -235,9 +241,9 @@ mod tests {
     #[test]
     fn cache_names_change_with_the_bytes_and_the_size() {
         let dir = Path::new("/cache");
-        let a = resized_file(Path::new("m/yolo.onnx"), b"one", (384, 640), Some(dir));
-        let b = resized_file(Path::new("m/yolo.onnx"), b"two", (384, 640), Some(dir));
-        let c = resized_file(Path::new("m/yolo.onnx"), b"one", (224, 640), Some(dir));
+        let a = resized_file(Path::new("m/yolo.onnx"), fnv1a(b"one"), (384, 640), Some(dir));
+        let b = resized_file(Path::new("m/yolo.onnx"), fnv1a(b"two"), (384, 640), Some(dir));
+        let c = resized_file(Path::new("m/yolo.onnx"), fnv1a(b"one"), (224, 640), Some(dir));
         assert!(a.starts_with(dir) && a.to_string_lossy().ends_with("-384x640.onnx"));
         assert!(a != b && a != c);
         assert_eq!(fnv1a(b""), 0xcbf2_9ce4_8422_2325);
@@ -274,7 +280,7 @@ mod tests {
         let cache = tempfile::tempdir().unwrap();
         let (model, bytes) = (Path::new("m/yolo.onnx"), b"model bytes".to_vec());
         // A rewrite already cached, so that loading 384x640 only calls the loader.
-        let rewrite = resized_file(model, &bytes, (384, 640), Some(cache.path()));
+        let rewrite = resized_file(model, fnv1a(&bytes), (384, 640), Some(cache.path()));
         std::fs::write(&rewrite, b"a rewrite").unwrap();
         std::fs::write(rewrite.with_extension(head::file_extension()), b"a cut").unwrap();
         let info = ModelInfo::from_declared(&[1, 3, 640, 640], &[1, 84, 8400], HashMap::new()).unwrap();
@@ -296,7 +302,7 @@ mod tests {
             info,
             model: model.to_path_buf(),
             sizes: Sizes::Rewrite {
-                model_bytes: bytes,
+                model_hash: fnv1a(&bytes),
                 cache_dir: Some(cache.path().to_path_buf()),
             },
             loader,
@@ -315,7 +321,7 @@ mod tests {
     fn a_cut_cached_by_another_version_is_not_loaded() {
         let cache = tempfile::tempdir().unwrap();
         let (model, bytes) = (Path::new("m/yolo.onnx"), b"not a model".as_slice());
-        let rewrite = resized_file(model, bytes, (384, 640), Some(cache.path()));
+        let rewrite = resized_file(model, fnv1a(bytes), (384, 640), Some(cache.path()));
         std::fs::write(&rewrite, b"a rewrite").unwrap();
         // The name cuts had before their version was part of it.
         std::fs::write(rewrite.with_extension("head.onnx"), b"a stale cut").unwrap();
@@ -325,10 +331,29 @@ mod tests {
                 std::fs::read_to_string(path).unwrap()
             )))
         });
-        let err = load_size(model, bytes, Some(cache.path()), (384, 640), &loader)
+        let err = load_size(model, fnv1a(bytes), Some(cache.path()), (384, 640), &loader)
             .err()
             .unwrap();
         // These bytes have no head to cut, so the rewrite itself is what runs.
         assert!(err.to_string().contains("loaded a rewrite"), "{err}");
+    }
+
+    #[test]
+    fn a_model_edited_during_the_run_is_not_rewritten_under_its_old_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let model = dir.path().join("yolo.onnx");
+        std::fs::write(&model, b"the bytes it started with").unwrap();
+        let started = fnv1a(b"the bytes it started with");
+        std::fs::write(&model, b"bytes written since").unwrap();
+        let loader: Loader = Box::new(|path: &Path| Err(Error::Inference(format!("loaded {}", path.display()))));
+        let err = load_size(&model, started, Some(dir.path()), (384, 640), &loader)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            err.contains("changed during this run") && err.contains("yolo.onnx"),
+            "{err}"
+        );
+        assert!(!resized_file(&model, started, (384, 640), Some(dir.path())).exists());
     }
 }
