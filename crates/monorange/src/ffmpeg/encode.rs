@@ -25,9 +25,7 @@ impl Encoder {
         preset: &str,
         matrix: ColorMatrix,
     ) -> Result<Encoder, String> {
-        if width == 0 || height == 0 || width % 2 == 1 || height % 2 == 1 {
-            return Err(format!("H.264 in 4:2:0 needs an even size, not {width}x{height}"));
-        }
+        Yuv420Image::require_even_size(width, height)?;
         let mut child = super::command("ffmpeg")
             .args(["-nostdin", "-hide_banner", "-v", "error", "-y"])
             .args([

@@ -35,9 +35,7 @@ impl Encoder {
         matrix: ColorMatrix,
     ) -> Result<Encoder, String> {
         super::init()?;
-        if width == 0 || height == 0 || width % 2 == 1 || height % 2 == 1 {
-            return Err(format!("H.264 in 4:2:0 needs an even size, not {width}x{height}"));
-        }
+        Yuv420Image::require_even_size(width, height)?;
         let codec = ff::encoder::find_by_name("libx264")
             .ok_or_else(|| "this ffmpeg has no x264 encoder (libx264)".to_string())?;
         let mut output = ff::format::output(path).map_err(|e| e.to_string())?;

@@ -254,6 +254,14 @@ impl Yuv420Image {
         RgbImage::from_raw(self.width, self.height, out).unwrap_or_default()
     }
 
+    /// Encoders of 4:2:0 take whole chroma samples only: both sides even, not zero.
+    pub fn require_even_size(width: u32, height: u32) -> Result<(), String> {
+        if width == 0 || height == 0 || width % 2 == 1 || height % 2 == 1 {
+            return Err(format!("H.264 in 4:2:0 needs an even size, not {width}x{height}"));
+        }
+        Ok(())
+    }
+
     /// The top-left `width` x `height` part (even sizes, for encoders) into `out`,
     /// reusing its buffer.
     pub fn crop_into(&self, width: u32, height: u32, out: &mut Yuv420Image) {
