@@ -126,7 +126,9 @@ impl Letterboxer {
             planes: [None, None, None],
             spread: Vec::new(),
             rows: Vec::new(),
-            tensor: vec![PAD_VALUE; 3 * dst_width as usize * dst_height as usize],
+            // Sized by the first frame: a run keeps several letterboxers (the
+            // detector's, the pipeline's, each source's) and fills only some.
+            tensor: Vec::new(),
         }
     }
 
@@ -145,10 +147,8 @@ impl Letterboxer {
     /// fifth of the frame's at 720p), never as a whole frame.
     pub fn apply(&mut self, picture: &Picture) -> Result<LetterboxTransform> {
         let (w, h) = self.imgsz.for_frame(picture.width(), picture.height());
-        if (w, h) != (self.dst_width, self.dst_height) {
-            (self.dst_width, self.dst_height) = (w, h);
-            self.tensor.resize(3 * w as usize * h as usize, PAD_VALUE);
-        }
+        (self.dst_width, self.dst_height) = (w, h);
+        self.tensor.resize(3 * w as usize * h as usize, PAD_VALUE);
         let t = LetterboxTransform::fit(picture.width(), picture.height(), self.dst_width, self.dst_height);
         match picture.pixels() {
             Pixels::Rgb(image) => self.fill_from_rgb(image, &t)?,
@@ -504,6 +504,17 @@ mod tests {
             let max = diffs.iter().copied().fold(0.0, f32::max);
             assert!(mean < 1.0 && max < 8.0, "{w}x{h}: mean {mean:.2}, max {max:.2} levels");
         }
+    }
+
+    #[test]
+    fn a_letterboxer_holds_no_input_until_its_first_frame() {
+        let mut lb = Letterboxer::from_imgsz(InputSize::Exact {
+            height_px: 384,
+            width_px: 640,
+        });
+        assert_eq!(lb.tensor.capacity(), 0);
+        lb.apply(&RgbImage::new(64, 48).into()).unwrap();
+        assert_eq!(lb.tensor.len(), 3 * 384 * 640);
     }
 
     #[test]
