@@ -37,7 +37,11 @@ impl Encoder {
                 &format!("{width}x{height}"),
             ])
             .args(["-r", &format!("{fps}"), "-i", "-"])
-            .args(["-c:v", "libx264", "-preset", preset, "-pix_fmt", "yuv420p"])
+            // One x264 thread, as in this process (the `ENCODE_THREADS` of
+            // `libav/encode.rs` says why).
+            .args([
+                "-c:v", "libx264", "-threads", "1", "-preset", preset, "-pix_fmt", "yuv420p",
+            ])
             .args(["-colorspace", matrix.as_str()])
             .arg(path)
             .stdin(Stdio::piped())

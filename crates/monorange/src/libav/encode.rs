@@ -1,6 +1,7 @@
 //! Packed 4:2:0 frames encoded to H.264 by x264 and written to a file whose container
 //! its name says (`.mp4`, `.mkv`, ...), with the same settings the ffmpeg program
-//! gives x264 by default: CRF 23, the preset asked for, threads chosen by x264.
+//! gives x264 by default (CRF 23, the preset asked for), on one thread (see
+//! [`ENCODE_THREADS`]).
 
 use std::path::Path;
 
@@ -8,6 +9,12 @@ use ff::util::error::EAGAIN;
 use ffmpeg_next as ff;
 
 use crate::picture::{ColorMatrix, Yuv420Image};
+
+/// x264's threads. Its own choice on two cores is three frame threads; one thread ran
+/// the default 720p pipeline 1.06x faster (median of five alternating pairs, less CPU in
+/// four) with the same file size within 0.02 %, because the pipeline already keeps both
+/// cores busy and the sink has a thread of its own, and it holds fewer frames.
+pub const ENCODE_THREADS: usize = 1;
 
 /// An open H.264 file.
 pub struct Encoder {
@@ -52,10 +59,9 @@ impl Encoder {
         encoder.set_time_base(time_base);
         encoder.set_frame_rate(Some(rate));
         encoder.set_colorspace(color_space(matrix));
-        // Thread count 0: x264 picks its own, as the ffmpeg program lets it.
         encoder.set_threading(ff::threading::Config {
             kind: ff::threading::Type::Frame,
-            count: 0,
+            count: ENCODE_THREADS,
             ..Default::default()
         });
         if global_header {
@@ -219,6 +225,8 @@ mod tests {
             .args([
                 "-c:v",
                 "libx264",
+                "-threads",
+                "1",
                 "-preset",
                 "ultrafast",
                 "-pix_fmt",
