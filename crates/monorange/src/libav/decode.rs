@@ -27,6 +27,10 @@ pub struct Decoder {
     problems: Vec<String>,
     /// Frames the decoder marked as damaged (concealed).
     damaged: u64,
+    /// Packets of the video stream read so far.
+    packets: u64,
+    /// The video packets an MP4 or MOV file's index lists, when it lists them.
+    listed: Option<u64>,
 }
 
 impl Decoder {
@@ -40,6 +44,10 @@ impl Decoder {
             .best(ff::media::Type::Video)
             .ok_or_else(|| "no video stream".to_string())?;
         let index = stream.index();
+        // An MP4's sample table counts every video packet, those an edit list trims
+        // included; a file cut exactly between two of them reaches a clean end early.
+        let indexed = input.format().name().split(',').any(|n| n == "mov" || n == "mp4");
+        let listed = (indexed && stream.frames() > 0).then(|| stream.frames() as u64);
         let mut context =
             ff::codec::context::Context::from_parameters(stream.parameters()).map_err(|e| e.to_string())?;
         context.set_threading(ff::threading::Config {
@@ -66,6 +74,8 @@ impl Decoder {
             draining: false,
             problems: Vec::new(),
             damaged: 0,
+            packets: 0,
+            listed,
         }))
     }
 
@@ -128,17 +138,28 @@ impl Decoder {
             match packet.read(&mut self.input) {
                 Ok(()) if packet.stream() != self.stream => continue,
                 Ok(()) => {
+                    self.packets += 1;
                     if let Err(e) = self.decoder.send_packet(&packet) {
                         self.problems.push(format!("decoding: {e}"));
                     }
                     return;
                 }
-                Err(ff::Error::Eof) => {}
+                Err(ff::Error::Eof) => self.check_all_read(),
                 Err(e) => self.problems.push(format!("reading: {e}")),
             }
             self.draining = true;
             let _ = self.decoder.send_eof();
             return;
+        }
+    }
+
+    /// At a clean end of the file: whether it held every video packet its index lists.
+    fn check_all_read(&mut self) {
+        if let Some(listed) = self.listed.filter(|&listed| self.packets < listed) {
+            self.problems.push(format!(
+                "the file ends after {} of the {listed} video frames its index lists",
+                self.packets
+            ));
         }
     }
 
@@ -239,6 +260,62 @@ mod tests {
         assert!((10..38).contains(&frames), "{frames} frames");
         assert!(!decoder.problems().is_empty(), "the cut went unnoticed");
         assert!(!decoder.next_into(&mut frame), "the end stays the end");
+    }
+
+    #[test]
+    fn a_file_cut_between_two_frames_is_reported_and_a_trimmed_one_is_not() {
+        // Where each video packet starts in the file, as ffprobe reads the index.
+        let path = fixture("test_video.mp4");
+        let out = std::process::Command::new("ffprobe")
+            .args([
+                "-v",
+                "error",
+                "-select_streams",
+                "v:0",
+                "-show_entries",
+                "packet=pos",
+                "-of",
+                "csv=p=0",
+            ])
+            .arg(&path)
+            .output()
+            .unwrap();
+        let starts: Vec<usize> = String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .map(|l| l.trim().parse().unwrap())
+            .collect();
+        assert_eq!(starts.len(), 38);
+        let bytes = std::fs::read(&path).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let cut = dir.path().join("cut.mp4");
+        // Cut exactly where frame 20's data starts: the demuxer meets a clean end.
+        std::fs::write(&cut, &bytes[..starts[20]]).unwrap();
+        let decode_all = |path: &Path| {
+            let mut decoder = Decoder::open(path).unwrap().unwrap();
+            let mut frame = vec![0u8; Yuv420Image::byte_len(1280, 720)];
+            let mut frames = 0;
+            while decoder.next_into(&mut frame) {
+                frames += 1;
+            }
+            (frames, decoder.problems().to_vec())
+        };
+        let (frames, problems) = decode_all(&cut);
+        assert_eq!(frames, 20);
+        assert_eq!(problems.len(), 1, "{problems:?}");
+        assert!(problems[0].contains("20 of the 38"), "{}", problems[0]);
+        // A copy trimmed by an edit list decodes fewer frames than it holds, and is whole.
+        let trimmed = dir.path().join("trimmed.mp4");
+        let made = std::process::Command::new("ffmpeg")
+            .args(["-v", "error", "-ss", "0.5", "-i"])
+            .arg(&path)
+            .args(["-c", "copy"])
+            .arg(&trimmed)
+            .status()
+            .unwrap();
+        assert!(made.success());
+        let (frames, problems) = decode_all(&trimmed);
+        assert!(frames < 38, "{frames} frames: the edit list trims the start");
+        assert!(problems.is_empty(), "{problems:?}");
     }
 
     #[test]
