@@ -251,6 +251,42 @@ fn a_truncated_video_reports_the_damage_and_keeps_the_good_frames() {
 }
 
 #[test]
+fn a_video_cut_exactly_between_two_frames_is_reported_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let source = fixtures().join("udacity/test_video.mp4");
+    // Where frame 20's data starts, from the file's index.
+    let probe = std::process::Command::new("ffprobe")
+        .args([
+            "-v",
+            "error",
+            "-select_streams",
+            "v:0",
+            "-show_entries",
+            "packet=pos",
+            "-of",
+            "csv=p=0",
+        ])
+        .arg(&source)
+        .output()
+        .unwrap();
+    let start: usize = String::from_utf8_lossy(&probe.stdout)
+        .lines()
+        .nth(20)
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    let bytes = std::fs::read(&source).unwrap();
+    let cut = dir.path().join("cut_between.mp4");
+    std::fs::write(&cut, &bytes[..start]).unwrap();
+    let json = dir.path().join("d.jsonl");
+    let o = monorange(&["run", cut.to_str().unwrap(), "--json", json.to_str().unwrap()]);
+    assert_clear_failure(&o, "cut_between.mp4");
+    assert!(stderr(&o).contains("20 of the 38 video frames"), "{}", stderr(&o));
+    assert_eq!(json_lines(&json).len(), 20, "every frame before the cut is kept");
+}
+
+#[test]
 fn bad_inputs_get_one_clear_error_line() {
     let dir = tempfile::tempdir().unwrap();
     let p = |name: &str| dir.path().join(name).display().to_string();
