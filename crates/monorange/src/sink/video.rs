@@ -28,10 +28,9 @@ pub struct VideoEncoder {
 
 /// The x264 preset of annotated videos. `ultrafast` costs about 4 ms of CPU per 720p
 /// frame on this project's reference 2-core machine, `veryfast` about 20 ms: on a
-/// small CPU that decides whether the whole pipeline keeps up with 30 FPS. x264 keeps
-/// its own thread count: one, two or `-tune zerolatency` (sliced threads) cost as
-/// much CPU per frame or more (2.5 to 2.9 s per 600 720p frames each, measured), and
-/// only the CPU time matters when inference keeps both cores busy.
+/// small CPU that decides whether the whole pipeline keeps up with 30 FPS. x264 runs
+/// on one thread (`libav::ENCODE_THREADS`, and `-threads 1` for the program): only the
+/// CPU time matters when inference keeps both cores busy.
 pub const DEFAULT_X264_PRESET: &str = "ultrafast";
 
 enum VideoTarget {
