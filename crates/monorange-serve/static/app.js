@@ -70,6 +70,26 @@ function showLane(record) {
   }
 }
 
+// The camera's mount the frame was measured with: given, or still being read off
+// the road, or read from the lanes and the traffic (with how well it is known).
+function showCamera(record) {
+  const el = document.getElementById("camera");
+  const e = record.camera_estimate;
+  if (!e) {
+    el.textContent = "camera: calibrating";
+    el.dataset.state = "calibrating";
+    el.title = record.lanes_note || "nothing gives the camera's height yet";
+    return;
+  }
+  const from = { given: "camera file", lanes: "from the lanes", traffic: "from the traffic", fused: "from lanes + traffic" };
+  const sigma = e.height_sigma_m === null ? "" : ` ± ${e.height_sigma_m.toFixed(2)}`;
+  el.textContent = `camera ${e.height_m.toFixed(2)}${sigma} m, ${from[e.source] || e.source}`;
+  el.dataset.state = e.scale_ready ? "ready" : "calibrating";
+  el.title = e.scale_ready
+    ? `pitch ${e.pitch_deg.toFixed(1)} degrees` + (e.yaw_deg === null ? "" : `, yaw ${e.yaw_deg.toFixed(1)}`)
+    : "calibrating: lane departure and our speed from the dashes wait for a surer height";
+}
+
 function showWarnings(record) {
   const box = document.getElementById("warnings");
   box.hidden = record.warnings.length === 0;
@@ -199,7 +219,8 @@ function drawBirdsEye(record) {
   }
   for (const lane of record.lanes || []) {
     g.strokeStyle = lane.side.startsWith("ego") ? "#eee" : "#888";
-    g.setLineDash(lane.type === "dashed" ? [6, 8] : []);
+    // An inferred boundary is no paint seen: dotted, never drawn as a line.
+    g.setLineDash(lane.inferred ? [1, 5] : lane.type === "dashed" ? [6, 8] : []);
     g.beginPath();
     for (let z = 0; z <= Math.min(VIEW.farM, lane.z_range_m ? lane.z_range_m[1] : 40); z += 2) {
       const [c0, c1, c2] = lane.coeffs;
@@ -327,6 +348,7 @@ function connectEvents() {
     const record = JSON.parse(e.data);
     showObjects(record);
     showLane(record);
+    showCamera(record);
     showWarnings(record);
     showDescription(record);
     showHeadway(record);

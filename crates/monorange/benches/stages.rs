@@ -68,6 +68,7 @@ fn drawn_result() -> monorange::frame::FrameResult {
         kind: LineKind::Dashed,
         confidence: 1.0,
         predicted: false,
+        inferred: false,
     };
     monorange::frame::FrameResult {
         objects: detections(12)
@@ -92,6 +93,7 @@ fn drawn_result() -> monorange::frame::FrameResult {
             ego_offset_m: Some(0.0),
             path: PathSource::Lanes,
             ego_speed: None,
+            scale_ready: true,
         }),
         ..Default::default()
     }
@@ -363,5 +365,30 @@ fn lanes(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, stages, tracking, self_calibration, lanes);
+/// The camera's estimate from the lanes: one frame's view of a real 1280x720 road
+/// photo as a video decodes it, read through the intrinsics alone (the first
+/// frames' case, which read the most rows; later ones read at most ten a second).
+fn camera_from_lanes(c: &mut Criterion) {
+    use monorange::frame::{Frame, SourceKind};
+    use monorange::road::LaneCalibration;
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/udacity/test1.jpg");
+    let image = image::open(path).unwrap().to_rgb8();
+    let camera = Camera::from_hfov(image.width(), image.height(), 65.5).unwrap();
+    let frame = Frame {
+        image: monorange::picture::Yuv420Image::from_rgb(&image).into(),
+        source: "test1.jpg".into(),
+        index: 0,
+        ts_ms: 0.0,
+        kind: SourceKind::Video { fps: 25.0 },
+    };
+    c.bench_function("camera from the lanes, one 1280x720 YUV frame, one core", |b| {
+        b.iter_batched(
+            LaneCalibration::default,
+            |mut cal| cal.observe(black_box(&frame), &camera, &[]),
+            criterion::BatchSize::SmallInput,
+        )
+    });
+}
+
+criterion_group!(benches, stages, tracking, self_calibration, lanes, camera_from_lanes);
 criterion_main!(benches);

@@ -287,11 +287,33 @@ pub struct RoadSettings {
     /// Find the lane markings in every frame (with a camera height), for each
     /// object's lane and the lead vehicle; off: the corridor decides.
     pub lanes: bool,
+    /// Where no camera file gives the camera's height (and `--self-calibrate` is
+    /// not asked): `auto` estimates the height, pitch and yaw from the lane lines
+    /// and the traffic as a video goes; `off` leaves the camera as it is.
+    pub camera_estimate: RoadCalibrate,
+    /// The lane width that scales the camera height read off the lanes, metres.
+    pub lane_width_prior_m: f64,
 }
 
 impl Default for RoadSettings {
     fn default() -> Self {
-        RoadSettings { lanes: true }
+        RoadSettings {
+            lanes: true,
+            camera_estimate: RoadCalibrate::Auto,
+            lane_width_prior_m: crate::road::LANE_WIDTH_PRIOR_M,
+        }
+    }
+}
+
+named_enum! {
+    /// Whether the camera's mount is estimated from the road when nothing gives it.
+    #[derive(Default)]
+    pub enum RoadCalibrate("road.camera_estimate") {
+        /// When no camera file gives the height and `--self-calibrate` is not asked.
+        #[default]
+        Auto = "auto",
+        /// Never.
+        Off = "off",
     }
 }
 
@@ -553,6 +575,11 @@ impl Settings {
                 "give a constant speed or a speed CSV, not both",
             )?;
         }
+        check(
+            (1.5..=6.0).contains(&self.road.lane_width_prior_m),
+            "road.lane_width_prior_m",
+            "must be a lane's width, 1.5 to 6 metres",
+        )?;
         let s = &self.describe;
         if let Some(every) = s.every_s {
             check(
@@ -724,6 +751,8 @@ ldw_min_speed_kmh = 60.0
 ego_speed_csv = "speed.csv"
 [road]
 lanes = false
+camera_estimate = "off"
+lane_width_prior_m = 3.7
 [describe]
 every_s = 2.0
 vlm = "http://localhost:11434"

@@ -584,11 +584,52 @@ fn calibrate_from_a_drive_gives_a_plausible_height_and_pitch_and_refuses_a_clip_
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
 
-    // 1.5 s of two cars: too few boxes for a line, said plainly.
+    // The drive's lanes are read too, and fused with the cars into the file.
+    assert!(
+        err.contains("lanes: camera") && err.contains("camera file (fused)"),
+        "{err}"
+    );
+
+    // 1.5 s of two cars: too few boxes for the cars' line, said plainly; the lanes
+    // give the camera alone.
     let short = fixture("udacity/test_video.mp4");
     let o = monorange(&["calibrate", "--video", &short]);
-    assert_clear_failure(&o, "test_video.mp4");
-    assert!(stderr(&o).contains("at least 30"), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("too few cars") && err.contains("camera file (lanes)"),
+        "{err}"
+    );
+    let camera: toml::Value = toml::from_str(&String::from_utf8_lossy(&o.stdout)).unwrap();
+    let height = camera["mount_height_m"].as_float().unwrap();
+    assert!((1.0..=1.4).contains(&height), "{height} m");
+
+    // A clip with neither cars nor lane lines: both said, plainly.
+    let blank = dir.path().join("blank.mp4");
+    let ff = std::process::Command::new("ffmpeg")
+        .args([
+            "-v",
+            "error",
+            "-y",
+            "-f",
+            "lavfi",
+            "-i",
+            "testsrc=size=320x240:rate=10",
+            "-t",
+            "2",
+        ])
+        .args(["-pix_fmt", "yuv420p"])
+        .arg(&blank)
+        .status()
+        .unwrap();
+    assert!(ff.success());
+    let o = monorange(&["calibrate", "--video", &blank.display().to_string()]);
+    assert_clear_failure(&o, "blank.mp4");
+    assert!(
+        stderr(&o).contains("at least 30") && stderr(&o).contains("no lane lines"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
@@ -650,7 +691,13 @@ fn self_calibration_finds_the_mount_during_a_run_and_measures_with_it_from_then_
         "--backend",
         "onnxruntime",
     ];
-    let plain = lines(&monorange(&base));
+    // The plain run without the road's own estimate of the camera (which a run with
+    // no camera file makes by default), so that it measures as a level 1.65 m rig.
+    let dir = tempfile::tempdir().unwrap();
+    let off = dir.path().join("off.toml");
+    std::fs::write(&off, "[road]\ncamera_estimate = \"off\"\n").unwrap();
+    let off = off.display().to_string();
+    let plain = lines(&monorange(&[&base[..], &["--config", &off]].concat()));
     let calibrated = lines(&monorange(&[&base[..], &["--self-calibrate"]].concat()));
     assert_eq!(plain.len(), calibrated.len());
     let first = calibrated

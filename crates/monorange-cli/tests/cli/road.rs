@@ -97,6 +97,74 @@ fn the_ego_lane_holds_through_the_highway_drive_and_the_short_clip() {
     );
 }
 
+/// Runs a video as it comes, with no camera file, and returns its frame records.
+fn frames_without_camera(video: &str) -> Vec<Value> {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("run.jsonl");
+    let o = monorange(&["run", &fixture(video), "--json", &json.display().to_string()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    json_lines(&json)
+}
+
+/// The camera file's height and pitch.
+fn camera_file(name: &str) -> (f64, f64) {
+    let text = std::fs::read_to_string(fixture(name)).unwrap();
+    let camera: toml::Value = toml::from_str(&text).unwrap();
+    (
+        camera["mount_height_m"].as_float().unwrap(),
+        camera["pitch_deg"].as_float().unwrap(),
+    )
+}
+
+#[test]
+fn with_no_camera_file_the_road_gives_the_camera_and_our_lane_within_the_first_second() {
+    // The highway drive: what `calibrate --video` measured from its cars is the
+    // reference (1.27 m, 2.6 degrees up).
+    let (height_m, pitch_deg) = camera_file("udacity/solidWhiteRight.camera.toml");
+    let drive = frames_without_camera("udacity/solidWhiteRight.mp4");
+    assert_eq!(drive[0]["camera_estimate"], Value::Null, "nothing to go by yet");
+    assert!(drive[0]["lanes_note"]
+        .as_str()
+        .unwrap()
+        .contains("being estimated from the road"));
+    assert_lane_held("solidWhiteRight, no camera file", &drive[30..]);
+    for f in &drive[30..] {
+        let w = f["lane_width_m"].as_f64().unwrap();
+        assert!((3.3..=4.2).contains(&w), "frame {}: lane {w} m wide", f["frame"]);
+        let e = &f["camera_estimate"];
+        assert!(e["source"] == "lanes" || e["source"] == "fused", "{e}");
+        assert_eq!(e["scale_ready"], true, "{e}");
+    }
+    // From the lanes alone (before enough cars were seen for the traffic's line).
+    let lanes_only = drive
+        .iter()
+        .rfind(|f| f["camera_estimate"]["source"] == "lanes")
+        .expect("an estimate from the lanes alone");
+    let e = &lanes_only["camera_estimate"];
+    let (h, p) = (e["height_m"].as_f64().unwrap(), e["pitch_deg"].as_f64().unwrap());
+    assert!(
+        (h / height_m - 1.0).abs() <= 0.10,
+        "lanes: {h} m, the cars: {height_m} m"
+    );
+    assert!(
+        (p - pitch_deg).abs() <= 0.5,
+        "lanes: {p} degrees, the cars: {pitch_deg}"
+    );
+    assert!(e["yaw_deg"].as_f64().unwrap().abs() < 2.0, "{e}");
+    // The cars, once enough are seen, are fused in.
+    assert_eq!(drive.last().unwrap()["camera_estimate"]["source"], "fused");
+
+    // The 1.5 s clip: too few cars for the traffic's line; the lanes give the camera
+    // (its file's height is assumed: 1.2 m, a saloon's windscreen).
+    let (height_m, _) = camera_file("udacity/test_video.camera.toml");
+    let clip = frames_without_camera("udacity/test_video.mp4");
+    assert_lane_held("test_video, no camera file", &clip[10..]);
+    let e = &clip.last().unwrap()["camera_estimate"];
+    assert_eq!(e["source"], "lanes", "{e}");
+    let h = e["height_m"].as_f64().unwrap();
+    assert!((h / height_m - 1.0).abs() <= 0.15, "lanes: {h} m, assumed {height_m} m");
+}
+
 /// KITTI's label lines: class, 2D box, and the 3D location's x and z.
 fn labels(name: &str) -> Vec<(String, [f64; 4], f64, f64)> {
     std::fs::read_to_string(fixture(&format!("kitti/label_2/{name}.txt")))

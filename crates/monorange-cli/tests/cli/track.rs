@@ -11,9 +11,14 @@ fn tracked_cars_keep_their_ids_and_carry_closing_speed_and_ttc_fields() {
     let dir = tempfile::tempdir().unwrap();
     let json = dir.path().join("t.jsonl");
     let out = dir.path().join("t.mp4");
+    // The corridor, not the lanes the road's estimate of the camera would find.
+    let corridor = dir.path().join("corridor.toml");
+    std::fs::write(&corridor, "[road]\ncamera_estimate = \"off\"\n").unwrap();
     let o = monorange(&[
         "run",
         &fixture("udacity/test_video.mp4"),
+        "--config",
+        corridor.to_str().unwrap(),
         "--track",
         "--ego-speed-kmh",
         "100",

@@ -140,7 +140,8 @@ impl Scene {
                 .total_cmp(&b.distance_m.unwrap_or(f64::INFINITY))
         });
         let markings = result.road.as_ref().filter(|r| !r.boundaries.is_empty()).map(|r| {
-            let kind = |side| r.boundary(side).map(|b| b.kind);
+            // Paint that was seen: an inferred boundary has no marking to name.
+            let kind = |side| r.boundary(side).filter(|b| !b.inferred).map(|b| b.kind);
             (
                 kind(crate::frame::BoundarySide::EgoLeft),
                 kind(crate::frame::BoundarySide::EgoRight),

@@ -23,6 +23,7 @@
 //!   on the three recording days, none 0-4 % (1.65 m true).
 
 mod cars;
+mod fuse;
 mod line;
 mod online;
 
@@ -30,6 +31,7 @@ pub use cars::{
     car_boxes, screen, usable, CarBox, Dropped, FrameSampler, MIN_BOX_HEIGHT_PX, MIN_CAR_ASPECT, MIN_CAR_SCORE,
     SAMPLES_PER_S,
 };
+pub use fuse::fuse;
 pub use online::{SelfCalibration, MAX_BOXES};
 
 use crate::camera::{Camera, MAX_PITCH_DEG};
@@ -80,20 +82,6 @@ impl MountEstimate {
         camera.pitch_deg = Some(self.pitch_deg);
         camera.mount_height_sd_m = Some(self.mount_height_sd_m);
         camera.pitch_sd_deg = Some(self.pitch_sd_deg);
-    }
-
-    /// The estimate as a camera file states it: centimetres and hundredths of a
-    /// degree (finer than its own spread).
-    pub fn for_camera_file(&self) -> MountEstimate {
-        let hundredths = |v: f64| (v * 100.0).round() / 100.0;
-        let thousandths = |v: f64| (v * 1000.0).round() / 1000.0;
-        MountEstimate {
-            mount_height_m: hundredths(self.mount_height_m),
-            pitch_deg: hundredths(self.pitch_deg),
-            mount_height_sd_m: thousandths(self.mount_height_sd_m),
-            pitch_sd_deg: thousandths(self.pitch_sd_deg),
-            ..self.clone()
-        }
     }
 
     /// The estimate as a frame carries it.

@@ -16,8 +16,11 @@ use crate::detect::{Detector, YoloDetector};
 use crate::distance::{ClassSizes, EstimatorName, EstimatorSpec};
 use crate::error::{Error, Result};
 use crate::mount::SelfCalibration;
+use crate::road::LaneCalibration;
 use crate::road::LaneStage;
-use crate::settings::{CameraSettings, DescribeSettings, DetectorSettings, OutputSettings, Settings, TrackingSettings};
+use crate::settings::{
+    CameraSettings, DescribeSettings, DetectorSettings, OutputSettings, RoadCalibrate, Settings, TrackingSettings,
+};
 use crate::sink::{AnnotatedDir, JsonLines, McapRecorder, Outputs, Sink, VideoEncoder};
 use crate::source::Input;
 use crate::track::{ByteTracker, EgoSpeed, TrackerConfig, TrackingStage, WarningConfig};
@@ -141,12 +144,17 @@ impl PipelineBuilder {
             None => Box::new(load_detector(&s.detector, &self.plan.detector)?),
         };
         let letterboxer = detector.preprocessor();
+        // The road's estimate of the camera, where nothing else gives its height.
+        let road_auto =
+            self.settings.road.camera_estimate == RoadCalibrate::Auto && !self.settings.camera.self_calibrate;
         Ok(Pipeline {
             stages: Stages {
                 detector,
                 estimator,
                 camera,
-                self_calibration: self.settings.camera.self_calibrate.then(SelfCalibration::new),
+                self_calibration: (self.settings.camera.self_calibrate || road_auto).then(SelfCalibration::new),
+                traffic_asked: self.settings.camera.self_calibrate,
+                lane_calibration: road_auto.then(|| LaneCalibration::new(self.settings.road.lane_width_prior_m)),
                 tracking,
                 lanes: self.settings.road.lanes.then(LaneStage::default),
                 corridor_width_m: self.settings.tracking.lane_width_m,

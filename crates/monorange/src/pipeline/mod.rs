@@ -46,10 +46,13 @@ use crate::describe::Scene;
 use crate::detect::{Detector, LetterboxTransform, Letterboxer};
 use crate::distance::DistanceEstimator;
 use crate::error::{Error, Result};
-use crate::frame::{Detection, Frame, FrameResult, MeasuredObject};
+use crate::frame::{
+    CameraEstimate, CameraMount, Detection, EstimateSource, Frame, FrameResult, MeasuredObject, RoadReading,
+};
+use crate::geometry::BBox;
 use crate::latency::{LatencyHistogram, LatencySummary};
 use crate::mount::SelfCalibration;
-use crate::road::LaneStage;
+use crate::road::{LaneCalibration, LaneStage};
 use crate::settings::{Schedule, Settings};
 use crate::sink::{OutputFate, Outputs};
 use crate::source::{FrameSource, Input};
@@ -245,7 +248,13 @@ pub(crate) struct Stages {
     detector: Box<dyn Detector>,
     estimator: Box<dyn DistanceEstimator>,
     camera: CameraChoice,
+    /// The traffic's estimate of the camera's mount: asked for (`--self-calibrate`),
+    /// or a part of the road's estimate.
     self_calibration: Option<SelfCalibration>,
+    /// `--self-calibrate`: the traffic's estimate alone, as asked, whatever the camera gives.
+    traffic_asked: bool,
+    /// The lanes' estimate, where the camera gives no height (`road.camera_estimate`).
+    lane_calibration: Option<LaneCalibration>,
     tracking: Option<TrackingStage>,
     /// The lane finder, when the settings ask for lanes.
     lanes: Option<LaneStage>,
@@ -263,6 +272,9 @@ impl Stages {
             t.reset();
         }
         if let Some(c) = self.self_calibration.as_mut() {
+            c.reset();
+        }
+        if let Some(c) = self.lane_calibration.as_mut() {
             c.reset();
         }
         if let Some(l) = self.lanes.as_mut() {
@@ -295,25 +307,34 @@ impl Stages {
     ) -> Result<FrameResult> {
         let mut camera = self.camera.for_frame(frame.width(), frame.height())?;
         let t0 = Instant::now();
-        let camera_mount = self.self_calibration.as_mut().and_then(|c| {
-            c.observe(frame.index, frame.ts_ms, &detections, &camera);
-            c.apply(&mut camera);
-            c.estimate().map(|e| e.reading())
-        });
+        let (camera_mount, camera_estimate) = self.calibrate(frame, &detections, &mut camera);
         let detections = match self.merge_riders {
             true => crate::detect::merge_riders(detections),
             false => detections,
         };
         let objects = measure_detections(detections, self.estimator.as_ref(), &camera);
+        let estimating =
+            self.lane_calibration.is_some() && camera_estimate.is_none_or(|e| e.source != EstimateSource::Given);
         let road = self.lanes.as_mut().map(|l| {
             let t_lanes = Instant::now();
-            let reading = l.find(frame, &camera, &objects);
+            let mut reading = match camera_estimate {
+                None if estimating => RoadReading::corridor(
+                    "no lanes: the camera's height is being estimated from the road (no estimate yet)".into(),
+                ),
+                _ => l.find(frame, &camera, &objects),
+            };
             latencies.lanes.record(t_lanes.elapsed());
+            if camera_estimate.is_some_and(|e| !e.scale_ready) {
+                // Metres from a height still this uncertain are not a speed.
+                reading.ego_speed = None;
+                reading.scale_ready = false;
+            }
             reading
         });
         let mut result = FrameResult {
             objects,
             camera_mount,
+            camera_estimate,
             road,
             ..Default::default()
         };
@@ -331,6 +352,44 @@ impl Stages {
             describing.apply(frame, &camera, &mut result);
         }
         Ok(result)
+    }
+
+    /// The camera's mount for this frame, applied to `camera`: as `--self-calibrate`
+    /// asks (the traffic's, as `camera_mount` too), as the camera gives it, or as
+    /// the road (lanes and traffic) shows it where the camera gives no height.
+    fn calibrate(
+        &mut self,
+        frame: &Frame,
+        detections: &[Detection],
+        camera: &mut Camera,
+    ) -> (Option<CameraMount>, Option<CameraEstimate>) {
+        if self.traffic_asked {
+            let Some(c) = self.self_calibration.as_mut() else {
+                return (None, CameraEstimate::given(camera));
+            };
+            c.observe(frame.index, frame.ts_ms, detections, camera);
+            c.apply(camera);
+            let estimate = c.estimate().map(|e| e.camera_estimate());
+            return (
+                c.estimate().map(|e| e.reading()),
+                estimate.or_else(|| CameraEstimate::given(camera)),
+            );
+        }
+        let given = CameraEstimate::given(camera);
+        let (Some(lanes), None) = (self.lane_calibration.as_mut(), given) else {
+            return (None, given);
+        };
+        let occluders: Vec<BBox> = detections.iter().map(|d| d.bbox).collect();
+        lanes.observe(frame, camera, &occluders);
+        let traffic = self.self_calibration.as_mut().and_then(|c| {
+            c.observe(frame.index, frame.ts_ms, detections, camera);
+            c.estimate()
+        });
+        let estimate = crate::mount::fuse(lanes.estimate(), traffic);
+        if let Some(e) = &estimate {
+            e.apply(camera);
+        }
+        (None, estimate)
     }
 
     /// Reports what went wrong beside the frame: the model's failures.
@@ -399,6 +458,9 @@ impl Pipeline {
     /// found belongs to the other camera.
     pub fn set_camera(&mut self, camera: CameraChoice) -> CameraChoice {
         if let Some(c) = self.stages.self_calibration.as_mut() {
+            c.reset();
+        }
+        if let Some(c) = self.stages.lane_calibration.as_mut() {
             c.reset();
         }
         std::mem::replace(&mut self.stages.camera, camera)

@@ -129,11 +129,7 @@ impl BirdsEye {
     /// how much yellower than grey the cell is, so that yellow paint stands out on
     /// pale concrete too. Cells outside the image get `None`.
     pub fn sample(&self, image: &Picture, out: &mut Vec<Option<u8>>) {
-        let paint = |[r, g, b]: [u8; 3]| {
-            let red_green = (u16::from(r) + u16::from(g)) / 2;
-            let yellow = red_green.saturating_sub(u16::from(b));
-            (red_green + yellow).min(255) as u8
-        };
+        let paint = paint_level;
         out.clear();
         match image.pixels() {
             Pixels::Rgb(rgb) => {
@@ -182,6 +178,14 @@ impl BirdsEye {
             );
         }
     }
+}
+
+/// How bright a pixel is as paint: the mean of red and green, in which white and
+/// yellow paint are both bright, plus how much yellower than grey it is.
+pub fn paint_level([r, g, b]: [u8; 3]) -> u8 {
+    let red_green = (u16::from(r) + u16::from(g)) / 2;
+    let yellow = red_green.saturating_sub(u16::from(b));
+    (red_green + yellow).min(255) as u8
 }
 
 #[cfg(test)]

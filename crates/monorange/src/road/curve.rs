@@ -29,6 +29,14 @@ impl Curve {
         c0 + z_m * (c1 + z_m * c2)
     }
 
+    /// The curve `width_m` to the right of this one (left if negative), parallel
+    /// to it at the camera: moved across by the width over its heading's cosine.
+    pub fn beside(&self, width_m: f64) -> Curve {
+        let mut c = *self;
+        c.coeffs[0] += width_m * (1.0 + c.coeffs[1].powi(2)).sqrt();
+        c
+    }
+
     /// One standard deviation of [`Curve::x_at`], metres.
     pub fn x_sd_at(&self, z_m: f64) -> f64 {
         let j = [1.0, z_m, z_m * z_m];

@@ -97,6 +97,7 @@ mod tests {
             kind: LineKind::Solid,
             confidence: 1.0,
             predicted: false,
+            inferred: false,
         }
     }
 
@@ -115,6 +116,7 @@ mod tests {
             ego_offset_m: Some(0.0),
             path: PathSource::Lanes,
             ego_speed: None,
+            scale_ready: true,
         };
         let bend = |z: f64| z * z / 300.0;
         let at = |x: f64, z: f64| lane_of(Some(&road), 3.5, x + bend(z), z);

@@ -38,6 +38,14 @@ pub struct KeptLine {
 }
 
 impl KeptLine {
+    /// A line `width_m` to the right of this one (left if negative), parallel to it.
+    pub fn beside(&self, width_m: f64) -> KeptLine {
+        KeptLine {
+            curve: self.curve.beside(width_m),
+            ..self.clone()
+        }
+    }
+
     /// Solid or dashed by the frames' vote.
     pub fn kind(&self) -> LineKind {
         if self.dashed > 0.5 {

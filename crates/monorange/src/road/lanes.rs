@@ -3,6 +3,8 @@
 
 use super::birdseye::BirdsEye;
 use super::boundaries::find_boundaries;
+use super::curve::Curve;
+use super::lane::DEFAULT_LANE_WIDTH_M;
 use super::lane_filter::{KeptLine, LaneFilter};
 use super::marking::{find_marks, hidden, Marks};
 use super::speed::DashSpeed;
@@ -17,6 +19,14 @@ const MIN_CONFIDENCE: f64 = 0.15;
 /// ... nor one seen in one frame only (a photo's, a new one's) below this: a kerb
 /// or a seam can pass for paint once, seldom frame after frame.
 const MIN_FIRST_CONFIDENCE: f64 = 0.35;
+/// Last frame's pair of our lane counts this much more when it is picked again ...
+const KEEP_OURS: f64 = 1.3;
+/// ... its lines being those within this of where they were at the camera, metres.
+const SAME_LINE_M: f64 = 0.3;
+/// Frames over which a kept line comes to count in full when our lane is picked.
+const STANDING_FRAMES: f64 = 5.0;
+/// An inferred boundary's confidence, as a share of the seen one's.
+const INFERRED_CONFIDENCE: f64 = 0.5;
 /// The drawn line's points are this far apart on the road, metres.
 const POLYLINE_STEP_M: f64 = 2.0;
 
@@ -30,6 +40,10 @@ pub struct LaneStage {
     marks: Marks,
     filter: LaneFilter,
     speed: DashSpeed,
+    /// Our lane's width when both its boundaries were last seen, metres.
+    width_m: Option<f64>,
+    /// Where our lane's two boundaries were at the camera in the last frame, metres.
+    ours: Option<(f64, f64)>,
 }
 
 impl LaneStage {
@@ -37,12 +51,15 @@ impl LaneStage {
     pub fn reset(&mut self) {
         self.filter.reset();
         self.speed.reset();
+        self.width_m = None;
+        self.ours = None;
     }
 
     /// The road in `frame` seen by `camera`, with `objects` hiding the paint under
     /// them. Photos are read on their own; a video's frames share the filter.
     pub fn find(&mut self, frame: &Frame, camera: &Camera, objects: &[MeasuredObject]) -> RoadReading {
-        if frame.kind == SourceKind::Image {
+        let photo = frame.kind == SourceKind::Image;
+        if photo {
             self.filter.reset();
         }
         if self.grid.as_ref().is_none_or(|(c, _)| c != camera) {
@@ -57,18 +74,47 @@ impl LaneStage {
         grid.sample(&frame.image, &mut self.cells);
         find_marks(grid, &self.cells, &occluders, &mut self.marks);
         let hidden = |r: usize, x: f64| hidden(grid, r, x, &occluders);
-        let observed = find_boundaries(grid, &self.marks, &self.filter.predicted(), &hidden);
+        // A video's lane width, as last seen or typical; a photo shows what it shows.
+        let width_m = (!photo).then(|| self.width_m.unwrap_or(DEFAULT_LANE_WIDTH_M));
+        let mut expected = self.filter.predicted();
+        if let Some(w) = width_m {
+            expected.extend(beside(&expected, w));
+        }
+        let observed = find_boundaries(grid, &self.marks, &expected, &hidden);
         let lines = self.filter.step(observed);
         // Our speed is read between a video's frames only.
         let ego_speed = match frame.kind {
             SourceKind::Image => None,
             _ => self.speed.observe(frame.ts_ms / 1000.0, grid, &self.cells, lines),
         };
-        RoadReading {
-            ego_speed,
-            ..reading(lines, camera, grid)
+        let previous = if photo { None } else { self.ours };
+        let reading = reading(lines, camera, grid, width_m, previous);
+        if let Some(w) = reading.lane_width_m {
+            self.width_m = Some(w);
         }
+        let at_camera = |side| reading.boundary(side).filter(|b| !b.inferred).map(|b| b.x_at(0.0));
+        self.ours = at_camera(BoundarySide::EgoLeft).zip(at_camera(BoundarySide::EgoRight));
+        RoadReading { ego_speed, ..reading }
     }
+}
+
+/// Where the neighbours of the lines near the camera would be, a lane's width
+/// either side: searched for paint as the filter's lines are, so that a boundary
+/// seen only in short stretches between vehicles is looked for where it must be.
+fn beside(expected: &[Curve], width_m: f64) -> Vec<Curve> {
+    let near = |c: &Curve| c.x_at(0.0).abs() < LANE_WIDTH_RANGE_M.end;
+    let taken = |x: f64| expected.iter().any(|c| (c.x_at(10.0) - x).abs() < 1.2);
+    expected
+        .iter()
+        .filter(|c| near(c))
+        .flat_map(|c| [c.beside(-width_m), c.beside(width_m)])
+        .filter(|copy| !taken(copy.x_at(10.0)))
+        .map(|mut copy| {
+            // Less sure than the line it copies: the width is not exact.
+            copy.cov[0][0] += 0.15 * 0.15;
+            copy
+        })
+        .collect()
 }
 
 impl RoadReading {
@@ -81,6 +127,7 @@ impl RoadReading {
             ego_offset_m: None,
             path: PathSource::Corridor,
             ego_speed: None,
+            scale_ready: true,
         }
     }
 }
@@ -89,7 +136,13 @@ impl RoadReading {
 /// camera, a lane's width apart, with the most confidence between them (a stray
 /// line between two real ones does not split our lane); failing a pair, the surest
 /// line near the camera on its own.
-fn reading(lines: &[KeptLine], camera: &Camera, grid: &BirdsEye) -> RoadReading {
+fn reading(
+    lines: &[KeptLine],
+    camera: &Camera,
+    grid: &BirdsEye,
+    infer_width_m: Option<f64>,
+    previous: Option<(f64, f64)>,
+) -> RoadReading {
     let usable: Vec<&KeptLine> = lines
         .iter()
         .filter(|l| {
@@ -106,10 +159,19 @@ fn reading(lines: &[KeptLine], camera: &Camera, grid: &BirdsEye) -> RoadReading 
     let sides = |right: bool| {
         (0..usable.len()).filter(move |&i| (at0(i) >= 0.0) == right && at0(i).abs() < LANE_WIDTH_RANGE_M.end)
     };
+    // A line kept over many frames counts for more than one just found, and the
+    // pair that was our lane a frame ago for more than another: a seam or a shadow
+    // that passes for paint does not take our lane over, nor do two lines of
+    // near-equal confidence trade places from frame to frame.
+    let standing = |i: usize| conf(i) * (1.0 - (-f64::from(usable[i].hits) / STANDING_FRAMES).exp());
+    let was_ours = |l: usize, r: usize| {
+        previous.is_some_and(|(pl, pr)| (at0(l) - pl).abs() < SAME_LINE_M && (at0(r) - pr).abs() < SAME_LINE_M)
+    };
+    let score = |(l, r): (usize, usize)| (standing(l) + standing(r)) * if was_ours(l, r) { KEEP_OURS } else { 1.0 };
     let pair = sides(false)
         .flat_map(|l| sides(true).map(move |r| (l, r)))
         .filter(|&(l, r)| LANE_WIDTH_RANGE_M.contains(&(at0(r) - at0(l))))
-        .max_by(|a, b| (conf(a.0) + conf(a.1)).total_cmp(&(conf(b.0) + conf(b.1))));
+        .max_by(|&a, &b| score(a).total_cmp(&score(b)));
     let (left, right) = match pair {
         Some((l, r)) => (Some(l), Some(r)),
         None => {
@@ -140,14 +202,42 @@ fn reading(lines: &[KeptLine], camera: &Camera, grid: &BirdsEye) -> RoadReading 
     add(left.and_then(|l| neighbour(l, -1.0)), BoundarySide::NextLeft);
     add(right.and_then(|r| neighbour(r, 1.0)), BoundarySide::NextRight);
     let both = left.zip(right);
+    // One boundary of ours seen: the other a lane's width from it, flagged as such.
+    let inferred = match (left, right, infer_width_m) {
+        (Some(l), None, Some(w)) => Some((usable[l].beside(w), BoundarySide::EgoRight)),
+        (None, Some(r), Some(w)) => Some((usable[r].beside(-w), BoundarySide::EgoLeft)),
+        _ => None,
+    };
+    let ego_offset_m = match (&inferred, both) {
+        (_, Some((l, r))) => Some(-(at0(l) + at0(r)) / 2.0),
+        (Some((line, _)), None) => {
+            let seen = left.or(right).map_or(0.0, at0);
+            Some(-(seen + line.curve.x_at(0.0)) / 2.0)
+        }
+        (None, None) => None,
+    };
+    if let Some((line, side)) = inferred {
+        let confidence = line.confidence * INFERRED_CONFIDENCE;
+        let b = boundary(&line, side, camera, grid);
+        boundaries.insert(
+            usize::from(side == BoundarySide::EgoRight),
+            LaneBoundary {
+                inferred: true,
+                predicted: false,
+                confidence,
+                ..b
+            },
+        );
+    }
     RoadReading {
         boundaries,
         missing: None,
         // Across the lane, not along the axis: the lane's heading tilts the cut.
         lane_width_m: both.map(|(l, r)| (at0(r) - at0(l)) / (1.0 + usable[l].curve.coeffs[1].powi(2)).sqrt()),
-        ego_offset_m: both.map(|(l, r)| -(at0(l) + at0(r)) / 2.0),
+        ego_offset_m,
         path: PathSource::Lanes,
         ego_speed: None,
+        scale_ready: true,
     }
 }
 
@@ -167,5 +257,6 @@ fn boundary(line: &KeptLine, side: BoundarySide, camera: &Camera, grid: &BirdsEy
         kind: line.kind(),
         confidence: line.confidence,
         predicted: line.missed > 0,
+        inferred: false,
     }
 }

@@ -3,6 +3,7 @@
 
 mod birdseye;
 mod boundaries;
+mod calibration;
 mod curve;
 mod lane;
 mod lane_filter;
@@ -12,7 +13,9 @@ mod position;
 mod speed;
 #[cfg(test)]
 pub(crate) mod synthetic;
+mod vanishing;
 
+pub use calibration::{LaneCalibration, LANE_WIDTH_PRIOR_M};
 pub use lane::{assign, lane_of, DEFAULT_LANE_WIDTH_M};
 pub use lanes::LaneStage;
 pub use position::bearing;

@@ -270,3 +270,98 @@ fn our_speed_from_the_dashes_is_within_ten_percent_on_synthetic_roads() {
         assert!(got.sigma_mps < 0.1 * speed_mps, "{got:?}");
     }
 }
+
+/// The share of a line's stretch of the grid (4 to 50 m) that the road's cars hide.
+fn hidden_share(road: &Road, offset_m: f64) -> f64 {
+    let boxes = road.car_boxes();
+    let zs: Vec<f64> = (0..=184).map(|k| 4.0 + k as f64 * 0.25).collect();
+    let hidden = zs
+        .iter()
+        .filter(|&&z| {
+            let x = road.x_at(offset_m, z);
+            road.camera.road_pixel(x, z).is_some_and(|[u, v]| {
+                boxes
+                    .iter()
+                    .any(|(b, _, _)| super::marking::inside(b, u as f32, v as f32))
+            })
+        })
+        .count();
+    hidden as f64 / zs.len() as f64
+}
+
+#[test]
+fn between_cars_hiding_half_of_each_line_our_lane_holds_and_a_line_hidden_whole_is_never_paint() {
+    // Dense traffic on both our lines: cars moving with us at 9 and 28 m on the left,
+    // parked cars 20 m apart sliding past on the right.
+    let mut road = Road::straight();
+    road.noise = 15;
+    let traffic = |r: &mut Road, k: usize| {
+        let parked = (k as f64 * SPEED_MPS / FPS) % 20.0;
+        r.cars = vec![
+            Car {
+                offset_m: -1.8,
+                z_m: 9.0,
+            },
+            Car {
+                offset_m: -1.8,
+                z_m: 28.0,
+            },
+            Car {
+                offset_m: 1.8,
+                z_m: 8.0 + 20.0 - parked,
+            },
+            Car {
+                offset_m: 1.8,
+                z_m: 28.0 + 20.0 - parked,
+            },
+        ];
+    };
+    let mut share = [0.0, 0.0];
+    for k in 0..50 {
+        traffic(&mut road, k);
+        share[0] += hidden_share(&road, -1.8) / 50.0;
+        share[1] += hidden_share(&road, 1.8) / 50.0;
+    }
+    eprintln!("hidden: left {:.2}, right {:.2}", share[0], share[1]);
+    assert!(share.iter().all(|s| *s >= 0.45), "the cars hide {share:?} of the lines");
+    let d = drive(road.clone(), 50, &traffic);
+    let found_share = d.found as f64 / d.frames as f64;
+    eprintln!(
+        "between cars: our lane in {}/{} frames, worst boundary error {:.3} m at 10-30 m",
+        d.found, d.frames, d.worst_m
+    );
+    assert!(found_share >= 0.9, "our lane in {}/{} frames", d.found, d.frames);
+    assert!(d.worst_m <= 0.15, "worst boundary error {:.3} m", d.worst_m);
+
+    // Then a queue over our right line, nose to tail from 6 m on: it is hidden whole,
+    // and is never reported as paint seen; once the filter lets it go, it is inferred.
+    let mut stage = LaneStage::default();
+    let mut road = Road::straight();
+    let queue = [6.0, 10.0, 16.0, 26.0, 42.0].map(|z_m| Car { offset_m: 1.8, z_m });
+    let mut last = None;
+    for k in 0..40u64 {
+        road.travelled_m = k as f64;
+        road.seed = k + 11;
+        road.cars = if k >= 10 { queue.to_vec() } else { Vec::new() };
+        let reading = stage.find(&frame(&road, k), &road.camera, &objects(&road));
+        let right = reading.boundary(BoundarySide::EgoRight);
+        if k >= 11 {
+            assert!(
+                hidden_share(&road, 1.8) > 0.95,
+                "frame {k}: the queue leaves the line in view"
+            );
+            let right = right.unwrap_or_else(|| panic!("frame {k}: no right boundary"));
+            assert!(
+                right.predicted || right.inferred,
+                "frame {k}: a hidden line reported as seen"
+            );
+            assert!((right.x_at(20.0) - 1.8).abs() < 0.15, "frame {k}: {:?}", right.coeffs);
+        }
+        last = Some(reading);
+    }
+    let last = last.unwrap();
+    let right = last.boundary(BoundarySide::EgoRight).unwrap();
+    assert!(right.inferred && !right.predicted, "{right:?}");
+    assert!(!last.boundary(BoundarySide::EgoLeft).unwrap().inferred);
+    assert!(right.confidence < last.boundary(BoundarySide::EgoLeft).unwrap().confidence);
+}

@@ -90,7 +90,7 @@ impl Road {
             Some(r) => {
                 let centre_x = r - self.ego_offset_m;
                 let root = ((r - offset_m).powi(2) - z_m * z_m).max(0.0).sqrt();
-                centre_x - r.signum() * root
+                centre_x - r.signum() * root - z_m * self.heading_rad.tan()
             }
             None => (offset_m - self.ego_offset_m) / self.heading_rad.cos() - z_m * self.heading_rad.tan(),
         }

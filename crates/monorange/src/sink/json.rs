@@ -86,6 +86,9 @@ pub struct FrameRecord {
     /// With `--self-calibrate`: the camera height and pitch this frame was measured with.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub camera_mount: Option<crate::frame::CameraMount>,
+    /// The camera's mount this frame was measured with and where it came from
+    /// (`given`, `lanes`, `traffic`, `fused`); `null` while nothing gives it.
+    pub camera_estimate: Option<crate::frame::CameraEstimate>,
     /// The lane boundaries found, ours first; `null` when none was (see `lanes_note`).
     pub lanes: Option<Vec<LaneRecord>>,
     /// Why `lanes` is `null`.
@@ -128,6 +131,8 @@ pub struct LaneRecord {
     pub confidence: f64,
     /// Carried over from earlier frames: not seen in this one.
     pub predicted: bool,
+    /// Never seen as paint: a lane's width from our lane's other boundary.
+    pub inferred: bool,
     /// `[c0, c1, c2]` of `x = c0 + c1 z + c2 z²`, metres on the road.
     pub coeffs: [f64; 3],
     /// The stretch of road it was fitted over, metres ahead.
@@ -143,6 +148,7 @@ impl LaneRecord {
             kind: b.kind,
             confidence: round(b.confidence, 2),
             predicted: b.predicted,
+            inferred: b.inferred,
             coeffs: [round(b.coeffs[0], 3), round(b.coeffs[1], 5), round(b.coeffs[2], 7)],
             z_range_m: b.z_range_m.map(|z| round(z, 1)),
             polyline: b
@@ -235,6 +241,14 @@ impl FrameRecord {
                 pitch_deg: round(m.pitch_deg, 2),
                 pitch_sd_deg: round(m.pitch_sd_deg, 2),
                 boxes: m.boxes,
+            }),
+            camera_estimate: result.camera_estimate.map(|e| crate::frame::CameraEstimate {
+                height_m: round(e.height_m, 3),
+                height_sigma_m: e.height_sigma_m.map(|v| round(v, 3)),
+                pitch_deg: round(e.pitch_deg, 2),
+                pitch_sigma_deg: e.pitch_sigma_deg.map(|v| round(v, 2)),
+                yaw_deg: e.yaw_deg.map(|v| round(v, 2)),
+                ..e
             }),
             lanes: road
                 .filter(|r| r.missing.is_none())

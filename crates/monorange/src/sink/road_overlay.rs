@@ -18,6 +18,8 @@ const NEXT_COLOR: Rgb<u8> = Rgb([220, 220, 220]);
 const FILL_ALPHA: f32 = 0.25;
 /// Dashes of a dashed boundary, image pixels along the line.
 const DASH_PX: f32 = 14.0;
+/// Dots of an inferred boundary: one on, two off.
+const DOT_PX: f32 = 5.0;
 
 /// Draws `road`'s lanes onto `image`.
 pub fn draw_road<C: Canvas + ?Sized>(image: &mut C, road: &RoadReading) {
@@ -36,7 +38,9 @@ pub fn draw_road<C: Canvas + ?Sized>(image: &mut C, road: &RoadReading) {
         } else {
             (NEXT_COLOR, (thickness / 2).max(1))
         };
-        draw_boundary(image, b, color, if b.predicted { (t / 2).max(1) } else { t });
+        // An inferred boundary is no paint: drawn thin and dotted, never as a line seen.
+        let t = if b.predicted || b.inferred { (t / 2).max(1) } else { t };
+        draw_boundary(image, b, color, t);
     }
 }
 
@@ -74,7 +78,11 @@ fn draw_boundary<C: Canvas + ?Sized>(image: &mut C, b: &LaneBoundary, color: Rgb
         let steps = len.ceil().max(1.0) as usize;
         for k in 0..=steps {
             let t = k as f32 / steps as f32;
-            let on = b.kind == LineKind::Solid || ((along + t * len) / DASH_PX) as i64 % 2 == 0;
+            let on = match (b.inferred, b.kind) {
+                (true, _) => ((along + t * len) / DOT_PX) as i64 % 3 == 0,
+                (false, LineKind::Solid) => true,
+                (false, LineKind::Dashed) => ((along + t * len) / DASH_PX) as i64 % 2 == 0,
+            };
             if !on {
                 continue;
             }
@@ -101,6 +109,7 @@ mod tests {
             kind,
             confidence: 1.0,
             predicted: false,
+            inferred: false,
         }
     }
 
@@ -125,6 +134,7 @@ mod tests {
             ego_offset_m: Some(0.0),
             path: PathSource::Lanes,
             ego_speed: None,
+            scale_ready: true,
         };
         draw_road(&mut image, &road);
         // Inside the lane: tinted green; outside: untouched.

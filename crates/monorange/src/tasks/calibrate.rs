@@ -9,9 +9,11 @@ use crate::error::{Error, Result};
 use crate::fit::calibrate::{
     calibrate_from_photos, camera_from_lens, Extent, FocalEstimate, LensSpec, MeasuredPhoto, ReferencePhoto,
 };
+use crate::frame::CameraEstimate;
 use crate::geometry::BBox;
-use crate::mount::{estimate_mount, MountEstimate, CAR_BOX_HEIGHT_M, MIN_CAR_SCORE};
+use crate::mount::{estimate_mount, fuse, MountEstimate, CAR_BOX_HEIGHT_M, MIN_CAR_SCORE};
 use crate::pipeline::{camera_choice, load_detector, DetectorPlan, Plan};
+use crate::road::LaneCalibration;
 use crate::settings::Settings;
 use crate::source::Input;
 
@@ -121,10 +123,16 @@ pub enum Found {
     },
     /// Nothing beyond the lens's own figures.
     Lens,
-    /// The mount line of the drive's cars.
+    /// The drive's cars and lanes, and the mount they agree on.
     Drive {
-        /// Height, pitch and their spreads, unrounded.
-        estimate: MountEstimate,
+        /// The cars' mount line, when there were enough of them.
+        traffic: Option<Box<MountEstimate>>,
+        /// The lanes' vanishing point and width, when they were seen.
+        lanes: Option<CameraEstimate>,
+        /// The lane width the lanes' height is scaled by, metres.
+        lane_width_m: f64,
+        /// The two fused (or the one there was): what the camera file states, unrounded.
+        estimate: CameraEstimate,
         /// Frames the detector ran on.
         frames_detected: u64,
         /// The detector as it ran: runtime, threshold, network input.
@@ -171,7 +179,10 @@ impl Calibration {
             }
             Found::Lens => {}
             Found::Drive {
-                estimate: e,
+                traffic,
+                lanes,
+                lane_width_m,
+                estimate,
                 frames_detected,
                 detector,
             } => {
@@ -180,13 +191,41 @@ impl Calibration {
                     detector.backend,
                     detector.network_input.as_deref().unwrap_or("as the model declares")
                 ));
+                match traffic {
+                    Some(e) => {
+                        lines.push(format!(
+                            "{} car boxes in {} of {frames_detected} frames: camera {:.2} m above the road (± {:.2}), pitch {:.2} degrees down (± {:.2}), horizon at row {:.0}",
+                            e.boxes_used, e.frames_used, e.mount_height_m, e.mount_height_sd_m, e.pitch_deg, e.pitch_sd_deg, e.horizon_row_px
+                        ));
+                        lines.push(format!(
+                            "left out {} car boxes narrower than tall (vans, trucks) and {} behind a nearer car (their bottom edge hidden)",
+                            e.dropped.narrow, e.dropped.hidden
+                        ));
+                    }
+                    None => lines.push(format!(
+                        "too few cars in {frames_detected} frames for the traffic's estimate"
+                    )),
+                }
+                let sd = |v: Option<f64>| v.unwrap_or(f64::NAN);
+                match lanes {
+                    Some(l) => lines.push(format!(
+                        "lanes: camera {:.2} m above the road (± {:.2}, from a {:.2} m lane), pitch {:.2} degrees down (± {:.2}), yaw {:.2} degrees right",
+                        l.height_m,
+                        sd(l.height_sigma_m),
+                        lane_width_m,
+                        l.pitch_deg,
+                        sd(l.pitch_sigma_deg),
+                        l.yaw_deg.unwrap_or(0.0)
+                    )),
+                    None => lines.push("lanes: no lane lines read".into()),
+                }
                 lines.push(format!(
-                    "{} car boxes in {} of {frames_detected} frames: camera {:.2} m above the road (± {:.2}), pitch {:.2} degrees down (± {:.2}), horizon at row {:.0}",
-                    e.boxes_used, e.frames_used, e.mount_height_m, e.mount_height_sd_m, e.pitch_deg, e.pitch_sd_deg, e.horizon_row_px
-                ));
-                lines.push(format!(
-                    "left out {} car boxes narrower than tall (vans, trucks) and {} behind a nearer car (their bottom edge hidden)",
-                    e.dropped.narrow, e.dropped.hidden
+                    "camera file ({}): {:.2} m above the road (± {:.2}), pitch {:.2} degrees down (± {:.2})",
+                    estimate.source.as_str(),
+                    estimate.height_m,
+                    sd(estimate.height_sigma_m),
+                    estimate.pitch_deg,
+                    sd(estimate.pitch_sigma_deg)
                 ));
                 return lines;
             }
@@ -269,22 +308,36 @@ fn from_drive(settings: &Settings, drive: &std::path::Path, car_height_m: f64) -
     let mut source = Input::from_path(drive)?.open()?;
     let plan = Plan::for_detector(settings);
     let mut detector = detector(settings, &plan.detector, "car")?;
-    let traffic = super::collect_traffic(detector.as_mut(), source.as_mut(), MIN_CAR_SCORE)?;
+    // The lanes read the frames the cars are found in, the cars hiding the road.
+    let mut lanes = LaneCalibration::new(settings.road.lane_width_prior_m);
+    let mut observe = |frame: &crate::frame::Frame, detections: &[crate::frame::Detection]| -> Result<()> {
+        let camera = choice.for_frame(frame.width(), frame.height())?;
+        let occluders: Vec<BBox> = detections.iter().map(|d| d.bbox).collect();
+        lanes.observe(frame, &camera, &occluders);
+        Ok(())
+    };
+    let traffic = super::collect_traffic_with(detector.as_mut(), source.as_mut(), MIN_CAR_SCORE, &mut observe)?;
     if traffic.frames_read == 0 {
         return Err(Error::InvalidArgument(format!("{}: no frames", drive.display())));
     }
     let mut camera = choice.for_frame(traffic.width, traffic.height)?;
-    let estimate = estimate_mount(&traffic.boxes, &camera, car_height_m).map_err(|e| {
-        Error::InvalidArgument(format!(
-            "{}: cannot calibrate the camera's height and pitch: {e}",
+    let from_traffic = estimate_mount(&traffic.boxes, &camera, car_height_m);
+    let from_lanes = lanes.estimate().copied();
+    let Some(fused) = fuse(from_lanes.as_ref(), from_traffic.as_ref().ok()) else {
+        let why = from_traffic.err().map_or_else(String::new, |e| e.to_string());
+        return Err(Error::InvalidArgument(format!(
+            "{}: cannot calibrate the camera's height and pitch: {why}; and no lane lines to read them from",
             drive.display()
-        ))
-    })?;
-    estimate.for_camera_file().apply(&mut camera);
+        )));
+    };
+    fused.for_camera_file().apply(&mut camera);
     Ok(Calibration {
         camera,
         found: Found::Drive {
-            estimate,
+            traffic: from_traffic.ok().map(Box::new),
+            lanes: from_lanes,
+            lane_width_m: settings.road.lane_width_prior_m,
+            estimate: fused,
             frames_detected: traffic.frames_detected,
             detector: plan.with_frame_size(settings, traffic.width, traffic.height).detector,
         },

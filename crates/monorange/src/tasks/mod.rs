@@ -19,7 +19,7 @@ pub use calibrate::{calibrate, Calibration, CalibrationRequest, Found};
 pub use describe::Photo;
 pub use eval::{evaluate, EvalRequest, Evaluation};
 pub use fit::{fit, FitForm, FitOutcome, FitRequest, LearnedOptions};
-pub use traffic::{collect_traffic, Traffic};
+pub use traffic::{collect_traffic, collect_traffic_with, Traffic};
 
 use std::path::Path;
 

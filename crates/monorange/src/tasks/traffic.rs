@@ -2,7 +2,7 @@
 
 use crate::detect::Detector;
 use crate::error::{Error, Result};
-use crate::frame::SourceKind;
+use crate::frame::{Detection, Frame, SourceKind};
 use crate::mount::{car_boxes, CarBox, FrameSampler};
 use crate::source::FrameSource;
 
@@ -25,6 +25,17 @@ pub struct Traffic {
 /// photo, or on [`crate::mount::SAMPLES_PER_S`] frames per second of a video, and keeps the usable
 /// boxes. A frame of another size than the first is an error: one camera at a time.
 pub fn collect_traffic(detector: &mut dyn Detector, source: &mut dyn FrameSource, min_score: f32) -> Result<Traffic> {
+    collect_traffic_with(detector, source, min_score, &mut |_, _| Ok(()))
+}
+
+/// [`collect_traffic`], showing each frame the detector ran on and its detections
+/// to `observe` as well (the lanes' estimate reads the same frames).
+pub fn collect_traffic_with(
+    detector: &mut dyn Detector,
+    source: &mut dyn FrameSource,
+    min_score: f32,
+    observe: &mut dyn FnMut(&Frame, &[Detection]) -> Result<()>,
+) -> Result<Traffic> {
     let mut t = Traffic::default();
     let mut sampler = FrameSampler::default();
     while let Some(frame) = source.next_frame()? {
@@ -49,6 +60,7 @@ pub fn collect_traffic(detector: &mut dyn Detector, source: &mut dyn FrameSource
         }
         t.frames_detected += 1;
         let detections = detector.detect(&frame)?;
+        observe(&frame, &detections)?;
         t.boxes
             .extend(car_boxes(&detections, frame.index, (t.width, t.height), min_score));
     }

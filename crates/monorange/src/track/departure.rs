@@ -70,6 +70,9 @@ impl DepartureWatch {
 
     /// The side we are leaving the lane by at `ts_s`, if any.
     pub fn update(&mut self, ts_s: f64, road: Option<&RoadReading>, ego_mps: Option<f64>) -> Option<DepartureSide> {
+        // Metres across the lane from a camera whose height is still a guess are not
+        // a departure: wait for the estimate.
+        let road = road.filter(|r| r.scale_ready);
         let at_camera = |side| road.and_then(|r| r.boundary(side)).map(|b| b.x_at(0.0));
         let (left, right) = (at_camera(BoundarySide::EgoLeft), at_camera(BoundarySide::EgoRight));
         if let Some((t0, l0, r0)) = self.last {
@@ -124,6 +127,7 @@ mod tests {
             kind,
             confidence: 0.9,
             predicted: false,
+            inferred: false,
         };
         RoadReading {
             boundaries: vec![
@@ -135,6 +139,7 @@ mod tests {
             ego_offset_m: Some(offset_m),
             path: PathSource::Lanes,
             ego_speed: None,
+            scale_ready: true,
         }
     }
 

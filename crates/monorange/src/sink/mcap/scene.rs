@@ -60,12 +60,14 @@ pub fn calibration(camera: &Camera, ts: Timestamp) -> CameraCalibration {
     }
 }
 
-/// The camera's height and downward pitch for the scene: what the run found, else
-/// what the camera file states, else KITTI's level rig.
+/// The camera's height and downward pitch for the scene: what the frame was
+/// measured with (given, or found from the road), else what the camera file
+/// states, else KITTI's level rig.
 pub fn mount_of(camera: &Camera, result: &FrameResult) -> (f64, f64) {
-    match &result.camera_mount {
-        Some(m) => (m.height_m, m.pitch_deg),
-        None => (
+    match (&result.camera_estimate, &result.camera_mount) {
+        (Some(e), _) => (e.height_m, e.pitch_deg),
+        (None, Some(m)) => (m.height_m, m.pitch_deg),
+        (None, None) => (
             camera.mount_height_m.unwrap_or(UNSTATED_MOUNT_M),
             camera.pitch_deg.unwrap_or(0.0),
         ),
