@@ -6,7 +6,7 @@ mod commands;
 mod progress;
 mod signals;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 #[derive(Parser)]
 #[command(
@@ -36,10 +36,17 @@ enum Command {
     Fit(commands::fit::FitArgs),
     /// Serve the HTTP API and the live dashboard.
     Serve(Box<commands::serve::ServeArgs>),
+    /// Print the shell completion script for bash, zsh, fish, elvish or PowerShell.
+    Completions(commands::completions::CompletionsArgs),
+    /// Write the man pages (monorange.1 and one per command) into a folder.
+    Man(commands::man::ManArgs),
 }
 
 fn main() -> std::process::ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::from_arg_matches(&command_line().get_matches()) {
+        Ok(cli) => cli,
+        Err(e) => e.exit(),
+    };
     let outcome = match cli.command {
         Command::Run(args) => commands::run::run(*args),
         Command::Eval(args) => commands::eval::eval(args),
@@ -48,6 +55,9 @@ fn main() -> std::process::ExitCode {
         Command::Calibrate(args) => commands::calibrate::calibrate_command(args),
         Command::Bench(args) => commands::bench::bench(args),
         Command::Serve(args) => commands::serve::serve_command(*args),
+        // The definition as written: the pages and scripts carry no path of this machine.
+        Command::Completions(args) => commands::completions::completions(args, Cli::command()),
+        Command::Man(args) => commands::man::man(args, Cli::command()),
     };
     match outcome {
         Ok(code) => code,
@@ -56,6 +66,25 @@ fn main() -> std::process::ExitCode {
             std::process::ExitCode::FAILURE
         }
     }
+}
+
+/// The command line as parsed, with `--version` naming the model and the runtimes
+/// this binary finds (`-V` says the version alone).
+fn command_line() -> clap::Command {
+    let found = monorange::installed();
+    let line = |what: &str, path: &Option<std::path::PathBuf>| match path {
+        Some(path) => format!("{what}: {}", path.display()),
+        None => format!("{what}: not found (scripts/setup installs it)"),
+    };
+    let long = [
+        env!("CARGO_PKG_VERSION").to_string(),
+        line("model", &found.model),
+        line("openvino", &found.openvino),
+        line("onnxruntime", &found.onnxruntime),
+    ]
+    .join("\n");
+    // Once per process: clap keeps the text for the command's lifetime.
+    Cli::command().long_version(&*Box::leak(long.into_boxed_str()))
 }
 
 /// An error and its causes on one line, without a cause its message already says

@@ -122,3 +122,30 @@ pub fn default_model() -> Result<PathBuf> {
         hint: format!("{SETUP_HINT}, or pass --model PATH / set MONORANGE_MODEL"),
     })
 }
+
+/// What this installation finds of the files `scripts/setup` or the package put in
+/// place, each `None` where it is missing: what `monorange --version` reports.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Installed {
+    /// The default detector.
+    pub model: Option<PathBuf>,
+    /// OpenVINO's C library.
+    pub openvino: Option<PathBuf>,
+    /// ONNX Runtime's library.
+    pub onnxruntime: Option<PathBuf>,
+}
+
+/// Looks up the default detector and the runtimes as a run would, without loading any.
+/// Paths are resolved through their links, so that a library's file name shows its
+/// version.
+pub fn installed() -> Installed {
+    let found = |path: Result<PathBuf>| {
+        let path = path.ok().filter(|p| p.exists())?;
+        Some(std::fs::canonicalize(&path).unwrap_or(path))
+    };
+    Installed {
+        model: found(default_model()),
+        openvino: found(openvino_library()),
+        onnxruntime: found(onnxruntime_library()),
+    }
+}

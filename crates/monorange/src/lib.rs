@@ -66,6 +66,7 @@ pub mod tasks;
 pub mod track;
 pub mod units;
 
+pub use assets::{installed, Installed};
 pub use camera::{Camera, CameraChoice};
 pub use detect::{Detection, Detector, DetectorConfig, YoloDetector};
 pub use distance::{Distance, DistanceEstimator};

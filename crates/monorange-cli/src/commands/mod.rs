@@ -1,8 +1,10 @@
 pub mod bench;
 pub mod calibrate;
+pub mod completions;
 pub mod describe;
 pub mod eval;
 mod extra;
 pub mod fit;
+pub mod man;
 pub mod run;
 pub mod serve;

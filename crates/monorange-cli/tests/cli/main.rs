@@ -5,6 +5,7 @@
 
 mod bad_input;
 mod common;
+mod conventions;
 mod describe;
 mod distance;
 mod frame_path;
