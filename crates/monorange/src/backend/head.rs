@@ -2,9 +2,9 @@
 //!
 //! Such an export ends by decoding its head for every anchor: a softmax over 16
 //! distance bins per box side, the anchor grid, a sigmoid over every class, and the
-//! reshapes, layout changes and concatenations between. On a CPU that is about 5 % of
-//! the network's time (measured with OpenVINO bf16 at 384x640), spent on 5040 anchors
-//! when a frame has a few dozen candidates. The cut model ends at each level's raw
+//! reshapes, layout changes and concatenations between: a few per cent of the
+//! network's time on a CPU, spent on every anchor when a frame has a few dozen
+//! candidates. The cut model ends at each level's raw
 //! head, `[1, 4 x 16 + C, h, w]` (box distributions, then class logits);
 //! `detect::decode::decode_heads` decodes the candidates only.
 

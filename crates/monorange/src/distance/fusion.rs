@@ -47,15 +47,13 @@ const MOUNT_SD_REL: f64 = 0.05;
 
 /// The least relative uncertainty of a measured mount height: resampling a long
 /// drive gives a spread of a centimetre, but the line's bias on a day's cars is a
-/// few per cent (0 to +7 % on KITTI's training days).
+/// few per cent on KITTI's training days.
 const MIN_MEASURED_MOUNT_SD_REL: f64 = 0.05;
 
 /// The least spread of a measured pitch, degrees: resampling gives hundredths of a
 /// degree, but a day's horizon from its cars is off by more. Held out by recording
-/// day (self-calibrated), a floor of 0.3 degrees took vans further (AbsRel 0.109 /
-/// 0.211 / 0.230) and cars back (0.078 on the first day), 0.7 gave up the vans' gain;
-/// 0.5 gives cars 0.076 / 0.061 / 0.099 (0.075 / 0.071 / 0.100 with one fixed
-/// spread) and vans 0.118 / 0.220 / 0.239 (0.117 / 0.228 / 0.241).
+/// day (self-calibrated), a lower floor bought vans with cars and a higher one gave
+/// up the vans' gain.
 const MIN_MEASURED_PITCH_SD_DEG: f64 = 0.5;
 
 /// How much the road's angle to the camera moves about a measured pitch: slopes and

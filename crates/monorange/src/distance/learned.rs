@@ -48,10 +48,8 @@ pub const FEATURE_NAMES: [&str; N_FEATURES] = [
 /// above or below the principal point depends on the camera's pitch and height, so
 /// trees that learn them learn one recording day's camera. Models are trained
 /// without them (`monorange fit --form learned --with-rig-position` trains the old
-/// way). Held out by whole recording days (`--group-by calibration`), leaving them
-/// out (with the monotonic size constraint of the trainer) took the Car AbsRel from
-/// 0.152 / 0.242 / 0.116 to 0.074 / 0.066 / 0.112 on the three days, below the
-/// pinhole estimate's 0.126 / 0.096 / 0.137 on each.
+/// way). Held out by whole recording days (`--group-by calibration`), trees with
+/// them did worse than the plain pinhole estimate on a camera they had not seen.
 pub const RIG_SPECIFIC_FEATURES: &[&str] = &["bottom_over_fy_per_mount", "top_over_fy"];
 
 /// Features that move when a box is scaled about the middle of its bottom edge, as
@@ -60,8 +58,7 @@ pub const RIG_SPECIFIC_FEATURES: &[&str] = &["bottom_over_fy_per_mount", "top_ov
 /// box never farther) makes a box scaled up about its bottom never farther, while the
 /// aspect stays free. A free aspect lets the trees tell a van (tall for its width)
 /// from a car; constraining it as well, which made any taller box of the same width
-/// never farther, cost a sixth of the accuracy on unseen drives (Car AbsRel 0.098
-/// against 0.083, mean of five drive-disjoint folds).
+/// never farther, cost accuracy on unseen drives.
 pub const SCALE_VARIANT_FEATURES: &[&str] = &["width_over_fx", "left_over_fx", "right_over_fx"];
 
 /// Whether a row's box touches an edge of the frame (its `touches_*` flags).

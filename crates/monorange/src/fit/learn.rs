@@ -16,14 +16,10 @@ use crate::eval::dataset::{fold_of, Sample};
 use crate::eval::folds::calibration_key;
 use crate::stats::Rng;
 
-/// Booster settings. 50 trees of depth 5 at rate 0.3 score as well as the earlier 300
-/// of depth 6 at 0.08 held out by recording day (Car AbsRel 0.075 / 0.071 / 0.099
-/// against 0.074 / 0.070 / 0.103 with the ground cue, self-calibrated) at a seventh of
-/// the cost. Larger ensembles do not win on drive-disjoint folds either (Car AbsRel,
-/// mean of five: 50 x depth 5 0.098, 200 x 6 0.099, 400 x 6 0.099, 150 x 8 0.101,
-/// 300 x 8 0.100; Van 0.234-0.236 for all, measured with the aspect constrained),
-/// while 300 x 8 costs ten times as much a box: the constraint, not the trees'
-/// capacity, set the error (freeing the aspect: 0.084, see `SCALE_VARIANT_FEATURES`).
+/// Booster settings. The defaults (50 trees of depth 5 at rate 0.3) are small on
+/// purpose: larger ensembles scored no better held out by drive or by recording day,
+/// at several times the cost a box, because the features' constraints, not the trees'
+/// capacity, set the error (the book's accuracy results have the comparison).
 #[derive(Debug, Clone)]
 pub struct LearnParams {
     /// Boosting rounds.

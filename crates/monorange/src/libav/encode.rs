@@ -10,10 +10,9 @@ use ffmpeg_next as ff;
 
 use crate::picture::{ColorMatrix, Yuv420Image};
 
-/// x264's threads. Its own choice on two cores is three frame threads; one thread ran
-/// the default 720p pipeline 1.06x faster (median of five alternating pairs, less CPU in
-/// four) with the same file size within 0.02 %, because the pipeline already keeps both
-/// cores busy and the sink has a thread of its own, and it holds fewer frames.
+/// x264's threads. Its own choice on two cores is three frame threads; one runs the
+/// default pipeline faster at the same file size, because the pipeline already keeps
+/// both cores busy and the sink has a thread of its own, and it holds fewer frames.
 pub const ENCODE_THREADS: usize = 1;
 
 /// An open H.264 file.

@@ -19,8 +19,8 @@
 //! - a correction for the roof a camera above the car sees. Boxes of real cars fit
 //!   the line as if no roof were seen (the rear window slopes down to a trunk below
 //!   the roof, and the bottom edge is the tyres' contact, behind the bumper): on
-//!   KITTI's labelled cars a roof reaching 3.9 m back put the camera 7-19 % too high
-//!   on the three recording days, none 0-4 % (1.65 m true).
+//!   KITTI's labelled cars such a correction put the camera too high on every
+//!   recording day.
 
 mod cars;
 mod fuse;

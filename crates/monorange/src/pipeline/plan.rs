@@ -85,8 +85,8 @@ impl Plan {
 
 /// Inferences in flight: `detector.requests` when given; for `auto` (0), four where
 /// frames queue up for the detector (recorded inputs on the threaded schedule: two
-/// streams on two cores, each with a frame waiting behind it; 4 against 2 gave 5 to 9 %
-/// more frames per second with JSON only and 2 % with video too), one for cameras,
+/// streams on two cores, each with a frame waiting behind it, so that a stream that
+/// finishes starts the next frame at once), one for cameras,
 /// real-time runs and frame-by-frame tasks, where a second request would hold each
 /// frame's result back until the next frame arrives.
 fn requests_in_flight(settings: &Settings, inputs: &[Input]) -> usize {
