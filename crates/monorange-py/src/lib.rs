@@ -146,7 +146,7 @@ impl PyRanger {
             )));
         }
         let pixels = buffer.to_vec(py)?;
-        let image = monorange::frame::RgbImage::from_raw(width, height, pixels)
+        let image = monorange::picture::RgbImage::from_raw(width, height, pixels)
             .ok_or_else(|| InputError::new_err(format!("{source}: not an RGB image")))?;
         let ts_ms = ts_ms.unwrap_or_else(|| self.started.elapsed().as_secs_f64() * 1e3);
         let frame = Frame {

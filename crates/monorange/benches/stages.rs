@@ -268,7 +268,7 @@ fn self_calibration(c: &mut Criterion) {
 
 /// The tracker and range filters with 50 objects moving a little every frame.
 fn tracking(c: &mut Criterion) {
-    use monorange::sink::{FrameResult, MeasuredObject};
+    use monorange::frame::{FrameResult, MeasuredObject};
     use monorange::track::{ByteTracker, EgoSpeed, TrackerConfig, TrackingStage, WarningConfig};
     let mut camera = Camera::from_hfov(1280, 720, 65.5).unwrap();
     camera.mount_height_m = Some(1.5);

@@ -2,11 +2,15 @@
 //!
 //! How far away are the cars, trucks, people and cyclists in front of one ordinary
 //! camera? monorange finds them with a YOLO-family ONNX detector and turns each box
-//! into metres with the camera's intrinsics.
+//! into metres with the camera's intrinsics; it also finds the lanes, tracks objects
+//! and warns, and describes a scene in words.
 //!
-//! One way in: describe what you want in [`Settings`] (every knob, with the same
-//! defaults as the command line), build a [`Pipeline`] from it, and run inputs
-//! through it or hand it frames one at a time:
+//! ## The way in
+//!
+//! Describe what you want in [`Settings`] (every knob, with the same defaults as the
+//! command line), build a [`Pipeline`] from it, and run inputs through it or hand it
+//! frames one at a time. Each frame gives a [`FrameResult`], the record `monorange run
+//! --json` writes:
 //!
 //! ```no_run
 //! use monorange::{Input, Pipeline, Settings};
@@ -14,14 +18,50 @@
 //! settings.tracking.enabled = true;
 //! settings.output.json = Some("results.jsonl".into());
 //! let mut pipeline = Pipeline::from_settings(&settings)?;
-//! pipeline.run(&[Input::from_path("dashcam.mp4".as_ref())?], &mut |_| {})?;
+//! pipeline.run(&[Input::from_path("dashcam.mp4".as_ref())?], &mut |event| {
+//!     if let monorange::pipeline::Event::Frame { frame, result } = event {
+//!         println!("frame {}: {} objects", frame.index, result.objects.len());
+//!     }
+//! })?;
 //! # Ok::<(), monorange::Error>(())
 //! ```
 //!
-//! The pipeline is built from small stages, each a trait with one verb:
-//! [`source::FrameSource`] yields frames, [`detect::Detector`] finds objects,
-//! [`distance::DistanceEstimator`] measures them, [`track::Tracker`] follows them,
-//! [`sink::Sink`] writes results. They all speak the types of [`frame`].
+//! The other commands are one call each in [`tasks`]: `calibrate`, `evaluate`, `fit`,
+//! `run_bench`, and `Photo` to measure and describe one photo.
+//!
+//! ## A distance without a detector
+//!
+//! The stages can be used on their own. A car box 50 px tall, seen through a lens of
+//! 1000 px focal length, is 1.53 m (a car's typical height) × 1000 / 50 away:
+//!
+//! ```
+//! use monorange::distance::{ClassSizes, PinholeEstimator, SizeCue};
+//! use monorange::{BBox, Camera, Detection, DistanceEstimator};
+//!
+//! let camera = Camera::centred(1280, 720, 1000.0);
+//! let car = Detection { bbox: BBox::new(600.0, 400.0, 660.0, 450.0), score: 0.9, class_id: 2, class_name: "car".into() };
+//! let pinhole = PinholeEstimator::new(SizeCue::Height, ClassSizes::default());
+//! let distance = pinhole.estimate(&car, &camera).expect("a car has a size");
+//! assert!((distance.meters - 30.6).abs() < 0.01);
+//! assert!(distance.sigma_m.is_some());
+//! ```
+//!
+//! ## What is stable
+//!
+//! These are what the command line, the server and the Python package are built on,
+//! and what a minor version keeps (fields may be added, never renamed):
+//!
+//! - [`Settings`] and its sections; [`Pipeline`] (`from_settings`, `builder`, `run`,
+//!   `process`, `plan`) and [`pipeline::Event`];
+//! - [`tasks`]: the other commands as functions;
+//! - the frame record: [`Frame`], [`FrameResult`], [`MeasuredObject`] and the types of
+//!   [`frame`];
+//! - the stage traits, to bring your own: [`DistanceEstimator`] (with [`Distance`]),
+//!   [`Detector`] (with [`Detection`]), [`FrameSource`] and [`sink::Sink`];
+//! - [`Camera`], [`BBox`], [`Error`] and [`Result`].
+//!
+//! Everything else public is public so that the front ends and the benches can reach
+//! it, and may change in any minor version before 1.0.
 //!
 //! ## Conventions
 //! - Pixels: origin top-left, boxes `[x1, y1, x2, y2]` in the original frame.
@@ -62,16 +102,18 @@ pub mod settings;
 pub mod sink;
 pub mod source;
 pub(crate) mod stats;
+#[cfg(test)]
+mod surface_tests;
 pub mod tasks;
 pub mod track;
 pub mod units;
 
 pub use assets::{installed, Installed};
-pub use camera::{Camera, CameraChoice};
-pub use detect::{Detection, Detector, DetectorConfig, YoloDetector};
-pub use distance::{Distance, DistanceEstimator};
+pub use camera::Camera;
+pub use detect::{Detector, DetectorConfig, YoloDetector};
+pub use distance::DistanceEstimator;
 pub use error::{Error, Result};
-pub use frame::{Frame, FrameResult, MeasuredObject};
+pub use frame::{Detection, Distance, Frame, FrameResult, MeasuredObject};
 pub use geometry::BBox;
 pub use pipeline::{Pipeline, RunStats};
 pub use settings::Settings;

@@ -5,9 +5,9 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use monorange::fit::{LensSpec, WidthHeight};
 use monorange::mount::CAR_BOX_HEIGHT_M;
 use monorange::tasks::{calibrate, CalibrationRequest};
+use monorange::tasks::{LensSpec, WidthHeight};
 use monorange::{BBox, Camera, Settings};
 
 use crate::args::{settings, ConfigArgs, DetectorArgs, Flags};

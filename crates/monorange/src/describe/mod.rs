@@ -19,7 +19,7 @@ pub use scene::{RangeBand, Scene, SceneObject, Side};
 pub use vlm::{VlmClient, VlmConfig, WireFormat, API_KEY_ENV};
 
 use crate::error::{Error, Result};
-use crate::frame::RgbImage;
+use crate::picture::RgbImage;
 
 /// A frame as JPEG, for the model.
 pub fn jpeg(image: &RgbImage, quality: u8) -> Result<Vec<u8>> {

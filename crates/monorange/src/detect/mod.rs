@@ -18,7 +18,7 @@ use std::sync::Arc;
 
 use crate::backend::{Backend, Tensor};
 use crate::error::{Error, Result};
-pub use crate::frame::Detection;
+use crate::frame::Detection;
 use crate::frame::Frame;
 pub use decode::decode;
 pub use input_size::InputSize;

@@ -23,7 +23,7 @@ pub use spec::{embedded_learned, estimator_by_name, EstimatorName, EstimatorSpec
 pub use trees::{CompactTree, Forest, TreeEnsemble, LEAF};
 
 use crate::camera::Camera;
-pub use crate::frame::{Detection, Distance, DistanceMethod};
+use crate::frame::{Detection, Distance};
 
 /// Turns one detection into a distance. `None` when the method cannot say (unknown
 /// class, a box too small, outside the method's valid range).

@@ -7,9 +7,9 @@ pub(crate) mod metrics;
 pub(crate) mod objects;
 pub(crate) mod page;
 pub(crate) mod photos;
-pub(crate) mod precision;
 pub(crate) mod report;
 pub(crate) mod score;
+pub(crate) mod self_calibrate;
 
 pub use dataset::{Dataset, Sample};
 pub use folds::{select, Fold, FoldGroup, FoldItem};
@@ -18,4 +18,3 @@ pub use metrics::{LateralErrors, Report};
 pub use objects::{write_csv as write_objects_csv, OBJECTS_HEADER};
 pub use page::html as report_page;
 pub use photos::Recall;
-pub use precision::PrecisionReport;

@@ -17,7 +17,7 @@ impl MountEstimate {
 }
 
 /// The lanes' estimate and the traffic's, fused where both are there.
-pub fn fuse(lanes: Option<&CameraEstimate>, traffic: Option<&MountEstimate>) -> Option<CameraEstimate> {
+pub fn fuse_estimates(lanes: Option<&CameraEstimate>, traffic: Option<&MountEstimate>) -> Option<CameraEstimate> {
     let traffic = traffic.map(MountEstimate::camera_estimate);
     match (lanes, traffic) {
         (None, t) => t,
@@ -56,7 +56,7 @@ mod tests {
             frames_used: 50,
             dropped: Dropped::default(),
         };
-        let f = fuse(Some(&lanes), Some(&traffic)).unwrap();
+        let f = fuse_estimates(Some(&lanes), Some(&traffic)).unwrap();
         assert_eq!(f.source, EstimateSource::Fused);
         assert!(f.height_m > 1.38 && f.height_m < 1.40, "{f:?}");
         assert!(
@@ -65,8 +65,11 @@ mod tests {
         );
         assert!((f.pitch_deg - 1.1).abs() < 0.01, "{f:?}");
         assert_eq!(f.yaw_deg, Some(2.0));
-        assert_eq!(fuse(Some(&lanes), None), Some(lanes));
-        assert_eq!(fuse(None, Some(&traffic)).unwrap().source, EstimateSource::Traffic);
-        assert_eq!(fuse(None, None), None);
+        assert_eq!(fuse_estimates(Some(&lanes), None), Some(lanes));
+        assert_eq!(
+            fuse_estimates(None, Some(&traffic)).unwrap().source,
+            EstimateSource::Traffic
+        );
+        assert_eq!(fuse_estimates(None, None), None);
     }
 }

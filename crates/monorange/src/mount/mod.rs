@@ -31,7 +31,7 @@ pub use cars::{
     car_boxes, screen, usable, CarBox, Dropped, FrameSampler, MIN_BOX_HEIGHT_PX, MIN_CAR_ASPECT, MIN_CAR_SCORE,
     SAMPLES_PER_S,
 };
-pub use fuse::fuse;
+pub use fuse::fuse_estimates;
 pub use online::{SelfCalibration, MAX_BOXES};
 
 use crate::camera::{Camera, MAX_PITCH_DEG};

@@ -385,7 +385,7 @@ impl Stages {
             c.observe(frame.index, frame.ts_ms, detections, camera);
             c.estimate()
         });
-        let estimate = crate::mount::fuse(lanes.estimate(), traffic);
+        let estimate = crate::mount::fuse_estimates(lanes.estimate(), traffic);
         if let Some(e) = &estimate {
             e.apply(camera);
         }

@@ -26,8 +26,9 @@ use std::time::Instant;
 use super::{Event, RunStats, Stages};
 use crate::detect::{LetterboxTransform, Letterboxer};
 use crate::error::{Error, Result};
-use crate::frame::{Frame, FrameResult, Pixels};
+use crate::frame::{Frame, FrameResult};
 use crate::latency::LatencyHistogram;
+use crate::picture::Pixels;
 use crate::sink::Outputs;
 use crate::source::FrameSource;
 

@@ -3,8 +3,9 @@
 use std::sync::{Arc, Condvar, Mutex};
 
 use super::*;
-use crate::frame::{RgbImage, SourceKind};
+use crate::frame::SourceKind;
 use crate::geometry::BBox;
+use crate::picture::RgbImage;
 use crate::sink::Sink;
 
 /// Frames whose first pixel's red value is the frame index (mod 256); item 3 of a

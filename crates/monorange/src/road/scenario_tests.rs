@@ -221,8 +221,8 @@ fn on_a_bend_the_lead_is_the_car_in_our_lane_where_the_corridor_picks_the_one_be
 
 #[test]
 fn a_drift_towards_the_right_line_is_a_lane_departure_when_the_side_reaches_it() {
+    use crate::frame::DepartureSide;
     use crate::track::departure::DepartureWatch;
-    use crate::track::DepartureSide;
     // Drifting right at 0.5 m/s from the lane's centre at 90 km/h: the car's side
     // (0.9 m from the camera) comes within 0.2 m of the line (1.8 m) at 0.7 m, 1.4 s in.
     let mut road = Road::straight();

@@ -3,8 +3,9 @@
 //! with solid and dashed white and yellow paint, noise, shadows and cars.
 
 use crate::camera::Camera;
-use crate::frame::{LineKind, RgbImage};
+use crate::frame::LineKind;
 use crate::geometry::BBox;
+use crate::picture::RgbImage;
 
 /// A painted line: its offset from our lane's centre across the road (metres,
 /// right positive), how it is painted, and whether it is yellow.

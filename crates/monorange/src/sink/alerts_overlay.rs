@@ -56,9 +56,9 @@ pub fn draw_alerts<C: Canvas + ?Sized>(image: &mut C, result: &FrameResult) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::frame::RgbImage;
     use crate::frame::TrackId;
     use crate::frame::{Alert, Headway};
+    use crate::picture::RgbImage;
 
     fn headway(headway_s: f64, shown: bool, level: Option<AlertLevel>) -> Headway {
         Headway {

@@ -219,8 +219,8 @@ mod tests {
     use super::*;
     use crate::frame::Detection;
     use crate::frame::Distance;
-    use crate::frame::RgbImage;
     use crate::geometry::BBox;
+    use crate::picture::RgbImage;
     use std::sync::Arc;
 
     #[test]

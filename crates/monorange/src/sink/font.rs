@@ -104,7 +104,7 @@ thread_local! {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::frame::RgbImage;
+    use crate::picture::RgbImage;
 
     #[test]
     fn text_is_drawn_inside_and_clipped_outside() {

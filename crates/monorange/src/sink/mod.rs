@@ -23,7 +23,7 @@ pub use video::{VideoEncoder, IMAGE_SEQUENCE_FPS};
 
 use crate::error::Result;
 use crate::frame::Frame;
-pub use crate::frame::{FrameDescription, FrameResult, MeasuredObject};
+use crate::frame::{FrameResult, MeasuredObject};
 
 /// Receives each frame with its result, in order.
 pub trait Sink {

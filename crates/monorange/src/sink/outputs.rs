@@ -145,7 +145,8 @@ impl Sink for Unopened {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::frame::{RgbImage, SourceKind};
+    use crate::frame::SourceKind;
+    use crate::picture::RgbImage;
 
     fn frame() -> Frame {
         Frame {

@@ -98,7 +98,7 @@ fn draw_boundary<C: Canvas + ?Sized>(image: &mut C, b: &LaneBoundary, color: Rgb
 mod tests {
     use super::*;
     use crate::frame::PathSource;
-    use crate::frame::RgbImage;
+    use crate::picture::RgbImage;
 
     fn line(side: BoundarySide, kind: LineKind, points: Vec<[f32; 2]>) -> LaneBoundary {
         LaneBoundary {

@@ -212,7 +212,7 @@ impl Sink for VideoEncoder {
 mod tests {
     use super::*;
 
-    fn frame(image: crate::frame::Picture, index: u64) -> Frame {
+    fn frame(image: crate::picture::Picture, index: u64) -> Frame {
         Frame {
             image,
             source: "in.mp4".into(),

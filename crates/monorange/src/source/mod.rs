@@ -15,7 +15,8 @@ pub use paced::{Clock, Paced, WallClock};
 pub use video::{probe_video, Decoding, VideoInfo, VideoSource};
 
 use crate::error::{Error, Result};
-pub use crate::frame::{Frame, RgbImage, SourceKind};
+use crate::frame::{Frame, SourceKind};
+use crate::picture::RgbImage;
 use crate::picture::{PixelFormat, Pixels};
 
 /// Yields frames one at a time.

@@ -96,7 +96,7 @@ mod tests {
         fn next_frame(&mut self) -> Result<Option<Frame>> {
             self.0 += 1;
             Ok((self.0 <= 10).then(|| Frame {
-                image: crate::frame::RgbImage::new(2, 2).into(),
+                image: crate::picture::RgbImage::new(2, 2).into(),
                 source: "ten".into(),
                 index: self.0 - 1,
                 ts_ms: (self.0 - 1) as f64 * 20.0,

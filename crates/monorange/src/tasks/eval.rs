@@ -14,7 +14,7 @@ use crate::eval::metrics::Report;
 use crate::eval::photos::{evaluate_photos, Recall};
 use crate::eval::report::{estimator_tables, recall_table};
 use crate::eval::score::score;
-use crate::fit::mount::{self_calibrated, LABEL_CAR_HEIGHT_M};
+use crate::eval::self_calibrate::{self_calibrated, LABEL_CAR_HEIGHT_M};
 use crate::pipeline::{load_detector, Plan};
 use crate::settings::Settings;
 

@@ -14,8 +14,13 @@ pub(crate) mod eval;
 pub(crate) mod fit;
 mod traffic;
 
-pub use bench::{compare_precision, precision_json, precision_text, run_bench, BenchPlan, BenchReport};
-pub use calibrate::{calibrate, Calibration, CalibrationRequest, Found};
+pub use bench::{
+    compare_precision, precision_json, precision_text, run_bench, BenchPlan, BenchReport, PrecisionReport,
+};
+pub use calibrate::{
+    calibrate, camera_from_lens, focal_from_known_objects, Calibration, CalibrationRequest, Extent, FocalEstimate,
+    Found, KnownObject, LensSpec, MeasuredPhoto, ReferencePhoto, WidthHeight,
+};
 pub use describe::Photo;
 pub use eval::{evaluate, EvalRequest, Evaluation};
 pub use fit::{fit, FitForm, FitOutcome, FitRequest, LearnedOptions};

@@ -6,7 +6,7 @@
 //! types they are reported in are [`crate::frame`]'s.
 
 use crate::frame::TrackId;
-pub use crate::frame::{Alert, AlertEvent, AlertKind, AlertLevel, EventKind, Headway};
+use crate::frame::{AlertLevel, EventKind, Headway};
 
 /// The headway at which the figure is shown to the driver, seconds.
 pub const HEADWAY_SHOWN_S: f64 = 2.5;

@@ -6,7 +6,7 @@
 
 use crate::frame::{BoundarySide, RoadReading};
 
-pub use crate::frame::DepartureSide;
+use crate::frame::DepartureSide;
 
 /// When a departure is called.
 #[derive(Debug, Clone, Copy)]

@@ -10,12 +10,12 @@ pub(crate) mod range;
 pub(crate) mod tracker;
 pub(crate) mod warn;
 
-pub use crate::frame::{TrackInfo, Warning, WarningKind};
-pub use alerts::{Alert, AlertEvent, AlertKind, AlertLevel, EventKind, Headway, LatchTimes, HEADWAY_SHOWN_S};
-pub use departure::{DepartureConfig, DepartureSide};
+use crate::frame::{Alert, AlertEvent, AlertKind, AlertLevel, DepartureSide, TrackId, TrackInfo, Warning, WarningKind};
+pub use alerts::{LatchTimes, HEADWAY_SHOWN_S};
+pub use departure::DepartureConfig;
 pub use ego::EgoSpeed;
 pub use range::{RangeEstimate, RangeFilter};
-pub use tracker::{ByteTracker, Track, TrackId, Tracker, TrackerConfig};
+pub use tracker::{ByteTracker, Track, Tracker, TrackerConfig};
 pub use warn::WarningConfig;
 
 use crate::frame::{Distance, EgoSpeedSource, EgoSpeedUsed, FrameResult};

@@ -9,9 +9,9 @@ use crate::camera::Camera;
 use crate::distance::{DistanceEstimator, PinholeEstimator, SizeCue};
 use crate::frame::Detection;
 use crate::frame::MeasuredObject;
+use crate::frame::{AlertEvent, AlertKind, AlertLevel, EventKind, Headway};
 use crate::geometry::BBox;
 use crate::stats::Rng;
-use crate::track::alerts::{AlertEvent, AlertKind, AlertLevel, EventKind, Headway};
 
 const FPS: f64 = 25.0;
 const CAR_HEIGHT_M: f64 = 1.50;

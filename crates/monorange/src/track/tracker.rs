@@ -8,7 +8,7 @@
 use super::kalman::BoxFilter;
 use super::range::{RangeEstimate, RangeFilter};
 use crate::frame::MeasuredObject;
-pub use crate::frame::TrackId;
+use crate::frame::TrackId;
 use crate::geometry::match_boxes;
 
 /// Classes a detector confuses from frame to frame (a van is a car in one frame and

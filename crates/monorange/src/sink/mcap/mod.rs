@@ -102,9 +102,11 @@ mod tests {
     use super::*;
     use std::sync::Arc;
 
-    use crate::frame::{Detection, Distance, DistanceMethod, MeasuredObject, RgbImage, SourceKind, TrackId};
+    use crate::frame::{Detection, Distance, DistanceMethod, MeasuredObject, SourceKind, TrackId};
+
     use crate::frame::{Warning, WarningKind};
     use crate::geometry::BBox;
+    use crate::picture::RgbImage;
     use foxglove::messages::{log, Log};
     use foxglove::Decode;
 

@@ -1,21 +1,25 @@
 //! A camera file from what the user has: photos of an object of known size, the
 //! lens's specifications, or a drive with traffic (for the mount height and pitch).
 
+mod photos;
+
 use std::path::PathBuf;
 
 use crate::camera::Camera;
 use crate::detect::Detector;
 use crate::error::{Error, Result};
-use crate::fit::calibrate::{
-    calibrate_from_photos, camera_from_lens, Extent, FocalEstimate, LensSpec, MeasuredPhoto, ReferencePhoto,
-};
 use crate::frame::CameraEstimate;
 use crate::geometry::BBox;
-use crate::mount::{estimate_mount, fuse, MountEstimate, CAR_BOX_HEIGHT_M, MIN_CAR_SCORE};
+use crate::mount::{estimate_mount, fuse_estimates, MountEstimate, CAR_BOX_HEIGHT_M, MIN_CAR_SCORE};
 use crate::pipeline::{camera_choice, load_detector, DetectorPlan, Plan};
 use crate::road::LaneCalibration;
 use crate::settings::Settings;
 use crate::source::Input;
+use photos::calibrate_from_photos;
+pub use photos::{
+    camera_from_lens, focal_from_known_objects, Extent, FocalEstimate, KnownObject, LensSpec, MeasuredPhoto,
+    ReferencePhoto, WidthHeight,
+};
 
 /// How to calibrate.
 #[derive(Debug, Clone)]
@@ -323,7 +327,7 @@ fn from_drive(settings: &Settings, drive: &std::path::Path, car_height_m: f64) -
     let mut camera = choice.for_frame(traffic.width, traffic.height)?;
     let from_traffic = estimate_mount(&traffic.boxes, &camera, car_height_m);
     let from_lanes = lanes.estimate().copied();
-    let Some(fused) = fuse(from_lanes.as_ref(), from_traffic.as_ref().ok()) else {
+    let Some(fused) = fuse_estimates(from_lanes.as_ref(), from_traffic.as_ref().ok()) else {
         let why = from_traffic.err().map_or_else(String::new, |e| e.to_string());
         return Err(Error::InvalidArgument(format!(
             "{}: cannot calibrate the camera's height and pitch: {why}; and no lane lines to read them from",

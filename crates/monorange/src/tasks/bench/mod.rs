@@ -2,6 +2,8 @@
 //! detector step per runtime and precision, and the whole pipeline of `run VIDEO
 //! --out VIDEO --json FILE` under each schedule.
 
+mod precision;
+
 use std::fmt;
 use std::path::PathBuf;
 
@@ -12,12 +14,13 @@ use crate::detect::timing::{time_detector, DetectorTiming};
 use crate::detect::Detector;
 use crate::detect::InputSize;
 use crate::error::{Error, Result};
-use crate::eval::precision::{compare_detections, PrecisionReport};
 use crate::frame::Detection;
 use crate::latency::LatencySummary;
 use crate::pipeline::{load_detector, load_detector_cached, DetectorPlan, Event, Pipeline, Plan, StageSummary};
 use crate::settings::{CameraSettings, DetectorSettings, RoadSettings, Schedule, Settings};
 use crate::source::{FrameSource, Input, VideoSource};
+use precision::compare_detections;
+pub use precision::PrecisionReport;
 
 /// What to measure.
 #[derive(Debug, Clone)]
