@@ -5,6 +5,13 @@
 //!
 //! The session is one random key per server start (32 bytes from the OS), not a
 //! table of sessions: nothing to grow, and a restart signs every browser out.
+//!
+//! Nothing before the token costs much: the login form's body is capped at a few
+//! KiB and must arrive within seconds, and wrong tokens are throttled per client
+//! address ([`crate::throttle`]).
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use axum::extract::{Request, State};
 use axum::http::{header, HeaderMap, Method, StatusCode};
@@ -13,14 +20,22 @@ use axum::response::{Html, IntoResponse, Response};
 use subtle::ConstantTimeEq;
 
 use crate::api_error::ApiError;
+use crate::throttle::{PeerAddr, Throttle, Verdict, MAX_WRONG, WINDOW};
 
 pub const COOKIE: &str = "monorange_session";
+
+/// The login form's body at most: a token, percent-encoded, and its field name.
+pub const LOGIN_MAX_BODY_BYTES: usize = 4096;
+/// How long the login form's body may take to arrive, at most (less when
+/// `--body-timeout-s` says less).
+pub const LOGIN_BODY_TIMEOUT: Duration = Duration::from_secs(5);
 
 /// The token and the session key a server checks against.
 #[derive(Clone)]
 pub struct Auth {
     token: Option<String>,
     session: String,
+    throttle: Arc<Throttle>,
 }
 
 impl Auth {
@@ -32,6 +47,7 @@ impl Auth {
         Ok(Auth {
             token: token.filter(|t| !t.is_empty()),
             session,
+            throttle: Arc::default(),
         })
     }
 
@@ -56,6 +72,27 @@ impl Auth {
         !self.required()
             || bearer(headers).is_some_and(|t| self.is_token(t))
             || session_cookie(headers).any(|c| self.is_session(c))
+    }
+
+    /// While the client's address is locked out for wrong tokens: the answer to any
+    /// token it sends.
+    fn locked_out(&self, peer: Option<PeerAddr>) -> Option<Response> {
+        let wait = self.throttle.locked(peer?.0.ip(), Instant::now())?;
+        Some(too_many_wrong(wait))
+    }
+
+    /// Counts a wrong token from the client; says so in the log when it locks the
+    /// address out (the address, never the token).
+    fn wrong_token(&self, peer: Option<PeerAddr>) {
+        let Some(PeerAddr(addr)) = peer else { return };
+        if let Verdict::LockedOut(for_how_long) = self.throttle.wrong(addr.ip(), Instant::now()) {
+            eprintln!(
+                "monorange: {MAX_WRONG} wrong tokens from {} within {} s: its token attempts are refused for {} s",
+                addr.ip(),
+                WINDOW.as_secs(),
+                for_how_long.as_secs()
+            );
+        }
     }
 
     /// The `Set-Cookie` value that signs a browser in.
@@ -123,10 +160,21 @@ pub async fn require_token(State(auth): State<Auth>, req: Request, next: Next) -
     if !auth.required() {
         return next.run(req).await;
     }
-    match presented(&auth, &req) {
+    let peer = req.extensions().get::<PeerAddr>().copied();
+    let presented = presented(&auth, &req);
+    if matches!(presented, Presented::Bearer | Presented::QueryToken | Presented::Wrong) {
+        if let Some(refused) = auth.locked_out(peer) {
+            return refused;
+        }
+    }
+    if matches!(presented, Presented::Wrong) {
+        auth.wrong_token(peer);
+    }
+    match presented {
         Presented::Bearer | Presented::Session => next.run(req).await,
         Presented::QueryToken if req.method() == Method::GET => {
-            let location = req.uri().path().to_string();
+            // On to the same path of this server: `//host/` would be another site's.
+            let location = format!("/{}", req.uri().path().trim_start_matches('/'));
             (
                 StatusCode::SEE_OTHER,
                 [
@@ -137,8 +185,14 @@ pub async fn require_token(State(auth): State<Auth>, req: Request, next: Next) -
             )
                 .into_response()
         }
-        // A program that cannot send headers may still give the token in the query.
-        Presented::QueryToken => next.run(req).await,
+        // A token in the address is for a browser opening a page, never for a
+        // request that changes or costs something: it would sit in logs and history.
+        Presented::QueryToken => ApiError::new(
+            StatusCode::UNAUTHORIZED,
+            "token_in_query",
+            "a token in the address is taken only to open a page: send 'Authorization: Bearer TOKEN'",
+        )
+        .into_response(),
         Presented::Nothing if wants_page(&req) => login_page(StatusCode::UNAUTHORIZED),
         Presented::Nothing | Presented::Wrong => ApiError::new(
             StatusCode::UNAUTHORIZED,
@@ -158,9 +212,38 @@ fn login_page(status: StatusCode) -> Response {
     (status, Html(include_str!("../static/login.html"))).into_response()
 }
 
+/// 429 with `Retry-After`, for an address locked out by its wrong tokens.
+fn too_many_wrong(wait: Duration) -> Response {
+    let seconds = wait.as_secs().max(1);
+    let error = ApiError::new(
+        StatusCode::TOO_MANY_REQUESTS,
+        "too_many_wrong_tokens",
+        format!("too many wrong tokens from this address: try again in {seconds} s"),
+    );
+    ([(header::RETRY_AFTER, seconds.to_string())], error).into_response()
+}
+
 /// `POST /login` with the form's `token` field: the cookie and the dashboard, or the
-/// form again.
-pub async fn login(State(auth): State<Auth>, body: axum::body::Bytes) -> Response {
+/// form again. Its body is small and must come soon: a declared length over
+/// [`LOGIN_MAX_BODY_BYTES`] is refused before a byte is read, and the route's
+/// deadline ends a body that trickles.
+pub async fn login(State(auth): State<Auth>, req: Request) -> Response {
+    let peer = req.extensions().get::<PeerAddr>().copied();
+    if let Some(refused) = auth.locked_out(peer) {
+        return refused;
+    }
+    let declared = req
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    if declared.is_some_and(|n| n > LOGIN_MAX_BODY_BYTES as u64) {
+        return login_too_large();
+    }
+    let body = match axum::body::to_bytes(req.into_body(), LOGIN_MAX_BODY_BYTES).await {
+        Ok(body) => body,
+        Err(e) => return login_body_error(e),
+    };
     let given = form_urlencoded::parse(&body)
         .find(|(k, _)| k == "token")
         .map(|(_, v)| v.into_owned());
@@ -170,8 +253,42 @@ pub async fn login(State(auth): State<Auth>, body: axum::body::Bytes) -> Respons
             [(header::SET_COOKIE, auth.cookie()), (header::LOCATION, "/".to_string())],
         )
             .into_response(),
-        _ => login_page(StatusCode::UNAUTHORIZED),
+        Some(_) => {
+            auth.wrong_token(peer);
+            login_page(StatusCode::UNAUTHORIZED)
+        }
+        None => login_page(StatusCode::UNAUTHORIZED),
     }
+}
+
+fn login_too_large() -> Response {
+    ApiError::new(
+        StatusCode::PAYLOAD_TOO_LARGE,
+        "too_large",
+        format!("the login form takes at most {LOGIN_MAX_BODY_BYTES} bytes"),
+    )
+    .into_response()
+}
+
+/// A login body that was too slow, too large or cut off.
+fn login_body_error(e: axum::Error) -> Response {
+    let inner = e.into_inner();
+    let mut cause: Option<&(dyn std::error::Error + 'static)> = Some(inner.as_ref());
+    while let Some(c) = cause {
+        if c.is::<tower_http::timeout::TimeoutError>() {
+            return ApiError::new(
+                StatusCode::REQUEST_TIMEOUT,
+                "body_timeout",
+                "the login form did not arrive in time",
+            )
+            .into_response();
+        }
+        if c.is::<http_body_util::LengthLimitError>() {
+            return login_too_large();
+        }
+        cause = c.source();
+    }
+    ApiError::bad_request("bad_body", "the login form could not be read").into_response()
 }
 
 #[cfg(test)]

@@ -25,6 +25,7 @@ pub mod pool;
 pub mod routes;
 mod signals;
 pub mod supervise;
+pub mod throttle;
 
 use std::net::SocketAddr;
 use std::sync::Arc;

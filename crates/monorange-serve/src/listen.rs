@@ -17,6 +17,7 @@ use tokio::sync::Semaphore;
 use tower::ServiceExt;
 
 use crate::guard::LocalAddr;
+use crate::throttle::PeerAddr;
 
 #[derive(Debug, Clone, Copy)]
 pub struct ListenLimits {
@@ -47,7 +48,7 @@ pub async fn accept_until(
             },
             () = &mut stop => break,
         };
-        let (stream, _peer) = tokio::select! {
+        let (stream, peer_addr) = tokio::select! {
             accepted = listener.accept() => match accepted {
                 Ok(a) => a,
                 Err(e) => {
@@ -60,11 +61,13 @@ pub async fn accept_until(
             () = &mut stop => break,
         };
         let local = stream.local_addr().ok().map(LocalAddr);
+        let peer = PeerAddr(peer_addr);
         let app = app.clone();
         let service = hyper::service::service_fn(move |mut req: hyper::Request<Incoming>| {
             if let Some(local) = local {
                 req.extensions_mut().insert(local);
             }
+            req.extensions_mut().insert(peer);
             app.clone().oneshot(req)
         });
         let conn = graceful.watch(http.serve_connection(TokioIo::new(stream), service));

@@ -83,7 +83,14 @@ pub fn router(state: AppState, limits: RouterLimits) -> Router {
         ));
     // Open: the login form, and a liveness probe that says nothing but "ok".
     let open = Router::new()
-        .route("/login", post(crate::auth::login).with_state(limits.auth))
+        .route(
+            "/login",
+            post(crate::auth::login)
+                .layer(RequestBodyDeadlineLayer::new(
+                    limits.body_timeout.min(crate::auth::LOGIN_BODY_TIMEOUT),
+                ))
+                .with_state(limits.auth),
+        )
         .route("/livez", get(|| async { "ok" }));
     let [nosniff, referrer, csp, frames] = crate::guard::security_headers();
     open.merge(guarded)

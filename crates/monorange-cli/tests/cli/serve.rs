@@ -10,6 +10,7 @@ use serde_json::Value;
 
 use super::common::{fixture, monorange};
 
+mod before_the_token;
 mod foxglove;
 mod network;
 
@@ -45,6 +46,18 @@ impl Server {
         while t0.elapsed() < limit {
             if let Some(status) = self.child.try_wait().unwrap() {
                 return Some(status);
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        None
+    }
+
+    /// The first log line containing `needle`, waited for up to `limit`.
+    fn wait_for_log(&self, needle: &str, limit: Duration) -> Option<String> {
+        let t0 = Instant::now();
+        while t0.elapsed() < limit {
+            if let Some(line) = self.log.lock().unwrap().iter().find(|l| l.contains(needle)) {
+                return Some(line.clone());
             }
             std::thread::sleep(Duration::from_millis(50));
         }
