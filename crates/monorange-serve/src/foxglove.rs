@@ -1,14 +1,15 @@
 //! `serve --foxglove-port`: the live source's channels, those that `--mcap`
-//! records, published over the Foxglove WebSocket protocol by the SDK's own server,
-//! for Foxglove or Lichtblick to connect to. The SDK's server listens on a loopback
-//! port of its own; clients come through the [`gate`] module, which holds
-//! them to the HTTP API's rules. A viewer subscribes to the channels it shows, and
-//! a channel nobody subscribes to costs the pipeline nothing.
+//! records, published over the Foxglove WebSocket protocol for Foxglove or
+//! Lichtblick to connect to. The only listener is the [`gate`], which holds each
+//! client to the HTTP API's rules before the [`viewer`](crate::viewer) speaks the
+//! protocol to it in this process: no port is open that takes no token. A viewer
+//! subscribes to the channels it shows, and a channel nobody subscribes to costs the
+//! pipeline nothing.
 
 use std::net::SocketAddr;
 use std::sync::Arc;
 
-use foxglove::{Context, WebSocketServer, WebSocketServerHandle};
+use foxglove::Context;
 use monorange::frame::{Frame, FrameResult};
 use monorange::sink::{FoxglovePublisher, Sink};
 use monorange::Settings;
@@ -16,12 +17,8 @@ use tokio::net::TcpListener;
 use tokio::sync::{watch, Semaphore};
 use tokio::task::JoinHandle;
 
-use crate::gate::{self, Rules};
+use crate::gate::{self, Rules, Viewers};
 use crate::ServeError;
-
-/// Messages a client may fall behind by before it misses some: about nine frames
-/// of the seven channels.
-const BACKLOG: usize = 64;
 
 /// The live pipeline's sink that publishes each frame on the channels.
 pub struct LiveChannels(FoxglovePublisher);
@@ -49,9 +46,8 @@ impl LiveChannels {
     }
 }
 
-/// The SDK's server and the gate in front of it.
+/// The gate, and the viewers it admitted.
 pub struct FoxgloveServer {
-    handle: WebSocketServerHandle,
     gate: JoinHandle<()>,
     /// Where clients connect.
     pub addr: SocketAddr,
@@ -67,28 +63,22 @@ impl FoxgloveServer {
         max_clients: usize,
         stop: watch::Receiver<bool>,
     ) -> Result<FoxgloveServer, ServeError> {
-        let handle = WebSocketServer::new()
-            .name(format!("monorange {}", env!("CARGO_PKG_VERSION")))
-            .context(context)
-            .bind("127.0.0.1", 0)
-            .message_backlog_size(BACKLOG)
-            .tokio_runtime(&tokio::runtime::Handle::current())
-            .start()
-            .await
-            .map_err(|e| ServeError::Io(std::io::Error::other(format!("the Foxglove server: {e}"))))?;
-        let inner = SocketAddr::from(([127, 0, 0, 1], handle.port()));
         let listener = TcpListener::bind(at)
             .await
             .map_err(|source| ServeError::Bind { addr: at, source })?;
         let addr = listener.local_addr()?;
-        let places = Arc::new(Semaphore::new(max_clients.max(1)));
-        let gate = tokio::spawn(gate::admit_until(listener, inner, Arc::new(rules), places, stop));
-        Ok(FoxgloveServer { handle, gate, addr })
+        let viewers = Viewers {
+            context: context.clone(),
+            name: format!("monorange {}", env!("CARGO_PKG_VERSION")),
+            places: Arc::new(Semaphore::new(max_clients.max(1))),
+        };
+        let gate = tokio::spawn(gate::admit_until(listener, Arc::new(rules), Arc::new(viewers), stop));
+        Ok(FoxgloveServer { gate, addr })
     }
 
-    /// Closes the door and the SDK's server (its clients too).
+    /// Closes the door; the viewers end with the stop signal.
     pub async fn stop(self) {
         self.gate.abort();
-        self.handle.stop().wait().await;
+        let _ = self.gate.await;
     }
 }

@@ -1,27 +1,35 @@
-//! The door of the Foxglove WebSocket. The SDK's server knows no token, Host or
-//! Origin, so it listens on a loopback port of its own, and the port clients are
-//! given is this one: each connection's upgrade request is read (bounded in size and
-//! time) and checked by the HTTP API's rules (a Host this server answers to; from a
-//! browser, a page of this server or of an allowed origin; the token, when one is
-//! set, as `Authorization: Bearer` or the dashboard's session cookie), and only then
-//! passed on, byte for byte, to the SDK's server. A refused client gets one HTTP
-//! answer saying why, in the API's `{"error", "detail"}` form.
+//! The door of the Foxglove WebSocket, and its only listener: each connection's
+//! upgrade request is read (bounded in size and time) and checked by the HTTP API's
+//! rules (a Host this server answers to; from a browser, a page of this server or of
+//! an allowed origin; the token, when one is set, as `Authorization: Bearer` or the
+//! dashboard's session cookie), and only then does the client take a viewer place
+//! and go on to the [`viewer`](crate::viewer) in this process. A refused client gets
+//! one HTTP answer saying why, in the API's `{"error", "detail"}` form.
+//!
+//! Connections that have not yet shown their request are bounded apart from the
+//! viewers ([`MAX_UNSHOWN`], each for at most the header timeout), so that silent
+//! sockets can keep no viewer out.
 
-use std::net::{IpAddr, SocketAddr};
+use std::net::IpAddr;
 use std::sync::Arc;
 use std::time::Duration;
 
 use axum::http::{header, HeaderMap, HeaderName, HeaderValue, StatusCode};
+use foxglove::Context;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream};
-use tokio::sync::{watch, Semaphore};
+use tokio::sync::{watch, OwnedSemaphorePermit, Semaphore};
 
 use crate::auth::{query_token, Auth};
 use crate::guard::{is_own_origin, Hosts};
+use crate::viewer;
 
 /// An upgrade request's head may be no longer than this, bytes.
 const MAX_HEAD_BYTES: usize = 16 * 1024;
 const MAX_HEADERS: usize = 64;
+/// Connections whose upgrade request is still being read, at most; more are closed
+/// at accept.
+pub const MAX_UNSHOWN: usize = 64;
 
 /// What a connection must show.
 pub struct Rules {
@@ -88,15 +96,24 @@ impl Rules {
     }
 }
 
-/// Admits connections until `stop` turns true, at most `places` at once, passing
-/// those the rules let in to `inner`; the connections passed on end with it.
+/// Where admitted viewers go.
+pub struct Viewers {
+    pub context: Arc<Context>,
+    /// The server's name, in each viewer's server info.
+    pub name: String,
+    /// Viewers at most.
+    pub places: Arc<Semaphore>,
+}
+
+/// Admits connections until `stop` turns true and serves the viewers the rules let
+/// in; the viewers end with it.
 pub async fn admit_until(
     listener: TcpListener,
-    inner: SocketAddr,
     rules: Arc<Rules>,
-    places: Arc<Semaphore>,
+    viewers: Arc<Viewers>,
     mut stop: watch::Receiver<bool>,
 ) {
+    let unshown = Arc::new(Semaphore::new(MAX_UNSHOWN));
     loop {
         let (stream, _peer) = tokio::select! {
             accepted = listener.accept() => match accepted {
@@ -109,24 +126,14 @@ pub async fn admit_until(
             },
             () = stopped(&mut stop) => return,
         };
+        // Too many still silent: this one is closed unread.
+        let Ok(reading) = unshown.clone().try_acquire_owned() else {
+            continue;
+        };
         let rules = rules.clone();
-        let mut stop = stop.clone();
-        let place = places.clone().try_acquire_owned();
-        tokio::spawn(async move {
-            let Ok(_place) = place else {
-                let busy = refuse(
-                    StatusCode::SERVICE_UNAVAILABLE,
-                    "busy",
-                    "as many Foxglove clients as serve.max_stream_clients are connected; try again later",
-                );
-                answer(stream, &busy).await;
-                return;
-            };
-            tokio::select! {
-                () = pass(stream, inner, &rules) => {}
-                () = stopped(&mut stop) => {}
-            }
-        });
+        let viewers = viewers.clone();
+        let stop = stop.clone();
+        tokio::spawn(async move { pass(stream, reading, &rules, &viewers, stop).await });
     }
 }
 
@@ -135,14 +142,25 @@ async fn stopped(stop: &mut watch::Receiver<bool>) {
     let _ = stop.wait_for(|down| *down).await.map(drop);
 }
 
-/// One connection: its head read and checked, then joined to the SDK's server.
-async fn pass(mut client: TcpStream, inner: SocketAddr, rules: &Rules) {
+/// One connection: its head read and checked, then a viewer place taken and the
+/// viewer served.
+async fn pass(
+    mut client: TcpStream,
+    reading: OwnedSemaphorePermit,
+    rules: &Rules,
+    viewers: &Viewers,
+    mut stop: watch::Receiver<bool>,
+) {
     let Ok(local) = client.local_addr() else { return };
-    let head = match tokio::time::timeout(rules.header_timeout, read_head(&mut client)).await {
-        Ok(Ok(Some(head))) => head,
-        // Gone, or silent past the timeout: nothing to answer.
-        Ok(Ok(None)) | Ok(Err(_)) | Err(_) => return,
+    let head = tokio::select! {
+        head = tokio::time::timeout(rules.header_timeout, read_head(&mut client)) => match head {
+            Ok(Ok(Some(head))) => head,
+            // Gone, or silent past the timeout: nothing to answer.
+            Ok(Ok(None)) | Ok(Err(_)) | Err(_) => return,
+        },
+        () = stopped(&mut stop) => return,
     };
+    drop(reading);
     let verdict = match parse_head(&head) {
         Some((target, headers)) => rules.check(&target, &headers, local.ip()),
         None => Err(refuse(
@@ -155,19 +173,22 @@ async fn pass(mut client: TcpStream, inner: SocketAddr, rules: &Rules) {
         answer(client, &refusal).await;
         return;
     }
-    let Ok(mut server) = TcpStream::connect(inner).await else {
-        let down = refuse(
+    let Ok(_place) = viewers.places.clone().try_acquire_owned() else {
+        let busy = refuse(
             StatusCode::SERVICE_UNAVAILABLE,
-            "unavailable",
-            "the Foxglove server is not running",
+            "busy",
+            "as many Foxglove clients as serve.max_stream_clients are connected; try again later",
         );
-        answer(client, &down).await;
+        answer(client, &busy).await;
         return;
     };
-    if server.write_all(&head).await.is_ok() {
-        // Either side closing ends both; neither is the server's error.
-        let _ = tokio::io::copy_bidirectional(&mut client, &mut server).await;
-    }
+    // A viewer that vanishes without closing (a phone off the Wi-Fi) is found by the
+    // kernel's keep-alive probes as well as by the write timeout.
+    crate::listen::keep_alive(&client);
+    viewer::serve(client, head, &viewers.context, &viewers.name, async move {
+        stopped(&mut stop).await
+    })
+    .await;
 }
 
 /// The bytes up to and including the blank line after the headers (and whatever

@@ -26,6 +26,7 @@ pub mod routes;
 mod signals;
 pub mod supervise;
 pub mod throttle;
+pub mod viewer;
 
 use std::net::SocketAddr;
 use std::sync::Arc;

@@ -19,6 +19,28 @@ use tower::ServiceExt;
 use crate::guard::LocalAddr;
 use crate::throttle::PeerAddr;
 
+/// Idle time before the kernel's first keep-alive probe, the wait between probes,
+/// and how many go unanswered before the connection is dropped: a client that
+/// vanished (a phone off the Wi-Fi) is found within about 25 s.
+const KEEPALIVE_IDLE: Duration = Duration::from_secs(10);
+const KEEPALIVE_INTERVAL: Duration = Duration::from_secs(5);
+const KEEPALIVE_PROBES: u32 = 3;
+/// Sent data left unacknowledged this long drops the connection.
+const USER_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// Sets TCP keep-alive and the user timeout on a client's connection. Failing to is
+/// no reason to refuse the client: the streams' own write timeouts still hold.
+pub fn keep_alive(stream: &tokio::net::TcpStream) {
+    let socket = socket2::SockRef::from(stream);
+    let probes = socket2::TcpKeepalive::new()
+        .with_time(KEEPALIVE_IDLE)
+        .with_interval(KEEPALIVE_INTERVAL)
+        .with_retries(KEEPALIVE_PROBES);
+    let _ = socket.set_tcp_keepalive(&probes);
+    #[cfg(target_os = "linux")]
+    let _ = socket.set_tcp_user_timeout(Some(USER_TIMEOUT));
+}
+
 #[derive(Debug, Clone, Copy)]
 pub struct ListenLimits {
     pub max_connections: usize,
@@ -60,6 +82,7 @@ pub async fn accept_until(
             },
             () = &mut stop => break,
         };
+        keep_alive(&stream);
         let local = stream.local_addr().ok().map(LocalAddr);
         let peer = PeerAddr(peer_addr);
         let app = app.clone();

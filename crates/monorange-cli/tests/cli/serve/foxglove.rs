@@ -164,3 +164,76 @@ fn a_foxglove_port_without_a_live_source_is_refused() {
         .unwrap();
     assert_clear_failure(&o, "--foxglove-port");
 }
+
+/// The TCP ports the process listens on, from `/proc` (its sockets' inodes matched
+/// against the kernel's table of listening sockets).
+fn listening_ports(pid: u32) -> Vec<u16> {
+    let inodes: Vec<String> = std::fs::read_dir(format!("/proc/{pid}/fd"))
+        .unwrap()
+        .filter_map(|e| std::fs::read_link(e.ok()?.path()).ok())
+        .filter_map(|l| {
+            let l = l.to_string_lossy().into_owned();
+            Some(l.strip_prefix("socket:[")?.strip_suffix(']')?.to_string())
+        })
+        .collect();
+    let mut ports = Vec::new();
+    for table in ["/proc/net/tcp", "/proc/net/tcp6"] {
+        let Ok(text) = std::fs::read_to_string(table) else {
+            continue;
+        };
+        for row in text.lines().skip(1) {
+            let f: Vec<&str> = row.split_whitespace().collect();
+            // State 0A is LISTEN; the local address is hex IP:port.
+            if f.len() > 9 && f[3] == "0A" && inodes.iter().any(|i| i == f[9]) {
+                let port = f[1].rsplit(':').next().unwrap();
+                ports.push(u16::from_str_radix(port, 16).unwrap());
+            }
+        }
+    }
+    ports.sort_unstable();
+    ports
+}
+
+#[test]
+fn no_port_is_open_but_the_api_and_the_gate() {
+    let video = fixture("udacity/test_video.mp4");
+    let server = super::start(&["--source", &video, "--loop", "--foxglove-port", "0"], Some(TOKEN));
+    let port = foxglove_port(&server);
+    let api: u16 = server.addr().rsplit(':').next().unwrap().parse().unwrap();
+    let mut expected = vec![api, port];
+    expected.sort_unstable();
+    // Any other listener would take a client that shows no token.
+    assert_eq!(listening_ports(server.child.id()), expected);
+}
+
+#[test]
+fn silent_sockets_keep_no_viewer_out() {
+    let video = fixture("udacity/test_video.mp4");
+    let server = super::start(
+        &[
+            "--source",
+            &video,
+            "--loop",
+            "--foxglove-port",
+            "0",
+            "--max-stream-clients",
+            "2",
+        ],
+        Some(TOKEN),
+    );
+    let port = foxglove_port(&server);
+    // Two connections that never say anything, as many as there are places.
+    let _silent: Vec<TcpStream> = (0..2)
+        .map(|_| TcpStream::connect(("127.0.0.1", port)).unwrap())
+        .collect();
+    std::thread::sleep(Duration::from_millis(300));
+    let bearer = format!("Bearer {TOKEN}");
+    let mut ws = connect(port, &[("authorization", &bearer)]).expect("a place for the viewer with the token");
+    assert!(advertised(&mut ws).contains_key("/camera/image"));
+    // The places are the viewers': two with the token fill them.
+    let _second = connect(port, &[("authorization", &bearer)]).expect("the second place");
+    assert_eq!(
+        refusal(connect(port, &[("authorization", &bearer)])),
+        (503, "busy".into())
+    );
+}
