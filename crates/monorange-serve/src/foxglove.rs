@@ -46,6 +46,13 @@ impl LiveChannels {
     }
 }
 
+/// How many viewers, and how long a write to one may wait.
+#[derive(Debug, Clone, Copy)]
+pub struct ViewerLimits {
+    pub max_clients: usize,
+    pub write_timeout: std::time::Duration,
+}
+
 /// The gate, and the viewers it admitted.
 pub struct FoxgloveServer {
     gate: JoinHandle<()>,
@@ -54,13 +61,13 @@ pub struct FoxgloveServer {
 }
 
 impl FoxgloveServer {
-    /// Publishes `context` to clients admitted at `at` by `rules`, `max_clients` at
-    /// once, until `stop` turns true.
+    /// Publishes `context` to clients admitted at `at` by `rules`, within `limits`,
+    /// until `stop` turns true.
     pub async fn start(
         context: &Arc<Context>,
         at: SocketAddr,
         rules: Rules,
-        max_clients: usize,
+        limits: ViewerLimits,
         stop: watch::Receiver<bool>,
     ) -> Result<FoxgloveServer, ServeError> {
         let listener = TcpListener::bind(at)
@@ -70,7 +77,8 @@ impl FoxgloveServer {
         let viewers = Viewers {
             context: context.clone(),
             name: format!("monorange {}", env!("CARGO_PKG_VERSION")),
-            places: Arc::new(Semaphore::new(max_clients.max(1))),
+            places: Arc::new(Semaphore::new(limits.max_clients.max(1))),
+            write_timeout: limits.write_timeout,
         };
         let gate = tokio::spawn(gate::admit_until(listener, Arc::new(rules), Arc::new(viewers), stop));
         Ok(FoxgloveServer { gate, addr })

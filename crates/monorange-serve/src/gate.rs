@@ -103,6 +103,8 @@ pub struct Viewers {
     pub name: String,
     /// Viewers at most.
     pub places: Arc<Semaphore>,
+    /// A write to a viewer that waits this long ends it.
+    pub write_timeout: Duration,
 }
 
 /// Admits connections until `stop` turns true and serves the viewers the rules let
@@ -185,10 +187,12 @@ async fn pass(
     // A viewer that vanishes without closing (a phone off the Wi-Fi) is found by the
     // kernel's keep-alive probes as well as by the write timeout.
     crate::listen::keep_alive(&client);
-    viewer::serve(client, head, &viewers.context, &viewers.name, async move {
-        stopped(&mut stop).await
-    })
-    .await;
+    let session = viewer::Session {
+        context: &viewers.context,
+        name: &viewers.name,
+        write_timeout: viewers.write_timeout,
+    };
+    viewer::serve(client, head, session, async move { stopped(&mut stop).await }).await;
 }
 
 /// The bytes up to and including the blank line after the headers (and whatever

@@ -24,6 +24,7 @@ pub mod live;
 pub mod pool;
 pub mod routes;
 mod signals;
+pub mod stall;
 pub mod supervise;
 pub mod throttle;
 pub mod viewer;
@@ -139,6 +140,7 @@ pub async fn serve(
         event_clients: Arc::new(Semaphore::new(s.max_stream_clients)),
         video_clients: Arc::new(Semaphore::new(s.max_stream_clients)),
         shutdown: down_rx.clone(),
+        write_timeout: seconds(s.write_timeout_s),
     };
     let limits = routes::RouterLimits {
         auth: auth::Auth::new(token)?,
@@ -158,7 +160,11 @@ pub async fn serve(
                 header_timeout: seconds(s.header_timeout_s),
             };
             let at = SocketAddr::new(s.bind.ip(), port);
-            Some(foxglove::FoxgloveServer::start(context, at, rules, s.max_stream_clients, down_rx.clone()).await?)
+            let viewers = foxglove::ViewerLimits {
+                max_clients: s.max_stream_clients,
+                write_timeout: seconds(s.write_timeout_s),
+            };
+            Some(foxglove::FoxgloveServer::start(context, at, rules, viewers, down_rx.clone()).await?)
         }
         _ => None,
     };

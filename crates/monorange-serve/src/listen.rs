@@ -17,6 +17,7 @@ use tokio::sync::Semaphore;
 use tower::ServiceExt;
 
 use crate::guard::LocalAddr;
+use crate::stall::Hangup;
 use crate::throttle::PeerAddr;
 
 /// Idle time before the kernel's first keep-alive probe, the wait between probes,
@@ -85,18 +86,26 @@ pub async fn accept_until(
         keep_alive(&stream);
         let local = stream.local_addr().ok().map(LocalAddr);
         let peer = PeerAddr(peer_addr);
+        let hangup = Hangup::default();
         let app = app.clone();
+        let theirs = hangup.clone();
         let service = hyper::service::service_fn(move |mut req: hyper::Request<Incoming>| {
             if let Some(local) = local {
                 req.extensions_mut().insert(local);
             }
             req.extensions_mut().insert(peer);
+            req.extensions_mut().insert(theirs.clone());
             app.clone().oneshot(req)
         });
         let conn = graceful.watch(http.serve_connection(TokioIo::new(stream), service));
         tokio::spawn(async move {
-            // A client that timed out or went away is no error of the server's.
-            let _ = conn.await;
+            // A client that timed out or went away is no error of the server's. One
+            // that stopped reading a stream is hung up: dropping the connection
+            // closes it.
+            tokio::select! {
+                _ = conn => {}
+                () = hangup.wanted() => {}
+            }
             drop(place);
         });
     }

@@ -13,7 +13,7 @@ use axum::http::{header, StatusCode};
 use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::{get, post};
-use axum::{Json, Router};
+use axum::{Extension, Json, Router};
 use futures_util::Stream;
 use monorange::camera::CameraChoice;
 use monorange::settings::CameraSettings;
@@ -28,6 +28,7 @@ use crate::auth::Auth;
 use crate::guard::Hosts;
 use crate::live::{Live, BOUNDARY};
 use crate::pool::{Job, MeasurePool};
+use crate::stall::Hangup;
 use crate::supervise::{SourceState, SourceStatus};
 
 #[derive(Clone)]
@@ -42,6 +43,8 @@ pub struct AppState {
     pub video_clients: Arc<Semaphore>,
     /// Turns true when the server begins to shut down: the streams end.
     pub shutdown: watch::Receiver<bool>,
+    /// A stream client that takes nothing for this long while data waits is hung up.
+    pub write_timeout: Duration,
 }
 
 /// What the router is built with besides the state.
@@ -335,7 +338,15 @@ fn until_shutdown<T>(
     })
 }
 
-async fn events(State(state): State<AppState>) -> Result<impl IntoResponse, ApiError> {
+/// A stream's response, watched so that a client that stops reading is hung up.
+fn stream_response(state: &AppState, hangup: Option<Extension<Hangup>>, response: Response) -> Response {
+    match hangup {
+        Some(Extension(hangup)) => crate::stall::watched(response, hangup, state.write_timeout),
+        None => response,
+    }
+}
+
+async fn events(State(state): State<AppState>, hangup: Option<Extension<Hangup>>) -> Result<Response, ApiError> {
     let live = live_of(&state)?;
     let place = stream_place(&state.event_clients)?;
     let frames = BroadcastStream::new(live.frames.subscribe())
@@ -350,14 +361,15 @@ async fn events(State(state): State<AppState>) -> Result<impl IntoResponse, ApiE
     // take the closed stream for a network fault).
     let last = tokio_stream::iter(status_event(SourceStatus::new(SourceState::Stopped, None)));
     let stream = live_events.chain(last).map(Ok::<_, Infallible>);
-    Ok(Sse::new(stream).keep_alive(KeepAlive::default()))
+    let response = Sse::new(stream).keep_alive(KeepAlive::default()).into_response();
+    Ok(stream_response(&state, hangup, response))
 }
 
 fn status_event(s: SourceStatus) -> Option<Event> {
     Event::default().event("status").json_data(s).ok()
 }
 
-async fn video(State(state): State<AppState>) -> Result<Response, ApiError> {
+async fn video(State(state): State<AppState>, hangup: Option<Extension<Hangup>>) -> Result<Response, ApiError> {
     let live = live_of(&state)?;
     let place = stream_place(&state.video_clients)?;
     let first = live.latest.lock().ok().and_then(|l| l.clone()).map(|f| f.part.clone());
@@ -366,12 +378,13 @@ async fn video(State(state): State<AppState>) -> Result<Response, ApiError> {
         .filter_map(|f| f.ok())
         .map(|f| f.part.clone());
     let stream = until_shutdown(tokio_stream::iter(first).chain(rest), &state, place).map(Ok::<_, Infallible>);
-    Ok((
+    let response = (
         [(
             header::CONTENT_TYPE,
             format!("multipart/x-mixed-replace; boundary={BOUNDARY}"),
         )],
         Body::from_stream(stream),
     )
-        .into_response())
+        .into_response();
+    Ok(stream_response(&state, hangup, response))
 }

@@ -7,7 +7,7 @@
 //! to it, it subscribes to those it shows, and a channel nobody subscribes to costs
 //! the pipeline nothing. Messages wait in a short queue; a viewer that falls behind
 //! misses messages, and one that stops reading altogether is dropped once a write has
-//! waited [`WRITE_TIMEOUT`].
+//! waited the write timeout (`serve.write_timeout_s`).
 
 use std::collections::HashMap;
 use std::pin::Pin;
@@ -33,9 +33,6 @@ const SUBPROTOCOLS: [&str; 2] = ["foxglove.sdk.v1", "foxglove.websocket.v1"];
 /// Messages a viewer may fall behind by before it misses some: about nine frames of
 /// the seven channels.
 pub const BACKLOG: usize = 64;
-
-/// A write that waits longer than this (the viewer reads nothing) ends the viewer.
-pub const WRITE_TIMEOUT: Duration = Duration::from_secs(30);
 
 /// A client's own message (subscribe, unsubscribe) may be no larger than this.
 const MAX_CLIENT_MESSAGE_BYTES: usize = 64 * 1024;
@@ -89,15 +86,28 @@ impl Sink for ViewerSink {
     }
 }
 
+/// What a viewer is served from.
+pub struct Session<'a> {
+    pub context: &'a Arc<Context>,
+    /// The server's name, in the server info.
+    pub name: &'a str,
+    /// A write that waits this long (the viewer reads nothing) ends the viewer.
+    pub write_timeout: Duration,
+}
+
 /// Serves one admitted viewer whose upgrade request (`head`, already read and checked
 /// by the gate) came on `client`, until it leaves, stops reading, or `stop` resolves.
 pub async fn serve(
     client: TcpStream,
     head: Vec<u8>,
-    context: &Arc<Context>,
-    name: &str,
+    session: Session<'_>,
     stop: impl std::future::Future<Output = ()>,
 ) {
+    let Session {
+        context,
+        name,
+        write_timeout,
+    } = session;
     let stream = Replayed {
         head,
         at: 0,
@@ -117,7 +127,7 @@ pub async fn serve(
         out,
     });
     let info = ServerInfo::new(name);
-    if send(&mut ws, Message::from(&info)).await.is_err() {
+    if send(&mut ws, Message::from(&info), write_timeout).await.is_err() {
         return;
     }
     // Adding the sink advertises every channel to it.
@@ -127,7 +137,7 @@ pub async fn serve(
         tokio::select! {
             message = queued.recv() => {
                 let Some(message) = message else { break };
-                if send(&mut ws, message).await.is_err() {
+                if send(&mut ws, message, write_timeout).await.is_err() {
                     break;
                 }
             }
@@ -149,12 +159,12 @@ pub async fn serve(
     context.remove_sink(sink.id);
 }
 
-/// Sends one message, giving up after [`WRITE_TIMEOUT`].
-async fn send<S>(ws: &mut S, message: Message) -> Result<(), ()>
+/// Sends one message, giving up after `limit`.
+async fn send<S>(ws: &mut S, message: Message, limit: Duration) -> Result<(), ()>
 where
     S: futures_util::Sink<Message> + Unpin,
 {
-    match tokio::time::timeout(WRITE_TIMEOUT, ws.send(message)).await {
+    match tokio::time::timeout(limit, ws.send(message)).await {
         Ok(Ok(())) => Ok(()),
         Ok(Err(_)) | Err(_) => Err(()),
     }

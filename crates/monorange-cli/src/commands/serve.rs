@@ -63,6 +63,10 @@ pub struct ServeArgs {
     /// Seconds a request's body may take [default: 30].
     #[arg(long, value_name = "S")]
     pub body_timeout_s: Option<f64>,
+    /// Seconds a stream client may take nothing while data waits for it before it
+    /// loses its place [default: 30].
+    #[arg(long, value_name = "S")]
+    pub write_timeout_s: Option<f64>,
     /// Connections open at once [default: 256].
     #[arg(long, value_name = "N")]
     pub max_connections: Option<usize>,
@@ -103,6 +107,7 @@ impl ServeArgs {
         }
         flag!(f.set, s.serve.header_timeout_s, &self.header_timeout_s);
         flag!(f.set, s.serve.body_timeout_s, &self.body_timeout_s);
+        flag!(f.set, s.serve.write_timeout_s, &self.write_timeout_s);
         flag!(f.set, s.serve.max_connections, &self.max_connections);
         flag!(f.set, s.serve.max_stream_clients, &self.max_stream_clients);
         flag!(f.set, s.serve.shutdown_grace_s, &self.shutdown_grace_s);

@@ -13,6 +13,7 @@ use super::common::{fixture, monorange};
 mod before_the_token;
 mod foxglove;
 mod network;
+mod stalled_streams;
 
 /// A running server, stopped when dropped.
 struct Server {

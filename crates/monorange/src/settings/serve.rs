@@ -40,6 +40,9 @@ pub struct ServeSettings {
     pub header_timeout_s: f64,
     /// A request's body must arrive within this, seconds.
     pub body_timeout_s: f64,
+    /// A stream client (`/v1/events`, `/v1/video.mjpg`, a Foxglove viewer) that
+    /// takes nothing for this long while data waits for it loses its place, seconds.
+    pub write_timeout_s: f64,
     /// Open connections at once; more wait in the listen backlog.
     pub max_connections: usize,
     /// Clients of `/v1/events` and `/v1/video.mjpg` at once (each kind); beyond them 503.
@@ -72,6 +75,7 @@ impl Default for ServeSettings {
             allow_hosts: Vec::new(),
             header_timeout_s: 10.0,
             body_timeout_s: 30.0,
+            write_timeout_s: 30.0,
             max_connections: 256,
             max_stream_clients: 16,
             shutdown_grace_s: 10.0,
@@ -95,6 +99,7 @@ impl ServeSettings {
         for (key, v) in [
             ("serve.header_timeout_s", self.header_timeout_s),
             ("serve.body_timeout_s", self.body_timeout_s),
+            ("serve.write_timeout_s", self.write_timeout_s),
         ] {
             check(positive(v), key, "must be a positive number of seconds")?;
         }
