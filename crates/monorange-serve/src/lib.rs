@@ -16,6 +16,7 @@
 
 pub mod api_error;
 pub mod auth;
+pub mod budget;
 pub mod foxglove;
 pub mod gate;
 pub mod guard;
@@ -137,6 +138,9 @@ pub async fn serve(
             .backend
             .to_string(),
         max_body_bytes,
+        // As many bodies of the largest size as the queue and the workers hold: the
+        // most the previous rule (a queue place before the body) could hold.
+        receiving: Arc::new(budget::ByteBudget::new((s.queue + s.workers) * max_body_bytes)),
         event_clients: Arc::new(Semaphore::new(s.max_stream_clients)),
         video_clients: Arc::new(Semaphore::new(s.max_stream_clients)),
         shutdown: down_rx.clone(),

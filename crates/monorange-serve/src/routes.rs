@@ -38,6 +38,8 @@ pub struct AppState {
     pub camera_dir: Option<PathBuf>,
     pub backend: String,
     pub max_body_bytes: usize,
+    /// Bytes of request bodies being received at once, at most.
+    pub receiving: Arc<crate::budget::ByteBudget>,
     /// Places for `/v1/events` and for `/v1/video.mjpg` clients.
     pub event_clients: Arc<Semaphore>,
     pub video_clients: Arc<Semaphore>,
@@ -265,13 +267,14 @@ async fn measure(
     if declared.is_some_and(|n| n > max as u64) {
         return Err(too_large(max));
     }
-    // A place in the queue before the body: a full pool reads no body.
-    let admission = match state.pool.admit() {
-        Ok(a) => a,
-        Err(busy) => {
-            drain(request.into_body(), declared).await;
-            return Err(busy);
-        }
+    // The body is read within the budget of bytes being received; the queue place
+    // is taken once it is complete, so that uploads still trickling in keep no
+    // complete one out of the queue.
+    let Some(_receiving) = state.receiving.take(declared.map_or(max, |n| n as usize)) else {
+        drain(request.into_body(), declared).await;
+        return Err(ApiError::busy(
+            "as many bytes of uploads as this server holds are being received; retry",
+        ));
     };
     let body: Bytes = axum::body::to_bytes(request.into_body(), max)
         .await
@@ -286,6 +289,7 @@ async fn measure(
         ));
     }
     let camera = request_camera(&state, &q)?;
+    let admission = state.pool.admit()?;
     let (reply, answer) = oneshot::channel();
     admission.send(Job {
         image: body,

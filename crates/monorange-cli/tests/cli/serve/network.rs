@@ -463,3 +463,24 @@ fn a_source_that_is_not_there_is_refused_before_the_models_load() {
         .unwrap();
     crate::common::assert_clear_failure(&o, missing);
 }
+
+#[test]
+fn uploads_still_trickling_in_keep_no_complete_one_out_of_the_queue() {
+    let server = start(&["--workers", "1", "--queue", "2", "--body-timeout-s", "60"], None);
+    let host = server.addr().to_string();
+    // Two uploads that send their body a byte at a time, as many as the queue holds.
+    let trickles: Vec<TcpStream> = (0..2)
+        .map(|_| {
+            let mut s = TcpStream::connect(server.addr()).unwrap();
+            let head = format!("POST /v1/measure HTTP/1.1\r\nHost: {host}\r\nContent-Length: 88\r\n\r\n");
+            s.write_all(head.as_bytes()).unwrap();
+            s.write_all(b"\x89").unwrap();
+            s
+        })
+        .collect();
+    std::thread::sleep(Duration::from_millis(500));
+    let photo = std::fs::read(fixture("udacity/test1.jpg")).unwrap();
+    let (status, v, _) = post(&format!("{}/v1/measure", server.url), &photo);
+    assert_eq!(status, 200, "a complete upload is measured: {v}");
+    drop(trickles);
+}

@@ -35,7 +35,11 @@ fn status_of(server: &Server, path: &str) -> String {
         .unwrap();
     let mut first = [0u8; 64];
     let n = s.read(&mut first).unwrap_or(0);
-    String::from_utf8_lossy(&first[..n]).lines().next().unwrap_or_default().to_string()
+    String::from_utf8_lossy(&first[..n])
+        .lines()
+        .next()
+        .unwrap_or_default()
+        .to_string()
 }
 
 /// With one place per stream, a client that stops reading `path` is hung up and a
