@@ -23,6 +23,7 @@ pub mod guard;
 pub mod listen;
 pub mod live;
 pub mod pool;
+pub mod recording;
 pub mod routes;
 mod signals;
 pub mod stall;

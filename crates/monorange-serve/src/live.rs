@@ -19,6 +19,7 @@ use monorange::{Input, Pipeline, Settings};
 use serde::Serialize;
 use tokio::sync::{broadcast, watch};
 
+use crate::recording::{LiveRecording, RecordingStatus};
 use crate::supervise::{Backoff, SourceState, SourceStatus, StopFlag};
 
 /// One processed frame, ready to send.
@@ -45,6 +46,8 @@ pub struct Live {
     /// The newest frame, for a subscriber that has just come.
     pub latest: Arc<Mutex<Option<Arc<LiveFrame>>>>,
     pub status: watch::Receiver<SourceStatus>,
+    /// The recording's state, when the source is recorded (`--mcap`).
+    pub recording: Option<watch::Receiver<RecordingStatus>>,
     stop: Arc<StopFlag>,
     pipeline_stop: Arc<std::sync::atomic::AtomicBool>,
     thread: Mutex<Option<JoinHandle<()>>>,
@@ -56,7 +59,8 @@ const JPEG_QUALITY: u8 = 80;
 pub const BOUNDARY: &str = "monorange-frame";
 
 impl Live {
-    /// The live pipeline, whose frames also go to `also` (the Foxglove channels).
+    /// The live pipeline, whose frames also go to `also` (the Foxglove channels) and
+    /// to the recording, when the settings ask for one (`output.mcap`).
     pub fn start(
         settings: &Settings,
         input: Input,
@@ -66,11 +70,17 @@ impl Live {
         let mut s = settings.clone();
         s.tracking.enabled = true;
         s.run.realtime = true;
-        // A recording of the live source is the one output it writes itself.
-        s.output = monorange::settings::OutputSettings {
-            mcap: s.output.mcap.take(),
-            ..Default::default()
-        };
+        // The recording is the one output of the live source, kept by the server
+        // itself (a new file per start, flushed each second, resumed after a
+        // write error); the pipeline writes no file.
+        let wanted = s.output.mcap.take();
+        s.output = monorange::settings::OutputSettings::default();
+        let recording = wanted
+            .map(|path| {
+                let camera = monorange::pipeline::camera_choice(&s.camera)?;
+                LiveRecording::start(&path, camera, s.distance.class_sizes())
+            })
+            .transpose()?;
         // The dashboard shows the latest scene description: the template's every
         // two seconds unless the settings say otherwise.
         s.describe.every_s = s.describe.every_s.or(Some(2.0));
@@ -93,6 +103,11 @@ impl Live {
         if let Some(also) = also {
             builder = builder.with_sink(also);
         }
+        let mut recording_status = None;
+        if let Some((sink, status)) = recording {
+            builder = builder.with_sink(Box::new(sink));
+            recording_status = Some(status);
+        }
         let pipeline = builder.build()?;
         let (status_tx, status) = watch::channel(SourceStatus::new(SourceState::Starting, None));
         let stop = Arc::new(StopFlag::default());
@@ -114,6 +129,7 @@ impl Live {
             stats,
             latest,
             status,
+            recording: recording_status,
             stop,
             pipeline_stop,
             thread: Mutex::new(Some(thread)),

@@ -28,6 +28,7 @@ use crate::auth::Auth;
 use crate::guard::Hosts;
 use crate::live::{Live, BOUNDARY};
 use crate::pool::{Job, MeasurePool};
+use crate::recording::RecordingState;
 use crate::stall::Hangup;
 use crate::supervise::{SourceState, SourceStatus};
 
@@ -136,14 +137,21 @@ async fn healthz(State(state): State<AppState>) -> Json<serde_json::Value> {
     let source_down = source
         .as_ref()
         .is_some_and(|s| matches!(s.state, SourceState::Retrying | SourceState::Failed));
+    let recording = state
+        .live
+        .as_ref()
+        .and_then(|l| l.recording.as_ref())
+        .map(|r| r.borrow().clone());
+    let recording_failed = recording.as_ref().is_some_and(|r| r.state == RecordingState::Failed);
     let health = &state.pool.health;
-    let degraded = health.degraded() || source_down;
+    let degraded = health.degraded() || source_down || recording_failed;
     Json(serde_json::json!({
         "status": if degraded { "degraded" } else { "ok" },
         "version": env!("CARGO_PKG_VERSION"),
         "backend": state.backend,
         "live_source": source.as_ref().is_some_and(|s| s.state == SourceState::Live),
         "source": source,
+        "recording": recording,
         "workers": {
             "configured": health.configured,
             "ready": health.ready.load(Ordering::SeqCst),
@@ -360,7 +368,10 @@ async fn events(State(state): State<AppState>, hangup: Option<Extension<Hangup>>
         .filter_map(|s| s.ok())
         .filter_map(|s| Event::default().event("stats").json_data(s).ok());
     let status = WatchStream::new(live.status.clone()).filter_map(status_event);
-    let live_events = until_shutdown(frames.merge(stats).merge(status), &state, place);
+    let recording =
+        futures_util::StreamExt::flat_map(futures_util::stream::iter(live.recording.clone()), WatchStream::new)
+            .filter_map(|r| Event::default().event("recording").json_data(r).ok());
+    let live_events = until_shutdown(frames.merge(stats).merge(status).merge(recording), &state, place);
     // The last word: the server is stopping (the dashboard says so, and does not
     // take the closed stream for a network fault).
     let last = tokio_stream::iter(status_event(SourceStatus::new(SourceState::Stopped, None)));

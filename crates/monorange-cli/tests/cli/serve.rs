@@ -13,6 +13,7 @@ use super::common::{fixture, monorange};
 mod before_the_token;
 mod foxglove;
 mod network;
+mod recordings;
 mod stalled_streams;
 
 /// A running server, stopped when dropped.
@@ -105,6 +106,11 @@ fn start_at(bind: &str, args: &[&str], token: Option<&str>) -> Server {
         Some(t) => cmd.env("MONORANGE_TOKEN", t),
         None => cmd.env_remove("MONORANGE_TOKEN"),
     };
+    spawn(cmd)
+}
+
+/// A server started by `cmd`, which must run `monorange serve` in the end.
+fn spawn(mut cmd: Command) -> Server {
     let mut child = cmd.stderr(Stdio::piped()).spawn().unwrap();
     let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
     let url = loop {

@@ -4,6 +4,7 @@ mod alerts_overlay;
 mod annotate;
 mod canvas;
 mod font;
+mod fresh;
 mod images;
 mod json;
 mod mcap;
@@ -14,6 +15,7 @@ mod video;
 
 pub use annotate::{draw_frame, label_text};
 pub use canvas::Canvas;
+pub use fresh::{fresh_path, utc_stamp};
 pub use images::AnnotatedImages;
 pub use json::{FrameRecord, JsonLines, ObjectRecord};
 pub use mcap::{topics as mcap_topics, McapRecorder, Publisher as FoxglovePublisher, CAMERA_FRAME, ROAD_FRAME};

@@ -57,10 +57,21 @@ impl McapRecorder {
         })
     }
 
-    fn failed(&self, reason: impl std::fmt::Display) -> Error {
+    /// The error, with its causes: the MCAP writer's own message ("I/O error from
+    /// writing") hides the one a user acts on ("No space left on device").
+    fn failed(&self, error: impl std::error::Error) -> Error {
+        let mut reason = error.to_string();
+        let mut cause = error.source();
+        while let Some(c) = cause {
+            let said = c.to_string();
+            if !reason.contains(&said) {
+                reason = format!("{reason}: {said}");
+            }
+            cause = c.source();
+        }
         Error::Output {
             path: self.path.clone(),
-            reason: reason.to_string(),
+            reason,
         }
     }
 }
@@ -68,12 +79,18 @@ impl McapRecorder {
 impl Sink for McapRecorder {
     fn write(&mut self, frame: &Frame, result: &FrameResult) -> Result<()> {
         if self.writer.is_none() {
-            return Err(self.failed("the recording is already closed"));
+            return Err(Error::Output {
+                path: self.path.clone(),
+                reason: "the recording is already closed".into(),
+            });
         }
         self.publisher
             .publish(frame, result)
             .map(drop)
-            .map_err(|e| self.failed(e))
+            .map_err(|reason| Error::Output {
+                path: self.path.clone(),
+                reason,
+            })
     }
 
     /// Flushes what was written: a run's end is not the recording's when the
