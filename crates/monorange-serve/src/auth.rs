@@ -3,8 +3,9 @@
 //! that every route accepts, the dashboard's files and streams included, so the
 //! token leaves the address bar at once and never rides on a URL again.
 //!
-//! The session is one random key per server start (32 bytes from the OS), not a
-//! table of sessions: nothing to grow, and a restart signs every browser out.
+//! Each sign-in gets a session of its own (32 random bytes from the OS), which ends
+//! at its expiry (`serve.session_lifetime_h`), at sign-out (`POST /logout`) or when
+//! the server restarts ([`crate::session`]).
 //!
 //! Nothing before the token costs much: the login form's body is capped at a few
 //! KiB and must arrive within seconds, and wrong tokens are throttled per client
@@ -20,6 +21,7 @@ use axum::response::{Html, IntoResponse, Response};
 use subtle::ConstantTimeEq;
 
 use crate::api_error::ApiError;
+use crate::session::Sessions;
 use crate::throttle::{PeerAddr, Throttle, Verdict, MAX_WRONG, WINDOW};
 
 pub const COOKIE: &str = "monorange_session";
@@ -34,21 +36,19 @@ pub const LOGIN_BODY_TIMEOUT: Duration = Duration::from_secs(5);
 #[derive(Clone)]
 pub struct Auth {
     token: Option<String>,
-    session: String,
+    sessions: Arc<Sessions>,
     throttle: Arc<Throttle>,
 }
 
 impl Auth {
-    /// `None` or an empty token: every request is let through.
-    pub fn new(token: Option<String>) -> std::io::Result<Auth> {
-        let mut key = [0u8; 32];
-        getrandom::fill(&mut key).map_err(|e| std::io::Error::other(format!("no random session key: {e}")))?;
-        let session = key.iter().map(|b| format!("{b:02x}")).collect();
-        Ok(Auth {
+    /// `None` or an empty token: every request is let through. A browser's
+    /// sign-in lasts `session_lifetime`.
+    pub fn new(token: Option<String>, session_lifetime: Duration) -> Auth {
+        Auth {
             token: token.filter(|t| !t.is_empty()),
-            session,
+            sessions: Arc::new(Sessions::new(session_lifetime)),
             throttle: Arc::default(),
-        })
+        }
     }
 
     pub fn required(&self) -> bool {
@@ -62,7 +62,7 @@ impl Auth {
     }
 
     fn is_session(&self, given: &str) -> bool {
-        bool::from(self.session.as_bytes().ct_eq(given.as_bytes()))
+        self.sessions.valid(given, Instant::now())
     }
 
     /// Whether a request's headers alone prove the token, as a program's
@@ -95,9 +95,17 @@ impl Auth {
         }
     }
 
-    /// The `Set-Cookie` value that signs a browser in.
-    fn cookie(&self) -> String {
-        format!("{COOKIE}={}; HttpOnly; SameSite=Strict; Path=/", self.session)
+    /// The `Set-Cookie` value that signs a browser in with a new session, or the
+    /// answer when no random session can be had.
+    fn sign_in(&self) -> Result<String, Response> {
+        let id = self
+            .sessions
+            .issue(Instant::now())
+            .map_err(|e| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, "failed", e.to_string()).into_response())?;
+        let max_age = self.sessions.lifetime().as_secs();
+        Ok(format!(
+            "{COOKIE}={id}; HttpOnly; SameSite=Strict; Path=/; Max-Age={max_age}"
+        ))
     }
 }
 
@@ -175,10 +183,14 @@ pub async fn require_token(State(auth): State<Auth>, req: Request, next: Next) -
         Presented::QueryToken if req.method() == Method::GET => {
             // On to the same path of this server: `//host/` would be another site's.
             let location = format!("/{}", req.uri().path().trim_start_matches('/'));
+            let cookie = match auth.sign_in() {
+                Ok(c) => c,
+                Err(failed) => return failed,
+            };
             (
                 StatusCode::SEE_OTHER,
                 [
-                    (header::SET_COOKIE, auth.cookie()),
+                    (header::SET_COOKIE, cookie),
                     (header::LOCATION, location),
                     (header::CACHE_CONTROL, "no-store".to_string()),
                 ],
@@ -248,17 +260,39 @@ pub async fn login(State(auth): State<Auth>, req: Request) -> Response {
         .find(|(k, _)| k == "token")
         .map(|(_, v)| v.into_owned());
     match given {
-        Some(t) if !auth.required() || auth.is_token(&t) => (
-            StatusCode::SEE_OTHER,
-            [(header::SET_COOKIE, auth.cookie()), (header::LOCATION, "/".to_string())],
-        )
-            .into_response(),
+        Some(t) if !auth.required() || auth.is_token(&t) => match auth.sign_in() {
+            Ok(cookie) => (
+                StatusCode::SEE_OTHER,
+                [(header::SET_COOKIE, cookie), (header::LOCATION, "/".to_string())],
+            )
+                .into_response(),
+            Err(failed) => failed,
+        },
         Some(_) => {
             auth.wrong_token(peer);
             login_page(StatusCode::UNAUTHORIZED)
         }
         None => login_page(StatusCode::UNAUTHORIZED),
     }
+}
+
+/// `POST /logout`: the browser's session ends and its cookie is cleared; on to the
+/// sign-in form.
+pub async fn logout(State(auth): State<Auth>, headers: HeaderMap) -> Response {
+    for given in session_cookie(&headers) {
+        auth.sessions.end(given);
+    }
+    (
+        StatusCode::SEE_OTHER,
+        [
+            (
+                header::SET_COOKIE,
+                format!("{COOKIE}=; HttpOnly; SameSite=Strict; Path=/; Max-Age=0"),
+            ),
+            (header::LOCATION, "/".to_string()),
+        ],
+    )
+        .into_response()
 }
 
 fn login_too_large() -> Response {
@@ -295,6 +329,8 @@ fn login_body_error(e: axum::Error) -> Response {
 mod tests {
     use super::*;
 
+    const HOUR: Duration = Duration::from_secs(3600);
+
     fn headers(pairs: &[(header::HeaderName, &str)]) -> HeaderMap {
         let mut h = HeaderMap::new();
         for (k, v) in pairs {
@@ -326,24 +362,25 @@ mod tests {
 
     #[test]
     fn headers_admit_with_the_token_or_the_session_only() {
-        let auth = Auth::new(Some("s3cret".into())).unwrap();
-        let cookie = format!("{COOKIE}={}", auth.session);
+        let auth = Auth::new(Some("s3cret".into()), HOUR);
+        let session = auth.sessions.issue(Instant::now()).unwrap();
+        let cookie = format!("{COOKIE}={session}");
         assert!(auth.admits(&headers(&[(header::AUTHORIZATION, "Bearer s3cret")])));
         assert!(auth.admits(&headers(&[(header::COOKIE, &cookie)])));
         assert!(!auth.admits(&headers(&[(header::AUTHORIZATION, "Bearer s3cre")])));
         assert!(!auth.admits(&headers(&[(header::COOKIE, "monorange_session=s3cret")])));
         assert!(!auth.admits(&HeaderMap::new()));
-        assert!(Auth::new(None).unwrap().admits(&HeaderMap::new()), "no token, no check");
+        assert!(Auth::new(None, HOUR).admits(&HeaderMap::new()), "no token, no check");
     }
 
     #[test]
     fn tokens_and_sessions_match_only_exactly() {
-        let auth = Auth::new(Some("s3cret".into())).unwrap();
+        let auth = Auth::new(Some("s3cret".into()), HOUR);
         assert!(auth.is_token("s3cret"));
         assert!(!auth.is_token("s3cre") && !auth.is_token("s3cret2") && !auth.is_token(""));
-        assert!(auth.is_session(&auth.session.clone()));
+        let session = auth.sessions.issue(Instant::now()).unwrap();
+        assert!(auth.is_session(&session));
         assert!(!auth.is_session("s3cret"));
-        assert_eq!(auth.session.len(), 64);
-        assert_ne!(auth.session, Auth::new(None).unwrap().session, "a fresh key each start");
+        assert!(!auth.is_session(&session[..63]));
     }
 }

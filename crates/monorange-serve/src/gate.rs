@@ -254,7 +254,7 @@ mod tests {
 
     fn rules(token: Option<&str>) -> Rules {
         Rules {
-            auth: Auth::new(token.map(str::to_string)).unwrap(),
+            auth: Auth::new(token.map(str::to_string), Duration::from_secs(3600)),
             hosts: Hosts::new(&["car.local".to_string()]),
             origins: vec!["https://app.foxglove.dev".to_string()],
             header_timeout: Duration::from_secs(1),

@@ -25,6 +25,7 @@ pub mod live;
 pub mod pool;
 pub mod recording;
 pub mod routes;
+pub mod session;
 mod signals;
 pub mod stall;
 pub mod supervise;
@@ -148,7 +149,7 @@ pub async fn serve(
         write_timeout: seconds(s.write_timeout_s),
     };
     let limits = routes::RouterLimits {
-        auth: auth::Auth::new(token)?,
+        auth: auth::Auth::new(token, seconds(s.session_lifetime_h * 3600.0)),
         hosts: guard::Hosts::new(&s.allow_hosts),
         body_timeout: seconds(s.body_timeout_s),
     };

@@ -95,8 +95,9 @@ pub fn router(state: AppState, limits: RouterLimits) -> Router {
                 .layer(RequestBodyDeadlineLayer::new(
                     limits.body_timeout.min(crate::auth::LOGIN_BODY_TIMEOUT),
                 ))
-                .with_state(limits.auth),
+                .with_state(limits.auth.clone()),
         )
+        .route("/logout", post(crate::auth::logout).with_state(limits.auth))
         .route("/livez", get(|| async { "ok" }));
     let [nosniff, referrer, csp, frames] = crate::guard::security_headers();
     open.merge(guarded)

@@ -67,6 +67,9 @@ pub struct ServeArgs {
     /// loses its place [default: 30].
     #[arg(long, value_name = "S")]
     pub write_timeout_s: Option<f64>,
+    /// Hours a browser's sign-in lasts [default: 12].
+    #[arg(long, value_name = "H")]
+    pub session_lifetime_h: Option<f64>,
     /// Connections open at once [default: 256].
     #[arg(long, value_name = "N")]
     pub max_connections: Option<usize>,
@@ -108,6 +111,7 @@ impl ServeArgs {
         flag!(f.set, s.serve.header_timeout_s, &self.header_timeout_s);
         flag!(f.set, s.serve.body_timeout_s, &self.body_timeout_s);
         flag!(f.set, s.serve.write_timeout_s, &self.write_timeout_s);
+        flag!(f.set, s.serve.session_lifetime_h, &self.session_lifetime_h);
         flag!(f.set, s.serve.max_connections, &self.max_connections);
         flag!(f.set, s.serve.max_stream_clients, &self.max_stream_clients);
         flag!(f.set, s.serve.shutdown_grace_s, &self.shutdown_grace_s);

@@ -43,6 +43,9 @@ pub struct ServeSettings {
     /// A stream client (`/v1/events`, `/v1/video.mjpg`, a Foxglove viewer) that
     /// takes nothing for this long while data waits for it loses its place, seconds.
     pub write_timeout_s: f64,
+    /// How long a browser's sign-in lasts, hours (it also ends at sign-out and when
+    /// the server restarts).
+    pub session_lifetime_h: f64,
     /// Open connections at once; more wait in the listen backlog.
     pub max_connections: usize,
     /// Clients of `/v1/events` and `/v1/video.mjpg` at once (each kind); beyond them 503.
@@ -76,6 +79,7 @@ impl Default for ServeSettings {
             header_timeout_s: 10.0,
             body_timeout_s: 30.0,
             write_timeout_s: 30.0,
+            session_lifetime_h: 12.0,
             max_connections: 256,
             max_stream_clients: 16,
             shutdown_grace_s: 10.0,
@@ -100,6 +104,7 @@ impl ServeSettings {
             ("serve.header_timeout_s", self.header_timeout_s),
             ("serve.body_timeout_s", self.body_timeout_s),
             ("serve.write_timeout_s", self.write_timeout_s),
+            ("serve.session_lifetime_h", self.session_lifetime_h),
         ] {
             check(positive(v), key, "must be a positive number of seconds")?;
         }

@@ -149,3 +149,66 @@ fn a_token_in_the_address_opens_a_page_of_this_server_only_and_never_posts() {
         .unwrap();
     assert_eq!(answer.status().as_u16(), 401);
 }
+
+/// An agent that shows redirects rather than following them.
+fn staying() -> ureq::Agent {
+    ureq::Agent::config_builder()
+        .http_status_as_error(false)
+        .max_redirects(0)
+        .timeout_global(Some(Duration::from_secs(60)))
+        .build()
+        .into()
+}
+
+/// Signs in with the form; the session cookie (`name=value`) it sets.
+fn sign_in(server: &Server, token: &str) -> String {
+    let answer = staying()
+        .post(&format!("{}/login", server.url))
+        .header("Content-Type", "application/x-www-form-urlencoded")
+        .send(format!("token={token}").as_bytes())
+        .unwrap();
+    assert_eq!(answer.status().as_u16(), 303);
+    let set = answer.headers()["set-cookie"].to_str().unwrap().to_string();
+    assert!(set.contains("HttpOnly") && set.contains("Max-Age="), "{set}");
+    set.split(';').next().unwrap().to_string()
+}
+
+fn status_with_cookie(server: &Server, cookie: &str) -> u16 {
+    agent()
+        .get(&format!("{}/healthz", server.url))
+        .header("Cookie", cookie)
+        .call()
+        .unwrap()
+        .status()
+        .as_u16()
+}
+
+#[test]
+fn each_sign_in_has_its_own_session_and_signing_out_ends_it_alone() {
+    let server = start(&[], Some("secret-token"));
+    let (a, b) = (sign_in(&server, "secret-token"), sign_in(&server, "secret-token"));
+    assert_ne!(a, b, "two sign-ins, two sessions");
+    assert_eq!(
+        (status_with_cookie(&server, &a), status_with_cookie(&server, &b)),
+        (200, 200)
+    );
+    let out = staying()
+        .post(&format!("{}/logout", server.url))
+        .header("Cookie", &a)
+        .send(&b""[..])
+        .unwrap();
+    assert_eq!(out.status().as_u16(), 303);
+    assert!(out.headers()["set-cookie"].to_str().unwrap().contains("Max-Age=0"));
+    assert_eq!(status_with_cookie(&server, &a), 401, "signed out");
+    assert_eq!(status_with_cookie(&server, &b), 200, "the other browser stays in");
+}
+
+#[test]
+fn a_session_ends_at_its_expiry() {
+    // 0.0005 h: 1.8 s.
+    let server = start(&["--session-lifetime-h", "0.0005"], Some("secret-token"));
+    let cookie = sign_in(&server, "secret-token");
+    assert_eq!(status_with_cookie(&server, &cookie), 200);
+    std::thread::sleep(Duration::from_millis(2500));
+    assert_eq!(status_with_cookie(&server, &cookie), 401, "expired");
+}
