@@ -203,6 +203,9 @@ impl Measure for PipelineMeasure {
             kind: SourceKind::Image,
         };
         let previous = camera.map(|c| self.pipeline.set_camera(c));
+        // Each request stands alone: what an earlier client posted (to a server with
+        // --self-calibrate, say) never moves the camera this one is measured with.
+        self.pipeline.reset();
         let result = self.pipeline.process(&frame);
         if let Some(c) = previous {
             self.pipeline.set_camera(c);

@@ -14,13 +14,32 @@ use std::process::Command;
 /// What to do when ffmpeg or ffprobe is missing.
 pub const FFMPEG_HINT: &str = "install ffmpeg (scripts/setup does it with apt-get)";
 
+/// What of monorange's environment ffmpeg is given: where programs and libraries
+/// are, the locale and the time zone. Nothing else, so that no secret of ours (the
+/// server's `MONORANGE_TOKEN`, a stream's credentials) reaches a child process.
+const PASSED_ENV: [&str; 8] = [
+    "PATH",
+    "HOME",
+    "LANG",
+    "LC_ALL",
+    "LC_CTYPE",
+    "TZ",
+    "TMPDIR",
+    "LD_LIBRARY_PATH",
+];
+
 /// `program` (ffmpeg, ffprobe) in a process group of its own, so that a Ctrl-C at the
 /// terminal reaches only monorange, which then finishes the frame, closes the outputs
-/// and ends ffmpeg.
+/// and ends ffmpeg; with a clean environment ([`PASSED_ENV`]).
 pub fn command(program: &str) -> Command {
     use std::os::unix::process::CommandExt;
     let mut cmd = Command::new(program);
-    cmd.process_group(0);
+    cmd.process_group(0).env_clear();
+    for name in PASSED_ENV {
+        if let Some(value) = std::env::var_os(name) {
+            cmd.env(name, value);
+        }
+    }
     cmd
 }
 
@@ -33,4 +52,24 @@ pub fn widen_pipe(pipe: impl AsFd, bytes: usize) {
         .and_then(|s| s.trim().parse::<usize>().ok())
         .unwrap_or(1 << 20);
     let _ = rustix::pipe::fcntl_setpipe_size(pipe, bytes.min(max).max(1 << 16));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_child_gets_only_the_environment_it_needs() {
+        // Whatever this process holds (a token, credentials), the child sees only
+        // the names passed on.
+        let out = command("env").output().expect("env runs");
+        let names: Vec<String> = String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .filter_map(|l| l.split_once('=').map(|(k, _)| k.to_string()))
+            .collect();
+        assert!(names.iter().any(|n| n == "PATH"), "{names:?}");
+        for name in &names {
+            assert!(PASSED_ENV.contains(&name.as_str()), "{name} reached the child");
+        }
+    }
 }

@@ -83,6 +83,18 @@ fn parse_rate(text: &str) -> Option<f64> {
     (num > 0.0 && den > 0.0).then_some(num / den)
 }
 
+/// ffmpeg's error lines kept at most: a camera that runs for days and complains now
+/// and then keeps the latest, not all of them.
+const MAX_STDERR_LINES: usize = 64;
+
+/// Keeps `line`, dropping the oldest past [`MAX_STDERR_LINES`].
+fn keep_line(lines: &mut Vec<String>, line: String) {
+    if lines.len() >= MAX_STDERR_LINES {
+        lines.remove(0);
+    }
+    lines.push(line);
+}
+
 /// Frames of one video or camera, in decode order.
 pub struct VideoSource {
     path: PathBuf,
@@ -211,7 +223,7 @@ impl VideoSource {
             std::thread::spawn(move || {
                 for line in BufReader::new(stderr).lines().map_while(|l| l.ok()) {
                     if let Ok(mut v) = lines.lock() {
-                        v.push(line);
+                        keep_line(&mut v, line);
                     }
                 }
             })
@@ -375,6 +387,16 @@ impl Drop for VideoSource {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_long_life_keeps_only_the_latest_error_lines() {
+        let mut lines = Vec::new();
+        for i in 0..10_000 {
+            keep_line(&mut lines, format!("error {i}"));
+        }
+        assert_eq!(lines.len(), MAX_STDERR_LINES);
+        assert_eq!(lines.last().unwrap(), "error 9999");
+    }
 
     /// Each case runs ffprobe and ffmpeg, so CI takes a few; `scripts/fuzz` sets
     /// PROPTEST_CASES for the long run.

@@ -484,3 +484,37 @@ fn uploads_still_trickling_in_keep_no_complete_one_out_of_the_queue() {
     assert_eq!(status, 200, "a complete upload is measured: {v}");
     drop(trickles);
 }
+
+#[test]
+fn what_one_client_posts_never_moves_the_camera_another_is_measured_with() {
+    // With no camera file, the camera is estimated from the road and the traffic
+    // each frame shows, and those estimates are kept frame after frame.
+    let server = start(&[], None);
+    let url = format!("{}/v1/measure", server.url);
+    let distances = |v: &Value| -> Vec<f64> {
+        v["objects"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter_map(|o| o["distance_m"].as_f64())
+            .collect()
+    };
+    let theirs = std::fs::read(fixture("udacity/test1.jpg")).unwrap();
+    let (status, before, _) = post(&url, &theirs);
+    assert_eq!(status, 200, "{before}");
+    assert!(!distances(&before).is_empty());
+    // Another client posts other traffic (the photo mirrored, cropped), over and over.
+    let photo = image::open(fixture("udacity/test1.jpg")).unwrap();
+    let mirrored = image::imageops::flip_horizontal(&photo.to_rgb8());
+    let cropped = image::imageops::crop_imm(&mirrored, 0, 40, mirrored.width(), mirrored.height() - 40).to_image();
+    let mut other = Vec::new();
+    cropped
+        .write_to(&mut std::io::Cursor::new(&mut other), image::ImageFormat::Png)
+        .unwrap();
+    for _ in 0..20 {
+        assert_eq!(post(&url, &other).0, 200);
+    }
+    let (_, after, _) = post(&url, &theirs);
+    assert_eq!(distances(&after), distances(&before));
+    assert_eq!(after["camera_estimate"], before["camera_estimate"]);
+}
