@@ -6,6 +6,7 @@
 //! ([`SourceStatus`]), plays a looped source again, and retries a looped source or
 //! a camera that fails, waiting longer each time ([`Backoff`]).
 
+use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -187,14 +188,30 @@ impl Supervisor {
             let mut got_frames = false;
             let mut last_error = None;
             let status = self.status.clone();
-            let outcome = self.pipeline.run(&input, &mut |event| match event {
-                Event::Frame { .. } if !got_frames => {
-                    got_frames = true;
-                    set(&status, SourceStatus::new(SourceState::Live, None));
-                }
-                Event::SourceError(e) => last_error = Some(e.to_string()),
-                _ => {}
+            // A panic in the pipeline (a bug) must not leave the source said to be
+            // live while nothing runs: it is the pass's error, and the source is
+            // tried again with the backoff like any other failure.
+            let pipeline = &mut self.pipeline;
+            let outcome = catch_unwind(AssertUnwindSafe(|| {
+                pipeline.run(&input, &mut |event| match event {
+                    Event::Frame { .. } if !got_frames => {
+                        got_frames = true;
+                        set(&status, SourceStatus::new(SourceState::Live, None));
+                    }
+                    Event::SourceError(e) => last_error = Some(e.to_string()),
+                    _ => {}
+                })
+            }));
+            let panicked = outcome.is_err();
+            let outcome = outcome.unwrap_or_else(|panic| {
+                Err(monorange::Error::InvalidArgument(format!(
+                    "the live pipeline stopped on an internal error: {}",
+                    panic_message(panic.as_ref())
+                )))
             });
+            if panicked {
+                pipeline.reset();
+            }
             if got_frames {
                 backoff.reset();
             }
@@ -208,7 +225,7 @@ impl Supervisor {
                 // A looped source that gave nothing at all must not spin.
                 .or_else(|| (!got_frames && self.loop_source).then(|| "the source gave no frames".to_string()))
                 .map(|e| hide_path(&e, &self.input, &name));
-            match (error, self.retry) {
+            match (error, self.retry || panicked) {
                 (None, true) => continue,
                 (None, false) => {
                     self.set(SourceStatus::new(SourceState::Ended, None));
@@ -236,6 +253,15 @@ impl Supervisor {
         }
         self.status.send_replace(SourceStatus::new(SourceState::Stopped, None));
     }
+}
+
+/// What a panic said, when it said it with a string.
+fn panic_message(panic: &(dyn std::any::Any + Send)) -> &str {
+    panic
+        .downcast_ref::<&str>()
+        .copied()
+        .or_else(|| panic.downcast_ref::<String>().map(String::as_str))
+        .unwrap_or("no message")
 }
 
 /// Where the source is on the server: its file, device, or folder of images.
@@ -329,5 +355,60 @@ impl Sink for Broadcast {
             self.window = (now, 0, 0.0);
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use monorange::detect::{Detector, LetterboxTransform, Letterboxer};
+    use monorange::frame::Detection;
+
+    /// A detector with a bug.
+    struct Panics;
+
+    impl Detector for Panics {
+        fn preprocessor(&self) -> Letterboxer {
+            Letterboxer::new(32, 32)
+        }
+        fn detect_prepared(&mut self, _: &[f32], _: &LetterboxTransform) -> monorange::Result<Vec<Detection>> {
+            panic!("a bug in the detector")
+        }
+    }
+
+    #[test]
+    fn a_panic_in_the_pipeline_is_the_sources_failure_and_it_is_tried_again() {
+        let mut settings = Settings::default();
+        settings.distance.estimator = "pinhole-height".parse().unwrap();
+        let pipeline = Pipeline::builder(&settings)
+            .with_detector(Box::new(Panics))
+            .build()
+            .unwrap();
+        let clip = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/udacity/test_video.mp4");
+        let (status, watched) = watch::channel(SourceStatus::new(SourceState::Starting, None));
+        let stop = Arc::new(StopFlag::default());
+        let supervisor = Supervisor {
+            pipeline,
+            input: Input::from_path(&clip).unwrap(),
+            // A single pass, which a failure would leave failed: a panic is retried.
+            loop_source: false,
+            retry: false,
+            status,
+            stop: stop.clone(),
+        };
+        let thread = std::thread::spawn(move || supervisor.run());
+        let t0 = Instant::now();
+        while watched.borrow().state != SourceState::Retrying && t0.elapsed() < Duration::from_secs(60) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let seen = watched.borrow().clone();
+        stop.stop();
+        thread.join().expect("the supervisor itself never panics");
+        assert_eq!(seen.state, SourceState::Retrying, "{seen:?}");
+        let error = seen.error.unwrap_or_default();
+        assert!(
+            error.contains("internal error") && error.contains("a bug in the detector"),
+            "{error}"
+        );
     }
 }

@@ -210,10 +210,21 @@ impl Measure for PipelineMeasure {
         if let Some(c) = previous {
             self.pipeline.set_camera(c);
         }
-        let result = result.map_err(|e| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, "failed", e.to_string()))?;
-        serde_json::to_string(&FrameRecord::new(&frame, &result))
-            .map_err(|e| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, "failed", e.to_string()))
+        let result = result.map_err(|e| server_fault(&e))?;
+        serde_json::to_string(&FrameRecord::new(&frame, &result)).map_err(|e| server_fault(&e))
     }
+}
+
+/// A failure of the server's own (the model, a runtime, the disk): the full error,
+/// which names the server's files, goes to its log; the client hears that it failed
+/// and nothing of where the server keeps things.
+fn server_fault(e: &dyn std::fmt::Display) -> ApiError {
+    eprintln!("monorange: error: measuring a request: {e}");
+    ApiError::new(
+        StatusCode::INTERNAL_SERVER_ERROR,
+        "failed",
+        "measuring failed on the server; its log says why",
+    )
 }
 
 #[cfg(test)]
@@ -322,5 +333,12 @@ mod tests {
         let err = pool.admit().err().unwrap();
         assert_eq!((err.status, err.error), (StatusCode::SERVICE_UNAVAILABLE, "busy"));
         hold.store(false, Ordering::SeqCst);
+    }
+
+    #[test]
+    fn a_servers_fault_names_none_of_its_files() {
+        let fault = server_fault(&"/usr/share/monorange/yolov12n.onnx: inference failed in /var/cache/monorange");
+        assert_eq!(fault.status, StatusCode::INTERNAL_SERVER_ERROR);
+        assert!(!fault.detail.contains('/'), "{}", fault.detail);
     }
 }
