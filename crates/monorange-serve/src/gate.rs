@@ -3,7 +3,7 @@
 //! rules (a Host this server answers to; from a browser, a page of this server or of
 //! an allowed origin; the token, when one is set, as `Authorization: Bearer` or the
 //! dashboard's session cookie), and only then does the client take a viewer place
-//! and go on to the [`viewer`](crate::viewer) in this process. A refused client gets
+//! and go on to the [`viewer`] in this process. A refused client gets
 //! one HTTP answer saying why, in the API's `{"error", "detail"}` form.
 //!
 //! Connections that have not yet shown their request are bounded apart from the
