@@ -41,3 +41,30 @@ impl IntoResponse for ApiError {
         }
     }
 }
+
+/// Why a request's body could not be read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BodyFailure {
+    /// It did not arrive within the route's deadline.
+    TooSlow,
+    /// It was longer than the route takes.
+    TooLarge,
+    /// Cut off, or otherwise unreadable.
+    Unreadable,
+}
+
+/// The cause of a body read's error, found among its sources.
+pub fn body_failure(e: axum::Error) -> BodyFailure {
+    let inner = e.into_inner();
+    let mut cause: Option<&(dyn std::error::Error + 'static)> = Some(inner.as_ref());
+    while let Some(c) = cause {
+        if c.is::<tower_http::timeout::TimeoutError>() {
+            return BodyFailure::TooSlow;
+        }
+        if c.is::<http_body_util::LengthLimitError>() {
+            return BodyFailure::TooLarge;
+        }
+        cause = c.source();
+    }
+    BodyFailure::Unreadable
+}

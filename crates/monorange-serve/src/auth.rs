@@ -20,7 +20,7 @@ use axum::middleware::Next;
 use axum::response::{Html, IntoResponse, Response};
 use subtle::ConstantTimeEq;
 
-use crate::api_error::ApiError;
+use crate::api_error::{body_failure, ApiError, BodyFailure};
 use crate::session::Sessions;
 use crate::throttle::{PeerAddr, Throttle, Verdict, MAX_WRONG, WINDOW};
 
@@ -306,23 +306,18 @@ fn login_too_large() -> Response {
 
 /// A login body that was too slow, too large or cut off.
 fn login_body_error(e: axum::Error) -> Response {
-    let inner = e.into_inner();
-    let mut cause: Option<&(dyn std::error::Error + 'static)> = Some(inner.as_ref());
-    while let Some(c) = cause {
-        if c.is::<tower_http::timeout::TimeoutError>() {
-            return ApiError::new(
-                StatusCode::REQUEST_TIMEOUT,
-                "body_timeout",
-                "the login form did not arrive in time",
-            )
-            .into_response();
+    match body_failure(e) {
+        BodyFailure::TooSlow => ApiError::new(
+            StatusCode::REQUEST_TIMEOUT,
+            "body_timeout",
+            "the login form did not arrive in time",
+        )
+        .into_response(),
+        BodyFailure::TooLarge => login_too_large(),
+        BodyFailure::Unreadable => {
+            ApiError::bad_request("bad_body", "the login form could not be read").into_response()
         }
-        if c.is::<http_body_util::LengthLimitError>() {
-            return login_too_large();
-        }
-        cause = c.source();
     }
-    ApiError::bad_request("bad_body", "the login form could not be read").into_response()
 }
 
 #[cfg(test)]

@@ -23,7 +23,7 @@ use tokio_stream::wrappers::{BroadcastStream, WatchStream};
 use tokio_stream::StreamExt;
 use tower_http::timeout::RequestBodyDeadlineLayer;
 
-use crate::api_error::ApiError;
+use crate::api_error::{body_failure, ApiError, BodyFailure};
 use crate::auth::Auth;
 use crate::guard::Hosts;
 use crate::live::{Live, BOUNDARY};
@@ -232,22 +232,15 @@ fn too_large(max: usize) -> ApiError {
 
 /// Why a body could not be read: too slow, too large, or cut off.
 fn body_error(e: axum::Error, max: usize) -> ApiError {
-    let inner = e.into_inner();
-    let mut cause: Option<&(dyn std::error::Error + 'static)> = Some(inner.as_ref());
-    while let Some(c) = cause {
-        if c.is::<tower_http::timeout::TimeoutError>() {
-            return ApiError::new(
-                StatusCode::REQUEST_TIMEOUT,
-                "body_timeout",
-                "the body did not arrive in time (--body-timeout-s)",
-            );
-        }
-        if c.is::<http_body_util::LengthLimitError>() {
-            return too_large(max);
-        }
-        cause = c.source();
+    match body_failure(e) {
+        BodyFailure::TooSlow => ApiError::new(
+            StatusCode::REQUEST_TIMEOUT,
+            "body_timeout",
+            "the body did not arrive in time (--body-timeout-s)",
+        ),
+        BodyFailure::TooLarge => too_large(max),
+        BodyFailure::Unreadable => ApiError::bad_request("bad_body", "the body could not be read"),
     }
-    ApiError::bad_request("bad_body", "the body could not be read")
 }
 
 /// Bytes a refused request may still send, read and dropped, so that a small
