@@ -150,8 +150,9 @@ pub struct DetectorArgs {
     #[arg(long)]
     pub precision: Option<String>,
     /// Network input size: the long side (the short side fitted to the frame, e.g.
-    /// 384x640 for 16:9) or HEIGHTxWIDTH [default: 640].
-    #[arg(long, value_name = "N|HxW")]
+    /// 384x640 for 16:9), fixed:N (the one of three fixed shapes of long side N that
+    /// holds the frame largest) or HEIGHTxWIDTH [default: 640].
+    #[arg(long, value_name = "N|fixed:N|HxW")]
     pub imgsz: Option<String>,
     /// Inferences in flight at once on OpenVINO [default: 4 for recorded inputs on the
     /// threaded schedule, 1 for cameras and --realtime].

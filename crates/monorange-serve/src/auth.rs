@@ -162,8 +162,8 @@ fn presented(auth: &Auth, req: &Request) -> Presented {
 }
 
 /// Lets a request through when no token is set, or when it proves it has it. A
-/// page opened with the token in its query is sent on to the same path without
-/// it, signed in by the cookie.
+/// dashboard opened with the token in its query is sent on to `/` without it,
+/// signed in by the cookie.
 pub async fn require_token(State(auth): State<Auth>, req: Request, next: Next) -> Response {
     if !auth.required() {
         return next.run(req).await;
@@ -180,9 +180,11 @@ pub async fn require_token(State(auth): State<Auth>, req: Request, next: Next) -
     }
     match presented {
         Presented::Bearer | Presented::Session => next.run(req).await,
-        Presented::QueryToken if req.method() == Method::GET => {
-            // On to the same path of this server: `//host/` would be another site's.
-            let location = format!("/{}", req.uri().path().trim_start_matches('/'));
+        // The token in the address only opens the dashboard: a browser's first
+        // `GET /`, sent on to `/` without it. Anywhere else it would ride on links,
+        // logs and history, and a redirect could be steered off this server.
+        Presented::QueryToken if opens_the_dashboard(&req) => {
+            let location = "/".to_string();
             let cookie = match auth.sign_in() {
                 Ok(c) => c,
                 Err(failed) => return failed,
@@ -197,15 +199,14 @@ pub async fn require_token(State(auth): State<Auth>, req: Request, next: Next) -
             )
                 .into_response()
         }
-        // A token in the address is for a browser opening a page, never for a
-        // request that changes or costs something: it would sit in logs and history.
         Presented::QueryToken => ApiError::new(
             StatusCode::UNAUTHORIZED,
             "token_in_query",
-            "a token in the address is taken only to open a page: send 'Authorization: Bearer TOKEN'",
+            "a token in the address is taken only to open the dashboard (GET /?token=TOKEN): \
+             send 'Authorization: Bearer TOKEN'",
         )
         .into_response(),
-        Presented::Nothing if wants_page(&req) => login_page(StatusCode::UNAUTHORIZED),
+        Presented::Nothing if opens_the_dashboard(&req) => login_page(StatusCode::UNAUTHORIZED),
         Presented::Nothing | Presented::Wrong => ApiError::new(
             StatusCode::UNAUTHORIZED,
             "unauthorized",
@@ -215,8 +216,9 @@ pub async fn require_token(State(auth): State<Auth>, req: Request, next: Next) -
     }
 }
 
-/// A browser asking for the dashboard gets the login form rather than JSON.
-fn wants_page(req: &Request) -> bool {
+/// `GET /`, exactly: the one request that may carry the token in its address, and
+/// the one that gets the login form rather than JSON.
+fn opens_the_dashboard(req: &Request) -> bool {
     req.method() == Method::GET && req.uri().path() == "/"
 }
 

@@ -36,6 +36,7 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Duration;
 
+use monorange::source::DecodeLimits;
 use monorange::{Input, Settings};
 use tokio::sync::{watch, Semaphore};
 
@@ -114,7 +115,11 @@ pub async fn serve(
             "--foxglove-port {port}: the Foxglove WebSocket publishes the live source, and none is given (--source)"
         )));
     }
-    let pool = pool::MeasurePool::start(&config.settings, s.workers, s.queue, s.max_pixels)?;
+    let limits = DecodeLimits {
+        max_pixels: s.max_pixels,
+        max_bytes: s.max_decode_mb << 20,
+    };
+    let pool = pool::MeasurePool::start(&config.settings, s.workers, s.queue, limits)?;
     let channels = s
         .foxglove_port
         .map(|_| foxglove::channels(&config.settings))

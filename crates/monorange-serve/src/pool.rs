@@ -17,9 +17,11 @@ use std::time::Duration;
 use axum::http::StatusCode;
 use bytes::Bytes;
 use monorange::camera::CameraChoice;
+use monorange::detect::InputSize;
 use monorange::frame::{Frame, SourceKind};
+use monorange::picture::RgbImage;
 use monorange::sink::FrameRecord;
-use monorange::source::decode_image_within;
+use monorange::source::{decode_image_within, DecodeLimits};
 use monorange::{Pipeline, Settings};
 use tokio::sync::{mpsc, oneshot};
 
@@ -73,18 +75,31 @@ type Factory<M> = Arc<dyn Fn() -> monorange::Result<M> + Send + Sync>;
 
 impl MeasurePool {
     /// Loads `workers` pipelines (no tracking, no descriptions, no outputs: each
-    /// request stands alone) and waits until they are ready. Images of more than
-    /// `max_pixels` pixels are refused from their headers.
-    pub fn start(settings: &Settings, workers: usize, queue: usize, max_pixels: u64) -> monorange::Result<MeasurePool> {
+    /// request stands alone) and waits until they are ready. Images over `limits`
+    /// are refused from their headers.
+    pub fn start(
+        settings: &Settings,
+        workers: usize,
+        queue: usize,
+        limits: DecodeLimits,
+    ) -> monorange::Result<MeasurePool> {
         let mut s = settings.clone();
         s.tracking.enabled = false;
         s.describe = Default::default();
         s.output = Default::default();
+        // Posted images come in every shape, and each new network input compiles a
+        // model: fit them to the few fixed shapes, each compiled before the first
+        // request, so that no request compiles one.
+        if let InputSize::Fit { long_side_px } = s.detector.imgsz {
+            s.detector.imgsz = InputSize::Fixed { long_side_px };
+        }
+        let shapes = s.detector.imgsz.shapes();
         let factory = move || {
-            Ok(PipelineMeasure {
-                pipeline: Pipeline::from_settings(&s)?,
-                max_pixels,
-            })
+            let mut pipeline = Pipeline::from_settings(&s)?;
+            for &(w, h) in &shapes {
+                pipeline.detect(&blank_frame(w, h))?;
+            }
+            Ok(PipelineMeasure { pipeline, limits })
         };
         Self::start_with(Arc::new(factory), workers, queue)
     }
@@ -185,15 +200,26 @@ fn rebuilt<M: Measure>(factory: &Factory<M>) -> M {
     }
 }
 
+/// A black frame of `width`x`height`, to compile the model at that input.
+fn blank_frame(width: u32, height: u32) -> Frame {
+    Frame {
+        image: RgbImage::new(width, height).into(),
+        source: "warm-up".into(),
+        index: 0,
+        ts_ms: 0.0,
+        kind: SourceKind::Image,
+    }
+}
+
 struct PipelineMeasure {
     pipeline: Pipeline,
-    max_pixels: u64,
+    limits: DecodeLimits,
 }
 
 impl Measure for PipelineMeasure {
     /// The frame record as JSON text, in the field order of `run --json`.
     fn measure(&mut self, bytes: &[u8], camera: Option<CameraChoice>) -> Result<String, ApiError> {
-        let image = decode_image_within(bytes, self.max_pixels)
+        let image = decode_image_within(bytes, self.limits)
             .map_err(|reason| ApiError::bad_request("not_an_image", format!("the body is not an image: {reason}")))?;
         let frame = Frame {
             image: image.into(),

@@ -779,6 +779,7 @@ workers = 2
 queue = 4
 max_body_mb = 16
 max_pixels = 20000000
+max_decode_mb = 128
 camera_dir = "cameras"
 allow_hosts = ["car.local"]
 header_timeout_s = 5.0

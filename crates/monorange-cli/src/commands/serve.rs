@@ -44,6 +44,10 @@ pub struct ServeArgs {
     /// Largest image a request may post, pixels, refused from its header [default: 40000000].
     #[arg(long, value_name = "N")]
     pub max_pixels: Option<u64>,
+    /// Memory a request's image may take while it is decoded, MiB, reckoned from its
+    /// header: bit depth, channels and an EXIF rotation count [default: 256].
+    #[arg(long, value_name = "MIB")]
+    pub max_decode_mb: Option<u64>,
     /// Measuring workers for POST /v1/measure, each with its own loaded model [default: 1].
     #[arg(long)]
     pub workers: Option<usize>,
@@ -101,6 +105,7 @@ impl ServeArgs {
         flag!(f.set, s.serve.bind, &self.bind);
         flag!(f.set, s.serve.max_body_mb, &self.max_body_mb);
         flag!(f.set, s.serve.max_pixels, &self.max_pixels);
+        flag!(f.set, s.serve.max_decode_mb, &self.max_decode_mb);
         flag!(f.set, s.serve.workers, &self.workers);
         flag!(f.set, s.serve.queue, &self.queue);
         flag!(f.set_path, s.serve.camera_dir, &self.camera_dir);

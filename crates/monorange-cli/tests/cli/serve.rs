@@ -11,6 +11,7 @@ use serde_json::Value;
 use super::common::{fixture, monorange};
 
 mod before_the_token;
+mod bounded_work;
 mod foxglove;
 mod network;
 mod recordings;

@@ -14,7 +14,8 @@ use crate::error::{Error, Result};
 pub type Loader = Box<dyn Fn(&Path) -> Result<Box<dyn Backend>> + Send>;
 
 /// Sizes kept loaded, most recently used last: enough for the frame shapes of one
-/// run, bounded for a folder of photos of every shape.
+/// run and for every fixed shape (`fixed:640`, a server's), bounded for a folder of
+/// photos of every shape.
 const MAX_LOADED_SIZES: usize = 3;
 
 enum Sizes {

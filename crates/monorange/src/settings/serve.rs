@@ -30,6 +30,9 @@ pub struct ServeSettings {
     pub max_body_mb: usize,
     /// Largest image a request may post, pixels, refused from its header.
     pub max_pixels: u64,
+    /// Memory one request's image may take while it is decoded, MiB, reckoned from
+    /// its header (bit depth, channels, the 8-bit copy, an EXIF rotation's copy).
+    pub max_decode_mb: u64,
     /// Camera TOML files that requests may name (`?camera=NAME` for NAME.toml).
     pub camera_dir: Option<PathBuf>,
     /// Host names (or addresses) the server answers to besides the loopback names
@@ -74,6 +77,7 @@ impl Default for ServeSettings {
             queue: 8,
             max_body_mb: 32,
             max_pixels: 40_000_000,
+            max_decode_mb: 256,
             camera_dir: None,
             allow_hosts: Vec::new(),
             header_timeout_s: 10.0,
@@ -94,6 +98,7 @@ impl ServeSettings {
         check(self.workers > 0, "serve.workers", "must be at least 1")?;
         check(self.max_body_mb > 0, "serve.max_body_mb", "must be at least 1")?;
         check(self.max_pixels > 0, "serve.max_pixels", "must be at least 1")?;
+        check(self.max_decode_mb > 0, "serve.max_decode_mb", "must be at least 1")?;
         check(self.max_connections > 0, "serve.max_connections", "must be at least 1")?;
         check(
             self.max_stream_clients > 0,

@@ -15,17 +15,46 @@ fn jpeg_is_truncated(bytes: &[u8]) -> bool {
     !tail.windows(2).any(|w| w == [0xFF, 0xD9])
 }
 
-/// The largest decoded image accepted: a 100-megapixel photo in 16-bit RGBA.
-const MAX_DECODED_BYTES: u64 = 800 << 20;
+/// What decoding one image may cost: its pixels, and the memory it takes at its
+/// peak (the decoder's buffer at the file's bit depth and channels, the 8-bit RGB
+/// copy, and the rotated copy an EXIF orientation asks for).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DecodeLimits {
+    /// Pixels, from the header.
+    pub max_pixels: u64,
+    /// Bytes held at once while decoding.
+    pub max_bytes: u64,
+}
+
+impl Default for DecodeLimits {
+    /// A 100-megapixel photo in 16-bit RGBA, and no bound on pixels beyond it.
+    fn default() -> Self {
+        DecodeLimits {
+            max_pixels: u64::MAX,
+            max_bytes: 800 << 20,
+        }
+    }
+}
+
+/// Bytes held at once while an image of `w`x`h` is decoded into upright 8-bit RGB:
+/// the decoder's own buffer (`decoded_bytes`) with the RGB copy made from it, then
+/// (the decoder's buffer gone) the RGB image with its rotated copy.
+pub fn decode_peak_bytes(w: u32, h: u32, decoded_bytes: u64, already_rgb8: bool, rotated: bool) -> u64 {
+    let rgb = u64::from(w) * u64::from(h) * 3;
+    let converting = decoded_bytes + if already_rgb8 { 0 } else { rgb };
+    let rotating = if rotated { 2 * rgb } else { rgb };
+    converting.max(rotating)
+}
 
 /// Decodes an image file's bytes strictly, upright by its EXIF orientation.
 pub fn decode_image(bytes: &[u8]) -> std::result::Result<RgbImage, String> {
-    decode_image_within(bytes, u64::MAX)
+    decode_image_within(bytes, DecodeLimits::default())
 }
 
-/// [`decode_image`], refusing from the header alone an image of more than
-/// `max_pixels` pixels (a server's bound: a small file may declare a huge image).
-pub fn decode_image_within(bytes: &[u8], max_pixels: u64) -> std::result::Result<RgbImage, String> {
+/// [`decode_image`], refusing from the header alone an image over `limits` (a
+/// server's bound: a small file may declare a huge image, or a deep one).
+pub fn decode_image_within(bytes: &[u8], limits: DecodeLimits) -> std::result::Result<RgbImage, String> {
+    use image::metadata::Orientation;
     use image::ImageDecoder;
     if jpeg_is_truncated(bytes) {
         return Err("truncated JPEG: the file ends before its end-of-image marker".into());
@@ -34,29 +63,39 @@ pub fn decode_image_within(bytes: &[u8], max_pixels: u64) -> std::result::Result
         .with_guessed_format()
         .map_err(|e| e.to_string())?;
     let mut decoder = reader.into_decoder().map_err(|e| e.to_string())?;
-    // A forged header can declare any size: refuse what would not fit in memory
-    // before allocating it (the decoders check only their own limits).
-    decoder
-        .set_limits(image::Limits::default())
-        .map_err(|e| e.to_string())?;
+    // A forged header can declare any size: refuse what would not fit before
+    // allocating it; the decoders' own allocations are held to the same bound.
+    let mut decoder_limits = image::Limits::default();
+    decoder_limits.max_alloc = Some(limits.max_bytes);
+    decoder.set_limits(decoder_limits).map_err(|e| e.to_string())?;
     let (w, h) = decoder.dimensions();
-    if u64::from(w) * u64::from(h) > max_pixels {
+    if u64::from(w) * u64::from(h) > limits.max_pixels {
         return Err(format!(
-            "the image declares {w}x{h} pixels, over the limit of {max_pixels} pixels"
+            "the image declares {w}x{h} pixels, over the limit of {} pixels",
+            limits.max_pixels
         ));
     }
-    if decoder.total_bytes() > MAX_DECODED_BYTES {
+    let orientation = decoder.orientation().unwrap_or(Orientation::NoTransforms);
+    let rotated = !matches!(
+        orientation,
+        Orientation::NoTransforms | Orientation::Rotate180 | Orientation::FlipHorizontal | Orientation::FlipVertical
+    );
+    let rgb8 = decoder.color_type() == image::ColorType::Rgb8;
+    let peak = decode_peak_bytes(w, h, decoder.total_bytes(), rgb8, rotated);
+    if peak > limits.max_bytes {
         return Err(format!(
-            "the file declares {w}x{h} pixels, over the limit of {} MiB decoded",
-            MAX_DECODED_BYTES >> 20
+            "the image declares {w}x{h} pixels of {:?}{}: decoding it would take {} MiB, over the limit of {} MiB",
+            decoder.color_type(),
+            if rotated { ", rotated" } else { "" },
+            peak.div_ceil(1 << 20),
+            limits.max_bytes >> 20
         ));
     }
-    let orientation = decoder
-        .orientation()
-        .unwrap_or(image::metadata::Orientation::NoTransforms);
-    let mut image = image::DynamicImage::from_decoder(decoder).map_err(|e| e.to_string())?;
+    let image = image::DynamicImage::from_decoder(decoder).map_err(|e| e.to_string())?;
+    // To 8-bit RGB first (no copy when it is already), so the rotation copies three
+    // bytes a pixel rather than up to eight.
+    let mut image = image::DynamicImage::ImageRgb8(image.into_rgb8());
     image.apply_orientation(orientation);
-    // No copy when the image is RGB already.
     Ok(image.into_rgb8())
 }
 
@@ -120,12 +159,102 @@ mod tests {
         assert!(err.to_lowercase().contains("limit"), "{err}");
     }
 
+    fn pixels(max_pixels: u64) -> DecodeLimits {
+        DecodeLimits {
+            max_pixels,
+            ..DecodeLimits::default()
+        }
+    }
+
     #[test]
     fn a_pixel_limit_refuses_from_the_header_and_lets_smaller_images_through() {
         let png = encoded(image::ImageFormat::Png);
-        let err = decode_image_within(&png, 16 * 12 - 1).unwrap_err();
+        let err = decode_image_within(&png, pixels(16 * 12 - 1)).unwrap_err();
         assert!(err.contains("16x12") && err.contains("limit"), "{err}");
-        assert_eq!(decode_image_within(&png, 16 * 12).unwrap().dimensions(), (16, 12));
+        assert_eq!(
+            decode_image_within(&png, pixels(16 * 12)).unwrap().dimensions(),
+            (16, 12)
+        );
+    }
+
+    /// A 16-bit RGBA PNG, `w`x`h`, with an EXIF orientation chunk when `exif` is set.
+    fn deep_png(w: u32, h: u32, exif: Option<u16>) -> Vec<u8> {
+        let img = image::ImageBuffer::<image::Rgba<u16>, _>::from_fn(w, h, |x, y| {
+            image::Rgba([x as u16 * 600, y as u16 * 500, 7, u16::MAX])
+        });
+        let mut out = std::io::Cursor::new(Vec::new());
+        img.write_to(&mut out, image::ImageFormat::Png).unwrap();
+        let png = out.into_inner();
+        let Some(orientation) = exif else { return png };
+        // An eXIf chunk (a little-endian TIFF header and one Orientation entry) after
+        // IHDR, where readers look for it.
+        let mut tiff = b"II*\0\x08\0\0\0\x01\0\x12\x01\x03\0\x01\0\0\0".to_vec();
+        tiff.extend_from_slice(&orientation.to_le_bytes());
+        tiff.extend_from_slice(&[0, 0, 0, 0, 0, 0]);
+        let mut chunk = (tiff.len() as u32).to_be_bytes().to_vec();
+        let typed: Vec<u8> = b"eXIf".iter().chain(&tiff).copied().collect();
+        chunk.extend_from_slice(&typed);
+        chunk.extend_from_slice(&crc32(&typed).to_be_bytes());
+        let after_ihdr = 8 + 25;
+        [&png[..after_ihdr], &chunk, &png[after_ihdr..]].concat()
+    }
+
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut crc = !0u32;
+        for &b in bytes {
+            crc ^= u32::from(b);
+            for _ in 0..8 {
+                crc = if crc & 1 == 1 {
+                    (crc >> 1) ^ 0xEDB8_8320
+                } else {
+                    crc >> 1
+                };
+            }
+        }
+        !crc
+    }
+
+    #[test]
+    fn the_byte_bound_counts_bit_depth_channels_and_the_rotated_copy() {
+        // 8 bytes a pixel to decode, then 3 for the RGB copy: 11 at the peak; a
+        // rotation after the conversion holds two RGB copies (6), so no more.
+        assert_eq!(decode_peak_bytes(100, 10, 8000, false, false), 11_000);
+        assert_eq!(decode_peak_bytes(100, 10, 8000, false, true), 11_000);
+        // An 8-bit RGB image is its own copy; rotated, it is held twice.
+        assert_eq!(decode_peak_bytes(100, 10, 3000, true, false), 3000);
+        assert_eq!(decode_peak_bytes(100, 10, 3000, true, true), 6000);
+
+        let (w, h) = (64, 48);
+        let rotated = deep_png(w, h, Some(6));
+        let upright = decode_image_within(&rotated, DecodeLimits::default()).unwrap();
+        assert_eq!(upright.dimensions(), (h, w), "EXIF orientation 6 turns it");
+        let peak = u64::from(w * h) * 11;
+        let within = DecodeLimits {
+            max_pixels: u64::from(w * h),
+            max_bytes: peak,
+        };
+        assert!(decode_image_within(&rotated, within).is_ok());
+        let err = decode_image_within(
+            &rotated,
+            DecodeLimits {
+                max_bytes: peak - 1,
+                ..within
+            },
+        )
+        .unwrap_err();
+        assert!(
+            err.contains("64x48") && err.contains("Rgba16") && err.contains("limit"),
+            "{err}"
+        );
+        // The same pixels in 8-bit RGB take less than a quarter of that.
+        let small = DecodeLimits {
+            max_bytes: peak / 3,
+            ..within
+        };
+        let rgb = image::RgbImage::from_fn(w, h, |x, _| image::Rgb([x as u8, 0, 0]));
+        let mut jpeg = std::io::Cursor::new(Vec::new());
+        rgb.write_to(&mut jpeg, image::ImageFormat::Png).unwrap();
+        assert!(decode_image_within(&jpeg.into_inner(), small).is_ok());
     }
 
     proptest::proptest! {

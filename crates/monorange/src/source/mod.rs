@@ -10,7 +10,7 @@ mod video;
 
 use std::path::{Path, PathBuf};
 
-pub use images::{decode_image, decode_image_within, ImageFiles};
+pub use images::{decode_image, decode_image_within, decode_peak_bytes, DecodeLimits, ImageFiles};
 pub use paced::{Clock, Paced, WallClock};
 pub use video::{probe_video, Decoding, VideoInfo, VideoSource};
 

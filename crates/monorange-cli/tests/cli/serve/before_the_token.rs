@@ -122,24 +122,32 @@ fn wrong_tokens_from_one_address_are_throttled_and_the_log_names_the_address_not
 }
 
 #[test]
-fn a_token_in_the_address_opens_a_page_of_this_server_only_and_never_posts() {
+fn a_token_in_the_address_opens_the_dashboard_only_and_never_posts() {
     let server = start(&[], Some("secret-token"));
     let host = server.addr().to_string();
-    // A path that a browser would read as another site's address.
-    let mut s = stalled(
-        &server,
-        &format!("GET //evil.example/?token=secret-token HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n"),
-    );
-    let answer = answer_of(&mut s, Duration::from_secs(5));
+    let raw_get = |path: &str| {
+        let mut s = stalled(
+            &server,
+            &format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n"),
+        );
+        answer_of(&mut s, Duration::from_secs(5))
+    };
+    // The first `GET /` signs the browser in and goes on to `/`.
+    let answer = raw_get("/?token=secret-token");
     assert!(answer.starts_with("HTTP/1.1 303"), "{answer}");
-    let location = answer
-        .lines()
-        .find_map(|l| l.to_ascii_lowercase().strip_prefix("location: ").map(str::to_string))
-        .unwrap_or_default();
-    assert!(
-        location.starts_with('/') && !location.starts_with("//"),
-        "Location {location:?}"
-    );
+    assert!(answer.to_ascii_lowercase().contains("location: /\r\n"), "{answer}");
+    // Any other path with the token in it is refused and redirects nowhere: a path a
+    // browser would read as another site's address, an API route, a stream.
+    for path in [
+        "//evil.example/?token=secret-token",
+        "/healthz?token=secret-token",
+        "/video.mjpg?token=secret-token",
+    ] {
+        let answer = raw_get(path);
+        assert!(answer.starts_with("HTTP/1.1 401"), "{path}: {answer}");
+        assert!(answer.contains("token_in_query"), "{path}: {answer}");
+        assert!(!answer.to_ascii_lowercase().contains("location:"), "{path}: {answer}");
+    }
     // A POST with the token in its address is refused: it would sit in logs. The
     // body is small because the refusal comes before it is read, and a large one
     // could meet a closed socket.

@@ -76,12 +76,8 @@ fn a_token_reaches_every_route_by_bearer_in_any_case_by_cookie_or_percent_encode
     );
     assert_eq!(status("/healthz", Some("BEARER a+b/c=d")), 200);
     assert_eq!(status("/healthz", Some("Bearer a+b/c=x")), 401);
-    let answer = get_head(&server, "/healthz?token=a%2Bb%2Fc%3Dd", "");
-    assert!(
-        answer.starts_with("HTTP/1.1 303"),
-        "a percent-encoded token matches: {answer}"
-    );
-    // A browser: the page with the token gives a cookie and sends it on without the token.
+    // A browser: the dashboard opened with the (percent-encoded) token gives a
+    // cookie and sends it on without the token.
     let answer = get_head(&server, "/?token=a%2Bb%2Fc%3Dd", "");
     assert!(answer.starts_with("HTTP/1.1 303"), "{answer}");
     let lower = answer.to_ascii_lowercase();
