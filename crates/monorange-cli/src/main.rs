@@ -36,6 +36,9 @@ enum Command {
     Fit(commands::fit::FitArgs),
     /// Serve the HTTP API and the live dashboard.
     Serve(Box<commands::serve::ServeArgs>),
+    /// Write a self-signed TLS certificate for serve --tls-cert/--tls-key and print
+    /// its SHA-256 fingerprint.
+    Certificate(commands::certificate::CertificateArgs),
     /// Print the shell completion script for bash, zsh, fish, elvish or PowerShell.
     Completions(commands::completions::CompletionsArgs),
     /// Write the man pages (monorange.1 and one per command) into a folder.
@@ -55,6 +58,7 @@ fn main() -> std::process::ExitCode {
         Command::Calibrate(args) => commands::calibrate::calibrate_command(args),
         Command::Bench(args) => commands::bench::bench(args),
         Command::Serve(args) => commands::serve::serve_command(*args),
+        Command::Certificate(args) => commands::certificate::certificate(args),
         // The definition as written: the pages and scripts carry no path of this machine.
         Command::Completions(args) => commands::completions::completions(args, Cli::command()),
         Command::Man(args) => commands::man::man(args, Cli::command()),

@@ -24,7 +24,12 @@ use crate::api_error::{body_failure, ApiError, BodyFailure};
 use crate::session::Sessions;
 use crate::throttle::{PeerAddr, Throttle, Verdict, MAX_WRONG, WINDOW};
 
+/// The session cookie's name over plain HTTP.
 pub const COOKIE: &str = "monorange_session";
+/// Its name under TLS: a browser takes a `__Host-` cookie only when it is `Secure`,
+/// set by this host over HTTPS, for `Path=/` and no `Domain`, so no other site or
+/// plain-HTTP page can plant or read one.
+pub const SECURE_COOKIE: &str = "__Host-monorange_session";
 
 /// The login form's body at most: a token, percent-encoded, and its field name.
 pub const LOGIN_MAX_BODY_BYTES: usize = 4096;
@@ -38,6 +43,8 @@ pub struct Auth {
     token: Option<String>,
     sessions: Arc<Sessions>,
     throttle: Arc<Throttle>,
+    /// Served over TLS: the cookie is `Secure` and `__Host-`.
+    secure: bool,
 }
 
 impl Auth {
@@ -48,6 +55,30 @@ impl Auth {
             token: token.filter(|t| !t.is_empty()),
             sessions: Arc::new(Sessions::new(session_lifetime)),
             throttle: Arc::default(),
+            secure: false,
+        }
+    }
+
+    /// Cookies for a server behind TLS (`true`): `Secure`, under the `__Host-` name.
+    pub fn secure(mut self, secure: bool) -> Auth {
+        self.secure = secure;
+        self
+    }
+
+    fn cookie_name(&self) -> &'static str {
+        if self.secure {
+            SECURE_COOKIE
+        } else {
+            COOKIE
+        }
+    }
+
+    /// The `Set-Cookie` attributes every session cookie has.
+    fn cookie_attributes(&self) -> &'static str {
+        if self.secure {
+            "HttpOnly; Secure; SameSite=Strict; Path=/"
+        } else {
+            "HttpOnly; SameSite=Strict; Path=/"
         }
     }
 
@@ -71,7 +102,7 @@ impl Auth {
     pub fn admits(&self, headers: &HeaderMap) -> bool {
         !self.required()
             || bearer(headers).is_some_and(|t| self.is_token(t))
-            || session_cookie(headers).any(|c| self.is_session(c))
+            || session_cookie(headers, self.cookie_name()).any(|c| self.is_session(c))
     }
 
     /// While the client's address is locked out for wrong tokens: the answer to any
@@ -104,7 +135,9 @@ impl Auth {
             .map_err(|e| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, "failed", e.to_string()).into_response())?;
         let max_age = self.sessions.lifetime().as_secs();
         Ok(format!(
-            "{COOKIE}={id}; HttpOnly; SameSite=Strict; Path=/; Max-Age={max_age}"
+            "{}={id}; {}; Max-Age={max_age}",
+            self.cookie_name(),
+            self.cookie_attributes()
         ))
     }
 }
@@ -117,13 +150,14 @@ fn bearer(headers: &HeaderMap) -> Option<&str> {
     scheme.eq_ignore_ascii_case("bearer").then(|| rest.trim())
 }
 
-fn session_cookie(headers: &HeaderMap) -> impl Iterator<Item = &str> {
+/// The values of the cookies called `name`.
+fn session_cookie<'a>(headers: &'a HeaderMap, name: &'a str) -> impl Iterator<Item = &'a str> {
     headers
         .get_all(header::COOKIE)
         .iter()
         .filter_map(|v| v.to_str().ok())
         .flat_map(|v| v.split(';'))
-        .filter_map(|kv| kv.trim().strip_prefix(COOKIE)?.strip_prefix('='))
+        .filter_map(move |kv| kv.trim().strip_prefix(name)?.strip_prefix('='))
 }
 
 /// `token=` of a query, percent-decoded.
@@ -151,7 +185,7 @@ fn presented(auth: &Auth, req: &Request) -> Presented {
             Presented::Wrong
         };
     }
-    if session_cookie(req.headers()).any(|c| auth.is_session(c)) {
+    if session_cookie(req.headers(), auth.cookie_name()).any(|c| auth.is_session(c)) {
         return Presented::Session;
     }
     match query_token(req.uri().query()) {
@@ -281,7 +315,7 @@ pub async fn login(State(auth): State<Auth>, req: Request) -> Response {
 /// `POST /logout`: the browser's session ends and its cookie is cleared; on to the
 /// sign-in form.
 pub async fn logout(State(auth): State<Auth>, headers: HeaderMap) -> Response {
-    for given in session_cookie(&headers) {
+    for given in session_cookie(&headers, auth.cookie_name()) {
         auth.sessions.end(given);
     }
     (
@@ -289,7 +323,7 @@ pub async fn logout(State(auth): State<Auth>, headers: HeaderMap) -> Response {
         [
             (
                 header::SET_COOKIE,
-                format!("{COOKIE}=; HttpOnly; SameSite=Strict; Path=/; Max-Age=0"),
+                format!("{}=; {}; Max-Age=0", auth.cookie_name(), auth.cookie_attributes()),
             ),
             (header::LOCATION, "/".to_string()),
         ],
@@ -354,7 +388,8 @@ mod tests {
     #[test]
     fn the_session_cookie_is_found_among_others() {
         let h = headers(&[(header::COOKIE, "x=1; monorange_session=abc; y=2")]);
-        assert_eq!(session_cookie(&h).collect::<Vec<_>>(), ["abc"]);
+        assert_eq!(session_cookie(&h, COOKIE).collect::<Vec<_>>(), ["abc"]);
+        assert_eq!(session_cookie(&h, SECURE_COOKIE).count(), 0);
     }
 
     #[test]
@@ -368,6 +403,25 @@ mod tests {
         assert!(!auth.admits(&headers(&[(header::COOKIE, "monorange_session=s3cret")])));
         assert!(!auth.admits(&HeaderMap::new()));
         assert!(Auth::new(None, HOUR).admits(&HeaderMap::new()), "no token, no check");
+    }
+
+    #[test]
+    fn under_tls_the_cookie_is_secure_host_only_and_the_plain_one_is_not_taken() {
+        let auth = Auth::new(Some("s3cret".into()), HOUR).secure(true);
+        let set = auth.sign_in().unwrap();
+        assert!(set.starts_with("__Host-monorange_session="), "{set}");
+        assert!(
+            set.contains("; Secure;") && set.contains("Path=/") && !set.contains("Domain"),
+            "{set}"
+        );
+        let id = set.split(['=', ';']).nth(1).unwrap();
+        assert!(auth.admits(&headers(&[(header::COOKIE, &format!("__Host-monorange_session={id}"))])));
+        assert!(!auth.admits(&headers(&[(header::COOKIE, &format!("monorange_session={id}"))])));
+        let plain = Auth::new(Some("s3cret".into()), HOUR).sign_in().unwrap();
+        assert!(
+            plain.starts_with("monorange_session=") && !plain.contains("Secure"),
+            "{plain}"
+        );
     }
 
     #[test]

@@ -18,6 +18,7 @@ use tokio::sync::{watch, Semaphore};
 use tokio::task::JoinHandle;
 
 use crate::gate::{self, Rules, Viewers};
+use crate::tls::Tls;
 use crate::ServeError;
 
 /// The live pipeline's sink that publishes each frame on the channels.
@@ -68,6 +69,7 @@ impl FoxgloveServer {
         at: SocketAddr,
         rules: Rules,
         limits: ViewerLimits,
+        tls: Option<Tls>,
         stop: watch::Receiver<bool>,
     ) -> Result<FoxgloveServer, ServeError> {
         let listener = TcpListener::bind(at)
@@ -80,7 +82,13 @@ impl FoxgloveServer {
             places: Arc::new(Semaphore::new(limits.max_clients.max(1))),
             write_timeout: limits.write_timeout,
         };
-        let gate = tokio::spawn(gate::admit_until(listener, Arc::new(rules), Arc::new(viewers), stop));
+        let gate = tokio::spawn(gate::admit_until(
+            listener,
+            Arc::new(rules),
+            Arc::new(viewers),
+            tls,
+            stop,
+        ));
         Ok(FoxgloveServer { gate, addr })
     }
 

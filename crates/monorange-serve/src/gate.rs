@@ -22,6 +22,7 @@ use tokio::sync::{watch, OwnedSemaphorePermit, Semaphore};
 
 use crate::auth::{query_token, Auth};
 use crate::guard::{is_own_origin, Hosts};
+use crate::tls::{Stream, Tls};
 use crate::viewer;
 
 /// An upgrade request's head may be no longer than this, bytes.
@@ -113,6 +114,7 @@ pub async fn admit_until(
     listener: TcpListener,
     rules: Arc<Rules>,
     viewers: Arc<Viewers>,
+    tls: Option<Tls>,
     mut stop: watch::Receiver<bool>,
 ) {
     let unshown = Arc::new(Semaphore::new(MAX_UNSHOWN));
@@ -135,7 +137,8 @@ pub async fn admit_until(
         let rules = rules.clone();
         let viewers = viewers.clone();
         let stop = stop.clone();
-        tokio::spawn(async move { pass(stream, reading, &rules, &viewers, stop).await });
+        let tls = tls.clone();
+        tokio::spawn(async move { pass(stream, tls.as_ref(), reading, &rules, &viewers, stop).await });
     }
 }
 
@@ -147,18 +150,29 @@ async fn stopped(stop: &mut watch::Receiver<bool>) {
 /// One connection: its head read and checked, then a viewer place taken and the
 /// viewer served.
 async fn pass(
-    mut client: TcpStream,
+    tcp: TcpStream,
+    tls: Option<&Tls>,
     reading: OwnedSemaphorePermit,
     rules: &Rules,
     viewers: &Viewers,
     mut stop: watch::Receiver<bool>,
 ) {
-    let Ok(local) = client.local_addr() else { return };
-    let head = tokio::select! {
-        head = tokio::time::timeout(rules.header_timeout, read_head(&mut client)) => match head {
-            Ok(Ok(Some(head))) => head,
-            // Gone, or silent past the timeout: nothing to answer.
-            Ok(Ok(None)) | Ok(Err(_)) | Err(_) => return,
+    let Ok(local) = tcp.local_addr() else { return };
+    // A viewer that vanishes without closing (a phone off the Wi-Fi) is found by the
+    // kernel's keep-alive probes as well as by the write timeout.
+    crate::listen::keep_alive(&tcp);
+    // The handshake and the head together within the header timeout: a client
+    // silent at either holds a reading place no longer.
+    let opened = async {
+        let mut client = Stream::open(tcp, tls, rules.header_timeout).await?;
+        let head = read_head(&mut client).await.ok()??;
+        Some((client, head))
+    };
+    let (client, head) = tokio::select! {
+        opened = tokio::time::timeout(rules.header_timeout, opened) => match opened {
+            Ok(Some(opened)) => opened,
+            // Gone, not TLS, or silent past the timeout: nothing to answer.
+            Ok(None) | Err(_) => return,
         },
         () = stopped(&mut stop) => return,
     };
@@ -184,9 +198,6 @@ async fn pass(
         answer(client, &busy).await;
         return;
     };
-    // A viewer that vanishes without closing (a phone off the Wi-Fi) is found by the
-    // kernel's keep-alive probes as well as by the write timeout.
-    crate::listen::keep_alive(&client);
     let session = viewer::Session {
         context: &viewers.context,
         name: &viewers.name,
@@ -197,7 +208,7 @@ async fn pass(
 
 /// The bytes up to and including the blank line after the headers (and whatever
 /// came with them); `None` when the client went away first.
-async fn read_head(stream: &mut TcpStream) -> std::io::Result<Option<Vec<u8>>> {
+async fn read_head(stream: &mut Stream) -> std::io::Result<Option<Vec<u8>>> {
     let mut head = Vec::with_capacity(1024);
     let mut chunk = [0u8; 2048];
     loop {
@@ -237,7 +248,7 @@ fn parse_head(head: &[u8]) -> Option<(String, HeaderMap)> {
     Some((request.path?.to_string(), headers))
 }
 
-async fn answer(mut stream: TcpStream, refusal: &Refusal) {
+async fn answer(mut stream: Stream, refusal: &Refusal) {
     let body = serde_json::json!({"error": refusal.error, "detail": refusal.detail}).to_string();
     let text = format!(
         "HTTP/1.1 {}\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",

@@ -12,7 +12,9 @@
 //! - [`foxglove`]: the live source's channels over the Foxglove WebSocket protocol,
 //!   behind the [`gate`] that holds its clients to the same rules;
 //! - [`routes`]: the endpoints and the dashboard's files; [`api_error`]: every
-//!   error as `{"error", "detail"}` with its status.
+//!   error as `{"error", "detail"}` with its status;
+//! - [`tls`]: the certificate, the handshake, and a self-signed certificate to
+//!   start with.
 
 pub mod api_error;
 pub mod auth;
@@ -30,6 +32,7 @@ mod signals;
 pub mod stall;
 pub mod supervise;
 pub mod throttle;
+pub mod tls;
 pub mod viewer;
 
 use std::net::SocketAddr;
@@ -88,12 +91,14 @@ fn seconds(s: f64) -> Duration {
 }
 
 /// Where a started server listens.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Bound {
     /// The HTTP API and the dashboard.
     pub http: SocketAddr,
     /// The Foxglove WebSocket, when there is one.
     pub foxglove: Option<SocketAddr>,
+    /// Under TLS, the certificate's SHA-256 fingerprint; `None`: plain HTTP.
+    pub tls_fingerprint: Option<String>,
 }
 
 /// Starts the workers and the live source, then serves until `shutdown` resolves.
@@ -115,6 +120,10 @@ pub async fn serve(
             "--foxglove-port {port}: the Foxglove WebSocket publishes the live source, and none is given (--source)"
         )));
     }
+    let tls = match (&s.tls_cert, &s.tls_key) {
+        (Some(cert), Some(key)) => Some(tls::Tls::load(cert, key).map_err(ServeError::Setting)?),
+        _ => None,
+    };
     let limits = DecodeLimits {
         max_pixels: s.max_pixels,
         max_bytes: s.max_decode_mb << 20,
@@ -154,7 +163,7 @@ pub async fn serve(
         write_timeout: seconds(s.write_timeout_s),
     };
     let limits = routes::RouterLimits {
-        auth: auth::Auth::new(token, seconds(s.session_lifetime_h * 3600.0)),
+        auth: auth::Auth::new(token, seconds(s.session_lifetime_h * 3600.0)).secure(tls.is_some()),
         hosts: guard::Hosts::new(&s.allow_hosts),
         body_timeout: seconds(s.body_timeout_s),
     };
@@ -175,19 +184,20 @@ pub async fn serve(
                 max_clients: s.max_stream_clients,
                 write_timeout: seconds(s.write_timeout_s),
             };
-            Some(foxglove::FoxgloveServer::start(context, at, rules, viewers, down_rx.clone()).await?)
+            Some(foxglove::FoxgloveServer::start(context, at, rules, viewers, tls.clone(), down_rx.clone()).await?)
         }
         _ => None,
     };
     on_ready(Bound {
         http: listener.local_addr()?,
         foxglove: foxglove_server.as_ref().map(|f| f.addr),
+        tls_fingerprint: tls.as_ref().map(|t| t.fingerprint.clone()),
     });
     let listen_limits = listen::ListenLimits {
         max_connections: s.max_connections,
         header_timeout: seconds(s.header_timeout_s),
     };
-    let open = listen::accept_until(listener, app, listen_limits, shutdown).await;
+    let open = listen::accept_until(listener, app, listen_limits, tls, shutdown).await;
     let grace = seconds(s.shutdown_grace_s);
     let _ = down.send(true);
     if tokio::time::timeout(grace, open.shutdown()).await.is_err() {

@@ -1,6 +1,6 @@
 //! The listener: hyper's HTTP/1 server with a timer, so that a request's head
 //! (and the next one on a kept-alive connection) must come within the header
-//! timeout; at most `max_connections` open at once (more wait in the kernel's
+//! timeout, over TLS when there is a certificate (its handshake within the same); at most `max_connections` open at once (more wait in the kernel's
 //! backlog); each connection watched so that a shutdown lets requests in flight
 //! finish and closes idle ones.
 
@@ -19,6 +19,7 @@ use tower::ServiceExt;
 use crate::guard::LocalAddr;
 use crate::stall::Hangup;
 use crate::throttle::PeerAddr;
+use crate::tls::{Stream, Tls};
 
 /// Idle time before the kernel's first keep-alive probe, the wait between probes,
 /// and how many go unanswered before the connection is dropped: a client that
@@ -54,6 +55,7 @@ pub async fn accept_until(
     listener: TcpListener,
     app: Router,
     limits: ListenLimits,
+    tls: Option<Tls>,
     stop: impl std::future::Future<Output = ()>,
 ) -> GracefulShutdown {
     let graceful = GracefulShutdown::new();
@@ -97,8 +99,16 @@ pub async fn accept_until(
             req.extensions_mut().insert(theirs.clone());
             app.clone().oneshot(req)
         });
-        let conn = graceful.watch(http.serve_connection(TokioIo::new(stream), service));
+        let (watcher, http, tls) = (graceful.watcher(), http.clone(), tls.clone());
+        let handshake_limit = limits.header_timeout;
         tokio::spawn(async move {
+            // The TLS handshake is bounded as a request's head is; a client that
+            // fails it (or speaks plain HTTP to it) is closed unanswered.
+            let Some(stream) = Stream::open(stream, tls.as_ref(), handshake_limit).await else {
+                drop(place);
+                return;
+            };
+            let conn = watcher.watch(http.serve_connection(TokioIo::new(stream), service));
             // A client that timed out or went away is no error of the server's. One
             // that stopped reading a stream is hung up: dropping the connection
             // closes it.

@@ -15,12 +15,12 @@ use std::sync::{Arc, Mutex};
 use std::task::{Context as TaskContext, Poll};
 use std::time::Duration;
 
+use crate::tls::Stream;
 use foxglove::websocket::ws_protocol::client::ClientMessage;
 use foxglove::websocket::ws_protocol::server::{advertise, MessageData, ServerInfo, Unadvertise};
 use foxglove::{ChannelId, Context, FoxgloveError, Metadata, RawChannel, Sink, SinkId};
 use futures_util::{SinkExt, StreamExt};
 use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
-use tokio::net::TcpStream;
 use tokio::sync::mpsc;
 use tokio_tungstenite::tungstenite::handshake::server::{ErrorResponse, Request, Response};
 use tokio_tungstenite::tungstenite::http::HeaderValue;
@@ -97,12 +97,7 @@ pub struct Session<'a> {
 
 /// Serves one admitted viewer whose upgrade request (`head`, already read and checked
 /// by the gate) came on `client`, until it leaves, stops reading, or `stop` resolves.
-pub async fn serve(
-    client: TcpStream,
-    head: Vec<u8>,
-    session: Session<'_>,
-    stop: impl std::future::Future<Output = ()>,
-) {
+pub async fn serve(client: Stream, head: Vec<u8>, session: Session<'_>, stop: impl std::future::Future<Output = ()>) {
     let Session {
         context,
         name,
@@ -236,7 +231,7 @@ fn choose_subprotocol(request: &Request, mut response: Response) -> Result<Respo
 struct Replayed {
     head: Vec<u8>,
     at: usize,
-    inner: TcpStream,
+    inner: Stream,
 }
 
 impl AsyncRead for Replayed {
@@ -276,14 +271,14 @@ mod tests {
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
         let addr = listener.local_addr().unwrap();
         let client = tokio::spawn(async move {
-            let mut s = TcpStream::connect(addr).await.unwrap();
+            let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
             tokio::io::AsyncWriteExt::write_all(&mut s, b" world").await.unwrap();
         });
         let (inner, _) = listener.accept().await.unwrap();
         let mut replayed = Replayed {
             head: b"hello".to_vec(),
             at: 0,
-            inner,
+            inner: Stream::Plain(inner),
         };
         let mut all = String::new();
         replayed.read_to_string(&mut all).await.unwrap();

@@ -426,6 +426,8 @@ const UNSET: &[(&str, &str, &str)] = &[
         "none: requests give hfov_deg or use the server's camera",
     ),
     ("serve", "foxglove_port", "none: no Foxglove WebSocket"),
+    ("serve", "tls_cert", "none: plain HTTP"),
+    ("serve", "tls_key", "none: plain HTTP"),
 ];
 
 /// Top-level keys of the first settings files, before there were sections.
@@ -791,6 +793,8 @@ max_stream_clients = 4
 shutdown_grace_s = 3.0
 foxglove_port = 8765
 foxglove_origins = ["https://studio.example"]
+tls_cert = "tls/cert.pem"
+tls_key = "tls/key.pem"
 "#;
 
     #[test]

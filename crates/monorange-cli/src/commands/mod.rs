@@ -1,5 +1,6 @@
 pub mod bench;
 pub mod calibrate;
+pub mod certificate;
 pub mod completions;
 pub mod describe;
 pub mod eval;

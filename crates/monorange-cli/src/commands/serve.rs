@@ -48,6 +48,13 @@ pub struct ServeArgs {
     /// header: bit depth, channels and an EXIF rotation count [default: 256].
     #[arg(long, value_name = "MIB")]
     pub max_decode_mb: Option<u64>,
+    /// The server's certificate chain (PEM): with --tls-key, everything is served
+    /// over TLS (HTTPS, WSS) only [default: plain HTTP].
+    #[arg(long, value_name = "FILE", requires = "tls_key")]
+    pub tls_cert: Option<PathBuf>,
+    /// The certificate's private key (PEM).
+    #[arg(long, value_name = "FILE", requires = "tls_cert")]
+    pub tls_key: Option<PathBuf>,
     /// Measuring workers for POST /v1/measure, each with its own loaded model [default: 1].
     #[arg(long)]
     pub workers: Option<usize>,
@@ -106,6 +113,8 @@ impl ServeArgs {
         flag!(f.set, s.serve.max_body_mb, &self.max_body_mb);
         flag!(f.set, s.serve.max_pixels, &self.max_pixels);
         flag!(f.set, s.serve.max_decode_mb, &self.max_decode_mb);
+        flag!(f.set_path, s.serve.tls_cert, &self.tls_cert);
+        flag!(f.set_path, s.serve.tls_key, &self.tls_key);
         flag!(f.set, s.serve.workers, &self.workers);
         flag!(f.set, s.serve.queue, &self.queue);
         flag!(f.set_path, s.serve.camera_dir, &self.camera_dir);
@@ -140,12 +149,20 @@ pub fn serve_command(args: ServeArgs) -> anyhow::Result<ExitCode> {
         token: std::env::var(TOKEN_ENV).ok().filter(|t| !t.is_empty()),
     };
     serve_until_signalled(config, |bound| {
+        let (http, ws) = if bound.tls_fingerprint.is_some() {
+            ("https", "wss")
+        } else {
+            ("http", "ws")
+        };
         eprintln!(
-            "monorange: serving on http://{}/ (the dashboard), POST /v1/measure, GET /v1/events, GET /v1/video.mjpg",
+            "monorange: serving on {http}://{}/ (the dashboard), POST /v1/measure, GET /v1/events, GET /v1/video.mjpg",
             bound.http
         );
+        if let Some(fingerprint) = &bound.tls_fingerprint {
+            eprintln!("monorange: TLS certificate SHA-256 fingerprint {fingerprint}");
+        }
         if let Some(addr) = bound.foxglove {
-            eprintln!("monorange: Foxglove WebSocket on ws://{addr}/");
+            eprintln!("monorange: Foxglove WebSocket on {ws}://{addr}/");
         }
     })
     .map_err(|e| match e {

@@ -62,6 +62,11 @@ pub struct ServeSettings {
     /// server's own: the Foxglove web app by default. A page of any other site is
     /// refused, so that no site a browser visits can watch the camera.
     pub foxglove_origins: Vec<String>,
+    /// The server's certificate chain (PEM): with `tls_key`, the API, the dashboard
+    /// and the Foxglove WebSocket are served over TLS only; unset: plain HTTP.
+    pub tls_cert: Option<PathBuf>,
+    /// The certificate's private key (PEM: PKCS#8, PKCS#1 or SEC1).
+    pub tls_key: Option<PathBuf>,
 }
 
 /// The Foxglove web app's origin.
@@ -89,6 +94,8 @@ impl Default for ServeSettings {
             shutdown_grace_s: 10.0,
             foxglove_port: None,
             foxglove_origins: vec![FOXGLOVE_APP_ORIGIN.to_string()],
+            tls_cert: None,
+            tls_key: None,
         }
     }
 }
@@ -135,6 +142,16 @@ impl ServeSettings {
                 "give host names or addresses, such as car.local or 192.168.1.20",
             )?;
         }
+        let lone = if self.tls_cert.is_some() {
+            "serve.tls_key"
+        } else {
+            "serve.tls_cert"
+        };
+        check(
+            self.tls_cert.is_some() == self.tls_key.is_some(),
+            lone,
+            "TLS needs both the certificate (tls_cert) and its key (tls_key)",
+        )?;
         Ok(())
     }
 }
