@@ -1,9 +1,12 @@
 //! A soak bench for `monorange serve` with a live source: for SECONDS, 8 clients on
-//! `/v1/events`, 4 on `/v1/video.mjpg`, 8 posting a photo in a loop and 100
-//! connections that open, send half a request and go quiet (each reopened when
-//! the server cuts it). Reports the posts' p50/p99 and what failed other than 503,
-//! the streams' bytes, and the server's resident memory and open file descriptors
-//! at the start and at the end, which must be flat.
+//! `/v1/events`, 4 on `/v1/video.mjpg`, 8 posting a photo in a loop, and mixed in
+//! with them the clients that stop: 100 connections that open, send half a request
+//! and go quiet (each reopened when the server cuts it), 10 event and 10 video
+//! clients that stop reading (each back 20 s after the server hangs it up), 4
+//! logins and 4 uploads sent a byte at a time, and a new stream client every 5 s
+//! that must get a place. Reports the posts' p50/p99 and what failed other than
+//! 503, the streams' bytes, what became of each stopped client, and the server's
+//! resident memory and open file descriptors each minute, which must be flat.
 //!
 //!   soak URL PHOTO SERVER_PID [SECONDS]
 use std::io::{Read, Write};
@@ -11,8 +14,9 @@ use std::net::TcpStream;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-#[path = "bench_client/mod.rs"]
+#[path = "../bench_client/mod.rs"]
 mod bench_client;
+mod stopped;
 use bench_client::{agent, post_until, status_mb};
 
 fn rss_mb(pid: &str) -> f64 {
@@ -106,6 +110,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
             });
         }
+        let stalled: Vec<_> = (0..20)
+            .map(|i| {
+                let path = if i % 2 == 0 { "/v1/events" } else { "/v1/video.mjpg" };
+                let addr = addr.as_str();
+                s.spawn(move || stopped::stops_reading(addr, path, deadline))
+            })
+            .collect();
+        let trickled: Vec<_> = (0..8)
+            .map(|i| {
+                let path = if i % 2 == 0 { "/login" } else { "/v1/measure" };
+                let addr = addr.as_str();
+                s.spawn(move || stopped::trickles(addr, path, deadline))
+            })
+            .collect();
+        let probes = s.spawn(|| stopped::probe_places(&addr, deadline));
         let posters: Vec<_> = (0..8)
             .map(|_| s.spawn(|| post_until(&agent(), &format!("{url}/v1/measure"), &photo, deadline)))
             .collect();
@@ -115,6 +134,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .chain(videos)
             .map(|h| h.join().unwrap_or(0))
             .collect();
+        let stalled: Vec<stopped::Stalled> = stalled.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect();
+        let trickled: Vec<stopped::Trickled> = trickled
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_default())
+            .collect();
+        stopped::report(&stalled, &trickled, &probes.join().unwrap_or_default());
         (posts, bytes, samples.join().unwrap_or_default())
     });
     // The clients have hung up; give the server a moment to see it.
@@ -125,7 +150,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let busy = posts.iter().filter(|p| p.0 == 503).count();
     let failed: Vec<u16> = posts.iter().filter(|p| p.0 != 200 && p.0 != 503).map(|p| p.0).collect();
     let secs = started.elapsed().as_secs_f64();
-    println!("soak: {secs:.0} s; 8 event + 4 video clients, 8 posting, 100 half-open connections");
+    println!(
+        "soak: {secs:.0} s; 8 event + 4 video clients, 8 posting, 100 half-open connections, \
+         20 stream clients that stop reading, 8 bodies a byte at a time"
+    );
     println!(
         "posts: {} answered ({:.1}/s), p50 {:.0} ms, p99 {:.0} ms; {busy} told 503; {} failed otherwise {:?}",
         ok.len(),
