@@ -257,7 +257,13 @@ impl ViewFinder {
                 }
             }
             if members.is_empty() {
-                // A peak whose line gathers nothing: take its votes so it is not found again.
+                // A peak whose line gathers nothing: its voters vote there no more, so
+                // it is not found again, and none of them takes that vote back later.
+                let emptied = best as u32;
+                self.cells
+                    .iter_mut()
+                    .filter(|c| **c == emptied)
+                    .for_each(|c| *c = u32::MAX);
                 self.votes[best] = 0;
             }
             let (lo, hi) = members
@@ -587,5 +593,57 @@ mod tests {
         assert!(view_of(&road).is_none());
         road.lines = vec![Road::straight().lines[2]];
         assert!(view_of(&road).is_none());
+    }
+}
+
+#[cfg(test)]
+mod vote_tests {
+    use super::*;
+
+    /// Two columns of paint 8 px apart near the top rows, where a line gathers points
+    /// within less than half a Hough bin: the peak they share gathers none of them
+    /// and is emptied, and then lines through each column take their points. Each
+    /// point takes its votes back once, from the emptied peak too (the votes
+    /// underflowed there before the fix, a panic seen on a live stream's frames).
+    #[test]
+    fn a_peak_that_gathers_nothing_leaves_its_points_votes_consistent() {
+        let (w, top, bottom) = (640u32, 200.0, 360.0);
+        let u_min = -2.0 * f64::from(w);
+        let centre = u_min + HOUGH_BIN_PX * 150.0;
+        for offset in [3.0, 3.5, 4.0, 4.5] {
+            let mut finder = ViewFinder::default();
+            for k in 0..20 {
+                let v = top + f64::from(k) * 2.0;
+                finder.points.push([centre - offset, v]);
+                finder.points.push([centre + offset, v]);
+            }
+            let lines = finder.group(w, top, bottom);
+            assert!(lines.len() <= MAX_LINES);
+            assert!(finder.votes.iter().all(|&v| v < 1000), "votes wrapped: {offset}");
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(512))]
+        /// Lines through any paint, however scattered and bent.
+        #[test]
+        fn grouping_any_points_never_underflows_the_votes(
+            points in proptest::collection::vec((0.0f64..640.0, 200.0f64..360.0), 0..160),
+            lines in proptest::collection::vec((0.0f64..640.0, -2.0f64..2.0, -0.02f64..0.02, 5u32..40), 0..8),
+        ) {
+            let mut finder = ViewFinder {
+                points: points.iter().map(|&(u, v)| [u, v]).collect(),
+                ..ViewFinder::default()
+            };
+            for &(u0, slope, bend, n) in &lines {
+                for k in 0..n {
+                    let v = 360.0 - f64::from(k) * 4.0;
+                    let d = v - 360.0;
+                    finder.points.push([u0 + slope * d + bend * d * d, v]);
+                }
+            }
+            let found = finder.group(640, 200.0, 360.0);
+            proptest::prop_assert!(found.len() <= MAX_LINES);
+        }
     }
 }
