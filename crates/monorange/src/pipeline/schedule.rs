@@ -283,7 +283,9 @@ fn decode_stage(
             break;
         };
         times.record(t0.elapsed());
-        if live {
+        // A live source's frames are dropped when the next stage is busy; its errors
+        // (a lost stream, a reconnection) never are.
+        if live && matches!(item, Item::Ready(_)) {
             match out.try_send(item) {
                 Ok(()) => {}
                 Err(TrySendError::Full(_)) => dropped += 1,

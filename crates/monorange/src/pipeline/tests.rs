@@ -8,12 +8,14 @@ use crate::geometry::BBox;
 use crate::picture::RgbImage;
 use crate::sink::Sink;
 
-/// Frames whose first pixel's red value is the frame index (mod 256); item 3 of a
-/// recorded source is damaged. A live source also counts the frames it produced.
+/// Frames whose first pixel's red value is the frame index (mod 256); item 3 is
+/// damaged when `damaged` (a recorded source's is). A live source also counts the
+/// frames it produced.
 struct Numbered {
     next: u64,
     count: u64,
     live: bool,
+    damaged: bool,
     produced: Arc<Gate>,
 }
 
@@ -25,7 +27,7 @@ impl FrameSource for Numbered {
         }
         let i = self.next;
         self.next += 1;
-        if i == 3 && !self.live {
+        if i == 3 && self.damaged {
             return Err(Error::InvalidArgument("damaged item 3".into()));
         }
         let mut image = RgbImage::new(64, 48);
@@ -200,6 +202,7 @@ fn numbered(count: u64, live: bool) -> (Box<dyn FrameSource + Send>, Arc<Gate>) 
         next: 0,
         count,
         live,
+        damaged: !live,
         produced: produced.clone(),
     };
     (Box::new(source), produced)
@@ -280,6 +283,38 @@ fn a_live_source_drops_frames_instead_of_falling_behind() {
     assert!(stats.frames <= 2 * 2 + 3, "{stats:?}");
     assert!(stats.dropped_frames >= 193, "{stats:?}");
     assert!(seen.windows(2).all(|w| w[0] < w[1]), "still in order");
+}
+
+#[test]
+fn a_live_source_drops_frames_but_never_its_errors() {
+    // As above, with item 3 an error (a lost stream, say): it is reported, however
+    // busy the stages are when it comes.
+    let gate = Arc::new(Gate::default());
+    let mut h = harness(Schedule::Threaded, Some(gate.clone()), None);
+    let produced = Arc::new(Gate::default());
+    let source = Numbered {
+        next: 0,
+        count: 200,
+        live: true,
+        damaged: true,
+        produced: produced.clone(),
+    };
+    let opener = std::thread::spawn(move || {
+        produced.wait();
+        gate.open();
+    });
+    let mut reported = 0;
+    let stats = h
+        .pipeline
+        .run_sources([Ok(Box::new(source) as Box<dyn FrameSource + Send>)], &mut |e| {
+            if let Event::SourceError(_) = e {
+                reported += 1;
+            }
+        })
+        .unwrap();
+    opener.join().unwrap();
+    assert_eq!((reported, stats.source_errors), (1, 1), "{stats:?}");
+    assert_eq!(stats.frames + stats.dropped_frames, 199, "{stats:?}");
 }
 
 #[test]
