@@ -316,6 +316,17 @@ pub struct PipelineArgs {
     pub describe_every: Option<f64>,
     #[command(flatten)]
     pub vlm: VlmArgs,
+    /// Seconds a network stream's first frame may take, and the stream may go silent
+    /// (rtsp://, tcp://, http://... inputs) [default: 10].
+    #[arg(long, value_name = "S")]
+    pub stream_timeout_s: Option<f64>,
+    /// RTSP's transport: tcp or udp [default: tcp].
+    #[arg(long, value_name = "tcp|udp")]
+    pub rtsp_transport: Option<String>,
+    /// Connect a lost network stream again, up to N times in a row (after 1 s, 2 s,
+    /// 4 s ... up to 30 s) [default: 0, a lost stream ends its input].
+    #[arg(long, value_name = "N")]
+    pub reconnect: Option<u32>,
 }
 
 /// Tracking, time to collision and warnings.
@@ -382,6 +393,9 @@ impl PipelineArgs {
         }
         self.tracking.apply(s, f);
         flag!(f.set_some, s.describe.every_s, "describe-every", &self.describe_every);
+        flag!(f.set, s.run.stream_timeout_s, &self.stream_timeout_s);
+        flag!(f.parse, s.run.rtsp_transport, &self.rtsp_transport)?;
+        flag!(f.set, s.run.reconnect, &self.reconnect);
         self.vlm.apply(s, f)
     }
 }

@@ -113,9 +113,9 @@ impl Live {
         let (status_tx, status) = watch::channel(SourceStatus::new(SourceState::Starting, None));
         let stop = Arc::new(StopFlag::default());
         let pipeline_stop = pipeline.stop_handle();
-        // A looped file or a camera comes back (a remounted disk, a replugged
-        // camera); a single pass of a file does not.
-        let retry = loop_source || matches!(input, Input::Camera(_));
+        // A looped file, a camera or a stream comes back (a remounted disk, a
+        // replugged camera, a restarted server); a single pass of a file does not.
+        let retry = loop_source || input.is_live();
         let supervisor = Supervisor {
             pipeline,
             input,
@@ -269,11 +269,15 @@ fn source_path(input: &Input) -> Option<&std::path::Path> {
     match input {
         Input::Images(paths) => paths.first().and_then(|p| p.parent()),
         Input::Video(p) | Input::Camera(p) => Some(p.as_path()),
+        Input::Stream { .. } => None,
     }
 }
 
 /// The source as a client may see it: its file name, not where it is on the server.
 fn source_name(input: &Input) -> String {
+    if let Input::Stream { url, .. } = input {
+        return url.redacted();
+    }
     source_path(input)
         .and_then(|p| p.file_name())
         .map_or_else(|| "the source".into(), |n| n.to_string_lossy().into_owned())

@@ -379,6 +379,38 @@ pub struct RunSettings {
     /// What video is decoded to: `yuv420p` (what the detector's input and the
     /// annotated video are made from directly) or `rgb24`.
     pub decode: PixelFormat,
+    /// A network stream's first frame must come within this, and it may go silent
+    /// for no longer, seconds.
+    pub stream_timeout_s: f64,
+    /// RTSP's transport: `tcp` (through NAT and firewalls, nothing lost) or `udp`.
+    pub rtsp_transport: RtspTransport,
+    /// Times in a row a lost network stream is connected again, with a backoff from
+    /// 1 s to 30 s; 0: a lost stream ends its input (`serve` retries its source
+    /// whatever this says).
+    pub reconnect: u32,
+}
+
+named_enum! {
+    /// How RTSP's media travels.
+    #[derive(Default)]
+    pub enum RtspTransport("RTSP transport") {
+        /// Interleaved on the RTSP connection.
+        #[default]
+        Tcp = "tcp",
+        /// RTP over UDP.
+        Udp = "udp",
+    }
+}
+
+impl RunSettings {
+    /// How network streams are read.
+    pub fn stream_options(&self) -> crate::source::StreamOptions {
+        crate::source::StreamOptions {
+            timeout: std::time::Duration::from_secs_f64(self.stream_timeout_s.clamp(0.001, 1e6)),
+            rtsp_udp: self.rtsp_transport == RtspTransport::Udp,
+            reconnect: self.reconnect,
+        }
+    }
 }
 
 impl Default for RunSettings {
@@ -389,6 +421,9 @@ impl Default for RunSettings {
             queue_depth: 2,
             max_frames: 0,
             decode: PixelFormat::default(),
+            stream_timeout_s: 10.0,
+            rtsp_transport: RtspTransport::default(),
+            reconnect: 0,
         }
     }
 }
@@ -599,6 +634,11 @@ impl Settings {
             )?;
         }
         check(self.run.queue_depth > 0, "run.queue_depth", "must be at least 1")?;
+        check(
+            positive(self.run.stream_timeout_s),
+            "run.stream_timeout_s",
+            "must be a positive number of seconds",
+        )?;
         self.serve.validate()
     }
 
@@ -769,6 +809,9 @@ schedule = "sequential"
 queue_depth = 3
 max_frames = 10
 decode = "rgb24"
+stream_timeout_s = 4.0
+rtsp_transport = "udp"
+reconnect = 5
 [output]
 out = "out"
 json = "-"

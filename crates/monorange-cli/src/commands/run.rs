@@ -105,7 +105,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         Event::SourceFinished { dropped_frames } => {
             bar.finish_and_clear();
             if dropped_frames > 0 {
-                eprintln!("monorange: dropped {dropped_frames} camera frame(s) to keep up in real time");
+                eprintln!("monorange: dropped {dropped_frames} frame(s) of a live source to keep up in real time");
             }
         }
     })?;

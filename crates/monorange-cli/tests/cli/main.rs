@@ -15,4 +15,5 @@ mod recording;
 mod road;
 mod run;
 mod serve;
+mod streams;
 mod track;

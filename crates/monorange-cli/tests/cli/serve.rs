@@ -16,6 +16,7 @@ mod foxglove;
 mod network;
 mod recordings;
 mod stalled_streams;
+mod stream_source;
 mod tls;
 
 /// A running server, stopped when dropped.

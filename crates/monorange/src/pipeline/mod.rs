@@ -512,7 +512,10 @@ impl Pipeline {
     /// module's contract). Inputs that cannot be opened are reported and skipped.
     pub fn run(&mut self, inputs: &[Input], on_event: &mut dyn FnMut(Event)) -> Result<RunStats> {
         let (format, realtime) = (self.settings.run.decode, self.settings.run.realtime);
-        let sources = inputs.iter().map(|input| input.open_with(format, realtime));
+        let streams = self.settings.run.stream_options();
+        let sources = inputs
+            .iter()
+            .map(|input| input.clone().with_stream_options(streams).open_with(format, realtime));
         self.run_sources(sources, on_event)
     }
 

@@ -64,7 +64,9 @@ impl Plan {
     pub fn with_first_frame(self, settings: &Settings, inputs: &[Input]) -> Plan {
         let first = inputs
             .iter()
-            .find(|i| !matches!(i, Input::Camera(_)))
+            // A camera or a stream is not opened twice (a stream's server may take
+            // one client only).
+            .find(|i| !i.is_live())
             .and_then(|i| i.open().ok())
             .and_then(|mut source| source.next_frame().ok().flatten());
         match first {
@@ -90,7 +92,7 @@ impl Plan {
 /// real-time runs and frame-by-frame tasks, where a second request would hold each
 /// frame's result back until the next frame arrives.
 fn requests_in_flight(settings: &Settings, inputs: &[Input]) -> usize {
-    let recorded = !inputs.is_empty() && !inputs.iter().any(|i| matches!(i, Input::Camera(_)));
+    let recorded = !inputs.is_empty() && !inputs.iter().any(Input::is_live);
     match settings.detector.requests {
         0 if recorded && settings.run.schedule == Schedule::Threaded && !settings.run.realtime => 4,
         0 => 1,

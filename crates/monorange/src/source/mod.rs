@@ -1,4 +1,5 @@
-//! Frame sources: still images, directories of images, video files and cameras.
+//! Frame sources: still images, directories of images, video files, cameras and
+//! network streams.
 //!
 //! A source yields frames in order. A source may return `Err` for one item (a corrupt
 //! image, damaged video data) and still yield further frames on the next call: the
@@ -6,12 +7,14 @@
 
 mod images;
 mod paced;
+mod stream;
 mod video;
 
 use std::path::{Path, PathBuf};
 
 pub use images::{decode_image, decode_image_within, decode_peak_bytes, DecodeLimits, ImageFiles};
 pub use paced::{Clock, Paced, WallClock};
+pub use stream::{Reconnecting, StreamOptions, StreamSource, StreamUrl, CREDENTIALS_ENV, SCHEMES};
 pub use video::{probe_video, Decoding, VideoInfo, VideoSource};
 
 use crate::error::{Error, Result};
@@ -65,6 +68,13 @@ pub enum Input {
     Video(PathBuf),
     /// A V4L2 camera device.
     Camera(PathBuf),
+    /// A network stream (`rtsp://`, `tcp://`, `http://...`), read live.
+    Stream {
+        /// Where it is.
+        url: StreamUrl,
+        /// How it is read.
+        options: StreamOptions,
+    },
 }
 
 impl Input {
@@ -77,6 +87,10 @@ impl Input {
     /// Like [`Input::from_path`], with the entries of a directory that are not
     /// images (videos, subfolders, other files), which are left out.
     pub fn scan(path: &Path) -> Result<(Input, Vec<PathBuf>)> {
+        if let Some(url) = path.to_str().and_then(StreamUrl::parse) {
+            let options = StreamOptions::default();
+            return Ok((Input::Stream { url, options }, Vec::new()));
+        }
         if is_camera_device(path) {
             return Ok((Input::Camera(path.to_path_buf()), Vec::new()));
         }
@@ -123,6 +137,20 @@ impl Input {
         Ok((input, Vec::new()))
     }
 
+    /// A camera or a stream: frames come whether or not they are read, and it may
+    /// come back after it fails.
+    pub fn is_live(&self) -> bool {
+        matches!(self, Input::Camera(_) | Input::Stream { .. })
+    }
+
+    /// The same input, a stream read with `options`.
+    pub fn with_stream_options(self, options: StreamOptions) -> Input {
+        match self {
+            Input::Stream { url, .. } => Input::Stream { url, options },
+            other => other,
+        }
+    }
+
     /// Opens a video as if it were a camera: frames paced at their timestamps, and
     /// dropped when the pipeline falls behind. Other inputs open as usual.
     pub fn open_realtime(&self) -> Result<Box<dyn FrameSource + Send>> {
@@ -143,6 +171,9 @@ impl Input {
             Input::Video(path) if realtime => Box::new(Paced::new(VideoSource::open_as(path, format)?)),
             Input::Video(path) => Box::new(VideoSource::open_as(path, format)?),
             Input::Camera(path) => Box::new(VideoSource::open_camera_as(path, format)?),
+            // Live already: never paced. Always YUV, as streams come.
+            Input::Stream { url, options } if options.reconnect > 0 => Box::new(Reconnecting::open(url, options)?),
+            Input::Stream { url, options } => Box::new(StreamSource::open(url, options)?),
         })
     }
 }

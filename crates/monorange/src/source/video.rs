@@ -88,7 +88,7 @@ fn parse_rate(text: &str) -> Option<f64> {
 const MAX_STDERR_LINES: usize = 64;
 
 /// Keeps `line`, dropping the oldest past [`MAX_STDERR_LINES`].
-fn keep_line(lines: &mut Vec<String>, line: String) {
+pub(super) fn keep_line(lines: &mut Vec<String>, line: String) {
     if lines.len() >= MAX_STDERR_LINES {
         lines.remove(0);
     }

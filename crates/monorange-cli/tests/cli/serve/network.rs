@@ -45,7 +45,7 @@ fn get_head(server: &Server, path: &str, headers: &str) -> String {
 }
 
 /// Waits for `ok` on the server's health, up to `limit` (a bound, not a timing claim).
-fn wait_for_health(server: &Server, limit: Duration, ok: impl Fn(&Value) -> bool) -> Value {
+pub(super) fn wait_for_health(server: &Server, limit: Duration, ok: impl Fn(&Value) -> bool) -> Value {
     let t0 = Instant::now();
     loop {
         let h = server.health();
