@@ -230,7 +230,7 @@ function drawBirdsEye(record) {
     g.stroke();
   }
   g.setLineDash([]);
-  let drawn = 0;
+  let drawn = 0, clipped = 0;
   for (const o of record.objects) {
     if (!o.position_m) continue;
     const [x, z] = o.position_m;
@@ -241,13 +241,20 @@ function drawBirdsEye(record) {
     g.fillRect(px(x) - (fw * scale) / 2, py(z) - along, fw * scale, along);
     g.fillStyle = "#eee";
     const id = o.track_id === null ? "" : `#${o.track_id} `;
-    g.fillText(`${id}${o.distance_m === null ? "" : o.distance_m.toFixed(0) + " m"}`, px(x) + (fw * scale) / 2 + 3, py(z));
+    const label = `${id}${o.distance_m === null ? "" : o.distance_m.toFixed(0) + " m"}`;
+    // Right of the footprint, or left of it where the canvas would cut it off.
+    const right = px(x) + (fw * scale) / 2 + 3;
+    const width = g.measureText(label).width;
+    const at = right + width <= w - 2 ? right : Math.max(2, px(x) - (fw * scale) / 2 - 3 - width);
+    g.fillText(label, at, py(z));
+    if (at < 0 || at + width > w) clipped++;
     drawn++;
   }
   // Our car.
   g.fillStyle = "#6c6";
   g.fillRect(px(-0.9), py(0) + 2, 1.8 * scale, 14);
   canvas.dataset.footprints = String(drawn);
+  canvas.dataset.clippedLabels = String(clipped);
 }
 
 // The chart's time line: a new source starts it afresh; the same source played
@@ -279,8 +286,13 @@ function chartData(key, ids) {
   return [xs, ...series];
 }
 
+// A chart as wide as its column (a phone's screen, a laptop's half), never wider.
+function chartWidth(el) {
+  return Math.max(160, el.parentElement.clientWidth - 10);
+}
+
 function makeChart(el, ids, label) {
-  const width = Math.max(300, el.parentElement.clientWidth - 10);
+  const width = chartWidth(el);
   const opts = {
     width,
     height: 220,
@@ -365,6 +377,13 @@ function connectEvents() {
     document.getElementById("latency").textContent = `${s.latency_ms.toFixed(0)} ms behind`;
   });
 }
+
+// The charts follow the window (a phone turned, a window resized).
+window.addEventListener("resize", () => {
+  for (const [chart, id] of [[charts.distance, "distance-chart"], [charts.ttc, "ttc-chart"]]) {
+    if (chart) chart.setSize({ width: chartWidth(document.getElementById(id)), height: 220 });
+  }
+});
 
 function connectVideo() {
   const img = document.getElementById("video");

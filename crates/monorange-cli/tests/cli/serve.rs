@@ -490,11 +490,63 @@ impl Browser {
 /// two cores would starve both pages.
 #[test]
 fn the_dashboard_in_a_real_browser_lists_objects_with_distances_and_charts_them_with_or_without_a_token() {
-    dashboard_in_a_browser(None, "dashboard.png");
+    let (_server, mut browser) = dashboard_in_a_browser(None, "dashboard.png");
+    // A laptop's width and a phone's: nothing scrolls sideways, no column of the
+    // objects table, no header item, chart or label is cut off.
+    fits_at(&mut browser, 1280, 720);
+    fits_at(&mut browser, 390, 844);
     dashboard_in_a_browser(Some("a+b/c=d"), "dashboard-token.png");
 }
 
-fn dashboard_in_a_browser(token: Option<&str>, shot_name: &str) {
+/// The dashboard in a window of `width` x `height`: it must fit, within a bound on
+/// the wait for the page to lay itself out again; a screenshot is kept.
+fn fits_at(browser: &mut Browser, width: u32, height: u32) {
+    browser.call(
+        "Emulation.setDeviceMetricsOverride",
+        serde_json::json!({"width": width, "height": height, "deviceScaleFactor": 1, "mobile": width < 600}),
+    );
+    let probe = r#"JSON.stringify({
+        scroll: document.documentElement.scrollWidth,
+        inner: window.innerWidth,
+        rows: document.querySelectorAll('#objects tr.object').length,
+        clipped: Number(document.getElementById('birdseye').dataset.clippedLabels || 0),
+        cut: [...document.querySelectorAll('header > *, #objects th, #objects td, canvas, #video, .charts > div')]
+            .filter(e => { const r = e.getBoundingClientRect(); return r.width > 0 && (r.right > window.innerWidth + 0.5 || r.left < -0.5); })
+            .map(e => e.id || (e.tagName + ' ' + e.textContent.slice(0, 24)))
+    })"#;
+    let started = Instant::now();
+    let state: Value = loop {
+        let v: Value = serde_json::from_str(browser.eval(probe).as_str().unwrap_or("{}")).unwrap();
+        let fits = v["inner"].as_u64() == Some(u64::from(width))
+            && v["scroll"].as_u64() <= v["inner"].as_u64()
+            && v["cut"].as_array().is_some_and(|c| c.is_empty())
+            && v["rows"].as_u64() >= Some(1)
+            && v["clipped"] == 0;
+        if fits || started.elapsed() > Duration::from_secs(20) {
+            break v;
+        }
+        std::thread::sleep(Duration::from_millis(250));
+    };
+    assert_eq!(state["inner"].as_u64(), Some(u64::from(width)), "{state}");
+    assert!(
+        state["scroll"].as_u64() <= state["inner"].as_u64(),
+        "scrolls sideways at {width} px: {state}"
+    );
+    assert_eq!(state["cut"], serde_json::json!([]), "cut off at {width} px: {state}");
+    assert_eq!(state["clipped"], 0, "bird's-eye labels cut off at {width} px: {state}");
+    let shot = browser.call("Page.captureScreenshot", serde_json::json!({"format": "png"}));
+    let artefacts = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("artefacts");
+    std::fs::create_dir_all(&artefacts).unwrap();
+    std::fs::write(
+        artefacts.join(format!("dashboard-{width}.png")),
+        base64_decode(shot["data"].as_str().unwrap()),
+    )
+    .unwrap();
+}
+
+/// The live dashboard of a server with a looped source, filled in a real browser:
+/// the server and the browser, still open.
+fn dashboard_in_a_browser(token: Option<&str>, shot_name: &str) -> (Server, Browser) {
     let camera = fixture("udacity/test_video.camera.toml");
     let server = start(
         &[
@@ -593,6 +645,7 @@ fn dashboard_in_a_browser(token: Option<&str>, shot_name: &str) {
     let artefacts = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("artefacts");
     std::fs::create_dir_all(&artefacts).unwrap();
     std::fs::write(artefacts.join(shot_name), &png).unwrap();
+    (server, browser)
 }
 
 fn base64_decode(text: &str) -> Vec<u8> {

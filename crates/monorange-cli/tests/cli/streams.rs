@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-use super::common::{fixture, monorange, stderr};
+use super::common::{dropped_frames, fixture, monorange, stderr};
 
 /// A free loopback port (the listener is closed again at once).
 pub(crate) fn free_port() -> u16 {
@@ -39,6 +39,14 @@ pub(crate) fn ffmpeg_serving(url: &str, passes: i32, output: &[&str], port: u16)
     let child = ffmpeg_sending(url, passes, output);
     wait_bound("/proc/net/tcp", port, "0A");
     child
+}
+
+/// ffmpeg serving the clip `passes` times to one TCP client on a free port, and the
+/// URL to read it at.
+fn tcp_server(passes: i32) -> (Killed, String) {
+    let port = free_port();
+    let server = ffmpeg_serving(&format!("tcp://127.0.0.1:{port}?listen=1"), passes, &[], port);
+    (Killed(server), format!("tcp://127.0.0.1:{port}"))
 }
 
 /// Waits until a socket of the kernel's `table` is bound to loopback `port` in
@@ -79,16 +87,7 @@ fn records(stdout: &[u8]) -> Vec<Value> {
 fn check_live(out: &std::process::Output, name: &str, sent: u64, exact: bool) -> Vec<Value> {
     let records = records(&out.stdout);
     let err = stderr(out);
-    let dropped: u64 = err
-        .lines()
-        .find_map(|l| {
-            l.strip_prefix("monorange: dropped ")?
-                .split_whitespace()
-                .next()?
-                .parse()
-                .ok()
-        })
-        .unwrap_or(0);
+    let dropped = dropped_frames(&err);
     let seen = records.len() as u64 + dropped;
     if exact {
         assert_eq!(seen, sent, "measured {} + dropped {dropped}: {err}", records.len());
@@ -119,14 +118,7 @@ fn check_live(out: &std::process::Output, name: &str, sent: u64, exact: bool) ->
 #[test]
 fn mpeg_ts_over_tcp_udp_and_http_is_read_live() {
     // TCP: ffmpeg listens, monorange connects.
-    let port = free_port();
-    let _server = Killed(ffmpeg_serving(
-        &format!("tcp://127.0.0.1:{port}?listen=1"),
-        2,
-        &[],
-        port,
-    ));
-    let url = format!("tcp://127.0.0.1:{port}");
+    let (_server, url) = tcp_server(2);
     let out = monorange(&["run", &url, "--json", "-", "-q"]);
     // Two passes of the 38-frame clip.
     check_live(&out, &url, 76, true);
@@ -194,14 +186,7 @@ fn a_silent_server_fails_within_the_timeout_and_credentials_are_never_shown() {
     let _ = held;
 
     // The same from the environment: not in the URL, not in any output.
-    let port = free_port();
-    let _server = Killed(ffmpeg_serving(
-        &format!("tcp://127.0.0.1:{port}?listen=1"),
-        1,
-        &[],
-        port,
-    ));
-    let url = format!("tcp://127.0.0.1:{port}");
+    let (_server, url) = tcp_server(1);
     let out = Command::new(env!("CARGO_BIN_EXE_monorange"))
         .args(["run", &url, "--json", "-"])
         .env("MONORANGE_STREAM_CREDENTIALS", "viewer:hunter2secret")

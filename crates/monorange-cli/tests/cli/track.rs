@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 
 use serde_json::Value;
 
-use super::common::{assert_clear_failure, fixture, json_lines, monorange, stderr};
+use super::common::{assert_clear_failure, dropped_frames, fixture, json_lines, monorange, stderr};
 
 #[test]
 fn tracked_cars_keep_their_ids_and_carry_closing_speed_and_ttc_fields() {
@@ -112,16 +112,7 @@ fn a_video_played_in_real_time_accounts_for_every_frame() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let err = stderr(&o);
-    let dropped: u64 = err
-        .lines()
-        .find_map(|l| {
-            l.strip_prefix("monorange: dropped ")?
-                .split_whitespace()
-                .next()?
-                .parse()
-                .ok()
-        })
-        .unwrap_or(0);
+    let dropped = dropped_frames(&err);
     let frames = json_lines(&json);
     assert_eq!(
         frames.len() as u64 + dropped,

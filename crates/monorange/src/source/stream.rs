@@ -290,17 +290,7 @@ impl StreamSource {
                 what: format!("ffmpeg ({e})"),
                 hint: FFMPEG_HINT.into(),
             })?;
-        let stderr_lines = Arc::new(Mutex::new(Vec::new()));
-        let stderr_thread = child.stderr.take().map(|stderr| {
-            let lines = Arc::clone(&stderr_lines);
-            std::thread::spawn(move || {
-                for line in BufReader::new(stderr).lines().map_while(|l| l.ok()) {
-                    if let Ok(mut v) = lines.lock() {
-                        super::video::keep_line(&mut v, line);
-                    }
-                }
-            })
-        });
+        let (stderr_lines, stderr_thread) = super::video::collect_stderr(&mut child);
         let mut source = StreamSource {
             url: url.clone(),
             child: None,
@@ -454,10 +444,7 @@ impl FrameSource for StreamSource {
 
 impl Drop for StreamSource {
     fn drop(&mut self) {
-        if let Some(mut child) = self.child.take() {
-            let _ = child.kill();
-            let _ = child.wait();
-        }
+        super::video::stop_child(&mut self.child);
     }
 }
 

@@ -88,7 +88,7 @@ fn parse_rate(text: &str) -> Option<f64> {
 const MAX_STDERR_LINES: usize = 64;
 
 /// Keeps `line`, dropping the oldest past [`MAX_STDERR_LINES`].
-pub(super) fn keep_line(lines: &mut Vec<String>, line: String) {
+fn keep_line(lines: &mut Vec<String>, line: String) {
     if lines.len() >= MAX_STDERR_LINES {
         lines.remove(0);
     }
@@ -217,17 +217,7 @@ impl VideoSource {
         if let Some(pipe) = &stdout {
             ffmpeg::widen_pipe(pipe, format.frame_bytes(info.width, info.height));
         }
-        let stderr_lines = Arc::new(Mutex::new(Vec::new()));
-        let stderr_thread = child.stderr.take().map(|stderr| {
-            let lines = Arc::clone(&stderr_lines);
-            std::thread::spawn(move || {
-                for line in BufReader::new(stderr).lines().map_while(|l| l.ok()) {
-                    if let Ok(mut v) = lines.lock() {
-                        keep_line(&mut v, line);
-                    }
-                }
-            })
-        });
+        let (stderr_lines, stderr_thread) = collect_stderr(&mut child);
         let mut source = Self::new(path, info, Some(child), format);
         source.stdout = stdout;
         source.stderr_lines = stderr_lines;
@@ -377,10 +367,32 @@ impl FrameSource for VideoSource {
 
 impl Drop for VideoSource {
     fn drop(&mut self) {
-        if let Some(mut child) = self.child.take() {
-            let _ = child.kill();
-            let _ = child.wait();
-        }
+        stop_child(&mut self.child);
+    }
+}
+
+/// ffmpeg's error lines, the latest [`MAX_STDERR_LINES`] of them, read off its
+/// stderr on a thread of their own (so that it never blocks on a full pipe).
+pub(super) fn collect_stderr(child: &mut Child) -> (Arc<Mutex<Vec<String>>>, Option<JoinHandle<()>>) {
+    let stderr_lines = Arc::new(Mutex::new(Vec::new()));
+    let stderr_thread = child.stderr.take().map(|stderr| {
+        let lines = Arc::clone(&stderr_lines);
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines().map_while(|l| l.ok()) {
+                if let Ok(mut v) = lines.lock() {
+                    keep_line(&mut v, line);
+                }
+            }
+        })
+    });
+    (stderr_lines, stderr_thread)
+}
+
+/// Ends a child still running (a source dropped before its end).
+pub(super) fn stop_child(child: &mut Option<Child>) {
+    if let Some(mut child) = child.take() {
+        let _ = child.kill();
+        let _ = child.wait();
     }
 }
 

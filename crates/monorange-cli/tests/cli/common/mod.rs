@@ -69,3 +69,17 @@ pub fn count_video_frames(path: &Path) -> u64 {
         .expect("ffprobe runs");
     String::from_utf8_lossy(&o.stdout).trim().parse().unwrap_or(0)
 }
+
+/// The frames of a live source `run` said it dropped to keep up (0 when it said none).
+pub fn dropped_frames(stderr: &str) -> u64 {
+    stderr
+        .lines()
+        .find_map(|l| {
+            l.strip_prefix("monorange: dropped ")?
+                .split_whitespace()
+                .next()?
+                .parse()
+                .ok()
+        })
+        .unwrap_or(0)
+}
