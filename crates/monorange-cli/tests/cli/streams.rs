@@ -219,9 +219,11 @@ fn a_lost_stream_is_read_again_when_it_comes_back() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // The first pass ends after 1.5 s; the server is back 2 s later.
-    std::thread::sleep(Duration::from_millis(3500));
-    drop(first);
+    // The first pass is sent whole (ffmpeg exits after it), then the server is
+    // away for a second and back.
+    let mut first = first;
+    let _ = first.0.wait();
+    std::thread::sleep(Duration::from_secs(1));
     let _second = Killed(ffmpeg_sending(&listen, 1, &[]));
     let out = reader.wait_with_output().unwrap();
     let err = stderr(&out);
