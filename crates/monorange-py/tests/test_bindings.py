@@ -125,3 +125,35 @@ def test_a_run_is_recorded_as_mcap_with_one_image_and_record_per_frame(ranger, t
     recorded = [json.loads(m.data) for _, m in by_topic["/monorange/frame"]]
     assert [objects_of(r) for r in recorded] == [objects_of(r) for r in records]
     assert [m.log_time for _, m in by_topic["/camera/image"]] == [round(r["ts_ms"] * 1e6) for r in records]
+
+
+def test_a_network_stream_is_read_live_and_named_without_its_credentials():
+    import socket
+    import subprocess
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    video = FIXTURES / "udacity" / "test_video.mp4"
+    server = subprocess.Popen(
+        ["ffmpeg", "-nostdin", "-v", "error", "-re", "-i", str(video), "-map", "0:v:0", "-c", "copy",
+         "-f", "mpegts", f"tcp://127.0.0.1:{port}?listen=1"])
+    try:
+        # Until ffmpeg listens (a trial connection would be its one client).
+        needle = f":{port:04X} 00000000:0000 0A"
+        for _ in range(400):
+            if needle in open("/proc/net/tcp").read():
+                break
+            threading.Event().wait(0.05)
+        r = monorange.Ranger(run={"stream_timeout_s": 5})
+        records = []
+        with pytest.raises(monorange.InputError) as ended:
+            for record in r.run(f"tcp://viewer:hunter2@127.0.0.1:{port}"):
+                records.append(record)
+        # A live stream's end is its loss; the frames before it came.
+        assert records and all(rec["source"] == f"tcp://***@127.0.0.1:{port}" for rec in records)
+        assert [rec["frame"] for rec in records] == sorted(rec["frame"] for rec in records)
+        assert "hunter2" not in str(ended.value) and "***@" in str(ended.value)
+    finally:
+        server.kill()
+        server.wait()
