@@ -305,6 +305,8 @@ impl StreamSource {
             free_buffers: Vec::new(),
         };
         let Some(stdout) = child.stdout.take() else {
+            let _ = child.kill();
+            let _ = child.wait();
             return Err(source.failed("ffmpeg gave no output"));
         };
         // The header is read on a thread of its own, so that a server that never
@@ -384,9 +386,8 @@ impl StreamSource {
     fn end(&mut self) -> Result<Option<Frame>> {
         self.finished = true;
         self.stdout = None;
-        if let Some(mut child) = self.child.take() {
-            let _ = child.wait();
-        }
+        // Ended, or gone wrong mid-frame: either way ffmpeg is done with.
+        super::video::stop_child(&mut self.child);
         let frames = self.next_index;
         Err(self.failed(&format!("the stream ended or went silent after {frames} frame(s)")))
     }
