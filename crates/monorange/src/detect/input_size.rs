@@ -45,6 +45,11 @@ impl Default for InputSize {
 /// portrait input would give them, for the memory of one compiled model less.
 const FIXED_SHORT_SIDES: [f32; 3] = [0.35, 0.6, 1.0];
 
+/// The fixed shapes of long side `long_side_px`, (width, height).
+fn fixed_shapes(long_side_px: u32) -> [(u32, u32); 3] {
+    FIXED_SHORT_SIDES.map(|share| (long_side_px, stride_multiple(share * long_side_px as f32)))
+}
+
 fn stride_multiple(v: f32) -> u32 {
     (v.round().max(1.0) as u32).div_ceil(STRIDE_PX) * STRIDE_PX
 }
@@ -56,13 +61,7 @@ impl InputSize {
         match *self {
             InputSize::Fit { .. } => Vec::new(),
             InputSize::Exact { height_px, width_px } => vec![(width_px, height_px)],
-            InputSize::Fixed { long_side_px } => {
-                let long = long_side_px as f32;
-                FIXED_SHORT_SIDES
-                    .iter()
-                    .map(|share| (long_side_px, stride_multiple(share * long)))
-                    .collect()
-            }
+            InputSize::Fixed { long_side_px } => fixed_shapes(long_side_px).to_vec(),
         }
     }
 
@@ -70,12 +69,13 @@ impl InputSize {
     pub fn for_frame(&self, frame_width: u32, frame_height: u32) -> (u32, u32) {
         match *self {
             InputSize::Exact { height_px, width_px } => (width_px, height_px),
-            InputSize::Fixed { .. } => {
+            InputSize::Fixed { long_side_px } => {
                 let (fw, fh) = (frame_width.max(1) as f32, frame_height.max(1) as f32);
                 let scale = |&(w, h): &(u32, u32)| (w as f32 / fw).min(h as f32 / fh);
                 let mut best = (0, 0);
                 let mut best_scale = 0.0;
-                for shape in self.shapes() {
+                // Frame by frame, so without allocating.
+                for shape in fixed_shapes(long_side_px) {
                     let s = scale(&shape);
                     // Ties within a pixel's worth go to the smaller input.
                     let larger = s > best_scale * 1.001;

@@ -12,14 +12,14 @@
 use std::fmt;
 use std::io::{BufRead, BufReader, Read};
 use std::path::PathBuf;
-use std::process::{Child, ChildStdout, Stdio};
+use std::process::{Child, ChildStdout};
 use std::sync::{mpsc, Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
 use super::{Frame, FrameSource, SourceKind};
 use crate::error::{Error, Result};
-use crate::ffmpeg::{self, FFMPEG_HINT};
+use crate::ffmpeg;
 use crate::picture::{ColorMatrix, Picture, PixelFormat, Pixels, Yuv420Image};
 
 /// The URL schemes read as streams.
@@ -275,21 +275,15 @@ impl StreamSource {
     /// waits for the stream's first header within the timeout.
     pub fn open(url: &StreamUrl, options: &StreamOptions) -> Result<StreamSource> {
         let credentials = std::env::var(CREDENTIALS_ENV).ok();
-        let mut child = ffmpeg::command("ffmpeg")
+        let mut command = ffmpeg::command("ffmpeg");
+        command
             .args(["-nostdin", "-hide_banner", "-v", "error", "-threads", "1"])
             .args(input_args(url, options))
             .arg("-i")
             .arg(url.with_credentials(credentials.as_deref()))
             .args(["-map", "0:v:0", "-fps_mode", "passthrough"])
-            .args(["-f", "yuv4mpegpipe", "-pix_fmt", "yuv420p", "-"])
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .map_err(|e| Error::MissingAsset {
-                what: format!("ffmpeg ({e})"),
-                hint: FFMPEG_HINT.into(),
-            })?;
+            .args(["-f", "yuv4mpegpipe", "-pix_fmt", "yuv420p", "-"]);
+        let mut child = super::video::spawn_piped(&mut command)?;
         let (stderr_lines, stderr_thread) = super::video::collect_stderr(&mut child);
         let mut source = StreamSource {
             url: url.clone(),

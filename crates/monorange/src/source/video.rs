@@ -196,7 +196,8 @@ impl VideoSource {
     }
 
     fn spawn(path: &Path, info: VideoInfo, input_args: &[&str], format: PixelFormat) -> Result<VideoSource> {
-        let mut child = ffmpeg::command("ffmpeg")
+        let mut command = ffmpeg::command("ffmpeg");
+        command
             .args(["-nostdin", "-hide_banner", "-v", "error"])
             .args(["-threads", DECODE_THREADS])
             .args(input_args)
@@ -204,15 +205,8 @@ impl VideoSource {
             .arg(path)
             .args(["-map", "0:v:0", "-fps_mode", "passthrough"])
             .args(conversion_args(format))
-            .args(["-f", "rawvideo", "-pix_fmt", format.as_str(), "-"])
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .map_err(|e| Error::MissingAsset {
-                what: format!("ffmpeg ({e})"),
-                hint: FFMPEG_HINT.into(),
-            })?;
+            .args(["-f", "rawvideo", "-pix_fmt", format.as_str(), "-"]);
+        let mut child = spawn_piped(&mut command)?;
         let stdout = child.stdout.take();
         if let Some(pipe) = &stdout {
             ffmpeg::widen_pipe(pipe, format.frame_bytes(info.width, info.height));
@@ -386,6 +380,20 @@ pub(super) fn collect_stderr(child: &mut Child) -> (Arc<Mutex<Vec<String>>>, Opt
         })
     });
     (stderr_lines, stderr_thread)
+}
+
+/// ffmpeg started with its frames and its errors on pipes, or the error that says
+/// how to install it.
+pub(super) fn spawn_piped(command: &mut std::process::Command) -> Result<Child> {
+    command
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| Error::MissingAsset {
+            what: format!("ffmpeg ({e})"),
+            hint: FFMPEG_HINT.into(),
+        })
 }
 
 /// Ends a child still running (a source dropped before its end).
