@@ -329,6 +329,37 @@ pub struct PipelineArgs {
     pub reconnect: Option<u32>,
 }
 
+/// Event clips: the seconds around each alert, kept as files.
+#[derive(Args, Debug, Clone, Default)]
+pub struct EventArgs {
+    /// Keep the seconds around each alert (a headway alert, a forward collision, a
+    /// lane departure) in this folder, as DIR/<UTC time>-<kind>-track<N>.mp4 with a
+    /// JSON sidecar and a JPEG thumbnail beside it; needs --track.
+    #[arg(long, value_name = "DIR")]
+    pub events: Option<PathBuf>,
+    /// Seconds an event clip keeps before its alert [default: 5].
+    #[arg(long, value_name = "S")]
+    pub pre_s: Option<f64>,
+    /// Seconds an event clip keeps after its last alert (an alert within them makes
+    /// the clip longer) [default: 5].
+    #[arg(long, value_name = "S")]
+    pub post_s: Option<f64>,
+    /// The most the clips in the folder take together, MiB; the oldest are removed
+    /// first [default: 1024].
+    #[arg(long, value_name = "MIB")]
+    pub events_max_mb: Option<u64>,
+}
+
+impl EventArgs {
+    /// Sets the output settings the flags give.
+    pub fn apply(&self, s: &mut Settings, f: &mut Flags) {
+        flag!(f.set_path, s.output.events, &self.events);
+        flag!(f.set, s.output.events_pre_s, "pre-s", &self.pre_s);
+        flag!(f.set, s.output.events_post_s, "post-s", &self.post_s);
+        flag!(f.set, s.output.events_max_mb, &self.events_max_mb);
+    }
+}
+
 /// Tracking, time to collision and warnings.
 #[derive(Args, Debug, Clone, Default)]
 pub struct TrackingArgs {

@@ -115,7 +115,7 @@ pub async fn check_host_and_origin(State(hosts): State<Hosts>, req: Request, nex
 
 /// The dashboard loads its scripts, styles, frames and events from here alone.
 const CSP: &str = "default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self'; \
-connect-src 'self'; form-action 'self'; frame-ancestors 'none'; base-uri 'none'";
+media-src 'self'; connect-src 'self'; form-action 'self'; frame-ancestors 'none'; base-uri 'none'";
 
 /// The headers every answer carries.
 pub fn security_headers() -> [SetResponseHeaderLayer<HeaderValue>; 4] {

@@ -19,6 +19,7 @@
 pub mod api_error;
 pub mod auth;
 pub mod budget;
+pub mod clips;
 pub mod foxglove;
 pub mod gate;
 pub mod guard;
@@ -161,6 +162,8 @@ pub async fn serve(
         video_clients: Arc::new(Semaphore::new(s.max_stream_clients)),
         shutdown: down_rx.clone(),
         write_timeout: seconds(s.write_timeout_s),
+        clips_dir: live.as_ref().and(config.settings.output.events.clone()),
+        clip_downloads: Arc::new(Semaphore::new(s.max_stream_clients)),
     };
     let limits = routes::RouterLimits {
         auth: auth::Auth::new(token, seconds(s.session_lifetime_h * 3600.0)).secure(tls.is_some()),

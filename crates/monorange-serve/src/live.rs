@@ -73,9 +73,10 @@ impl Live {
         s.run.realtime = true;
         // The recording is the one output of the live source, kept by the server
         // itself (a new file per start, flushed each second, resumed after a
-        // write error); the pipeline writes no file.
+        // write error); of the files, the pipeline writes only the event clips.
         let wanted = s.output.mcap.take();
-        s.output = monorange::settings::OutputSettings::default();
+        s.output.out = None;
+        s.output.json = None;
         let recording = wanted
             .map(|path| {
                 let camera = monorange::pipeline::camera_choice(&s.camera)?;

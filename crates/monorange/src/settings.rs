@@ -429,7 +429,7 @@ impl Default for RunSettings {
 }
 
 /// Where results go.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OutputSettings {
     /// Annotated output: a folder, or a video file such as out.mp4; unset: none.
@@ -439,6 +439,43 @@ pub struct OutputSettings {
     /// An MCAP recording (Foxglove schemas): image, annotations, scene, frame
     /// records; unset: none.
     pub mcap: Option<PathBuf>,
+    /// A folder for event clips: the seconds around each alert (a headway alert, a
+    /// forward collision, a lane departure) as MP4 with a JSON sidecar and a JPEG
+    /// thumbnail; needs tracking; unset: none.
+    pub events: Option<PathBuf>,
+    /// Seconds an event clip keeps before its alert.
+    pub events_pre_s: f64,
+    /// Seconds an event clip keeps after its last alert.
+    pub events_post_s: f64,
+    /// The most the event clips take together, MiB: the oldest are removed first.
+    pub events_max_mb: u64,
+}
+
+impl Default for OutputSettings {
+    fn default() -> Self {
+        OutputSettings {
+            out: None,
+            json: None,
+            mcap: None,
+            events: None,
+            events_pre_s: 5.0,
+            events_post_s: 5.0,
+            events_max_mb: 1024,
+        }
+    }
+}
+
+impl OutputSettings {
+    /// The event clips' settings, when clips are asked for.
+    pub fn event_clips(&self) -> Option<(PathBuf, crate::sink::EventConfig)> {
+        let dir = self.events.clone()?;
+        let config = crate::sink::EventConfig {
+            pre_s: self.events_pre_s,
+            post_s: self.events_post_s,
+            max_bytes: self.events_max_mb.saturating_mul(1 << 20),
+        };
+        Some((dir, config))
+    }
 }
 
 /// Settings that are unset by default, with what unset means: `--print-config`
@@ -454,6 +491,7 @@ const UNSET: &[(&str, &str, &str)] = &[
     ("output", "out", "none"),
     ("output", "json", "none"),
     ("output", "mcap", "none"),
+    ("output", "events", "none: no event clips"),
     ("serve", "source", "none: the API only, no live view"),
     (
         "serve",
@@ -634,6 +672,23 @@ impl Settings {
             )?;
         }
         check(self.run.queue_depth > 0, "run.queue_depth", "must be at least 1")?;
+        let o = &self.output;
+        for (value, key) in [
+            (o.events_pre_s, "output.events_pre_s"),
+            (o.events_post_s, "output.events_post_s"),
+        ] {
+            check(
+                value.is_finite() && (0.0..=600.0).contains(&value),
+                key,
+                "must be 0 to 600 seconds",
+            )?;
+        }
+        check(o.events_max_mb > 0, "output.events_max_mb", "must be at least 1")?;
+        check(
+            o.events.is_none() || self.tracking.enabled,
+            "output.events",
+            "clips are made on alerts, which come from tracking: add --track (tracking.enabled = true)",
+        )?;
         check(
             positive(self.run.stream_timeout_s),
             "run.stream_timeout_s",
@@ -816,6 +871,10 @@ reconnect = 5
 out = "out"
 json = "-"
 mcap = "run.mcap"
+events = "clips"
+events_pre_s = 3.0
+events_post_s = 8.0
+events_max_mb = 200
 [serve]
 bind = "0.0.0.0:9000"
 source = "drive.mp4"

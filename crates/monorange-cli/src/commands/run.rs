@@ -8,7 +8,7 @@ use monorange::pipeline::Event;
 use monorange::source::scan_inputs;
 use monorange::{Pipeline, Settings};
 
-use crate::args::{known_inputs, note_missing_key, settings, ConfigArgs, Flags, PipelineArgs};
+use crate::args::{known_inputs, note_missing_key, settings, ConfigArgs, EventArgs, Flags, PipelineArgs};
 use crate::progress::frame_bar;
 
 #[derive(Args, Debug)]
@@ -29,6 +29,8 @@ pub struct RunArgs {
     /// frame's JSON record and warnings, on the source's own time line.
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
+    #[command(flatten)]
+    pub events: EventArgs,
     #[command(flatten)]
     pub pipeline: PipelineArgs,
     /// Play video files in real time, like a camera: frames the pipeline cannot keep up
@@ -55,6 +57,7 @@ impl RunArgs {
         if let Some(mcap) = &self.mcap {
             s.output.mcap = Some(mcap.clone());
         }
+        self.events.apply(s, f);
         Ok(())
     }
 }

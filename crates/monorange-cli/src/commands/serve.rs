@@ -8,7 +8,7 @@ use clap::Args;
 use monorange::Settings;
 use monorange_serve::{serve_until_signalled, ServeConfig, TOKEN_ENV};
 
-use crate::args::{settings, ConfigArgs, Flags, PipelineArgs};
+use crate::args::{settings, ConfigArgs, EventArgs, Flags, PipelineArgs};
 
 #[derive(Args, Debug)]
 #[command(allow_negative_numbers = true)]
@@ -25,6 +25,10 @@ pub struct ServeArgs {
     /// one after another on one time line).
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
+    /// Keep clips of the live source's alerts (see `run --events`), listed by
+    /// GET /v1/clips and on the dashboard.
+    #[command(flatten)]
+    pub events: EventArgs,
     /// Publish the live source's channels (those --mcap records) over the Foxglove
     /// WebSocket protocol on this port of the bound address, for Foxglove or
     /// Lichtblick; the same token and Host rules as the HTTP API.
@@ -102,6 +106,7 @@ impl ServeArgs {
         flag!(f.set_path, s.serve.source, &self.source);
         s.serve.loop_source |= self.loop_source;
         flag!(f.set_path, s.output.mcap, &self.mcap);
+        self.events.apply(s, f);
         flag!(f.set_some, s.serve.foxglove_port, &self.foxglove_port);
         if !self.foxglove_origins.is_empty() {
             for origin in &self.foxglove_origins {
@@ -129,6 +134,10 @@ impl ServeArgs {
         flag!(f.set, s.serve.max_connections, &self.max_connections);
         flag!(f.set, s.serve.max_stream_clients, &self.max_stream_clients);
         flag!(f.set, s.serve.shutdown_grace_s, &self.shutdown_grace_s);
+        // The live source is always tracked (its alerts, its clips).
+        if s.serve.source.is_some() {
+            s.tracking.enabled = true;
+        }
         Ok(())
     }
 }
@@ -142,6 +151,12 @@ pub fn serve_command(args: ServeArgs) -> anyhow::Result<ExitCode> {
         anyhow::bail!(
             "--mcap {}: a server records its live source, and none is given (--source)",
             mcap.display()
+        );
+    }
+    if let (Some(events), None) = (&settings.output.events, &settings.serve.source) {
+        anyhow::bail!(
+            "--events {}: a server keeps clips of its live source's alerts, and none is given (--source)",
+            events.display()
         );
     }
     let config = ServeConfig {

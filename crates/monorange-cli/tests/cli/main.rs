@@ -8,6 +8,7 @@ mod common;
 mod conventions;
 mod describe;
 mod distance;
+mod events;
 mod frame_path;
 mod input_size;
 mod perf;

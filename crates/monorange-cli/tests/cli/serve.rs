@@ -12,6 +12,7 @@ use super::common::{fixture, monorange};
 
 mod before_the_token;
 mod bounded_work;
+mod clips;
 mod foxglove;
 mod network;
 mod recordings;

@@ -1,12 +1,17 @@
 //! Running the ffmpeg command-line tools: what the video source needs to start them,
 //! and the encoder that writes annotated video through the program (where monorange
-//! is built without ffmpeg's libraries, as its Python package is).
+//! is built without ffmpeg's libraries, as its Python package is), and the clips cut
+//! from encoded frames.
 
 #[cfg(not(feature = "libav"))]
 mod encode;
+mod h264;
 
 #[cfg(not(feature = "libav"))]
 pub use encode::Encoder;
+#[cfg(not(feature = "libav"))]
+pub use h264::PacketEncoder;
+pub use h264::{AccessUnit, ClipWriter};
 
 use std::os::fd::AsFd;
 use std::process::Command;

@@ -8,6 +8,7 @@ use std::path::Path;
 use ff::util::error::EAGAIN;
 use ffmpeg_next as ff;
 
+use crate::ffmpeg::AccessUnit;
 use crate::picture::{ColorMatrix, Yuv420Image};
 
 /// x264's threads. Its own choice on two cores is three frame threads; one runs the
@@ -15,38 +16,38 @@ use crate::picture::{ColorMatrix, Yuv420Image};
 /// both cores busy and the sink has a thread of its own, and it holds fewer frames.
 pub const ENCODE_THREADS: usize = 1;
 
-/// An open H.264 file.
-pub struct Encoder {
-    output: ff::format::context::Output,
+/// x264 opened for 4:2:0 frames of one size, one tick a frame.
+struct X264 {
     encoder: ff::encoder::Video,
     frame: ff::frame::Video,
     packet: ff::Packet,
     /// One tick a frame.
     time_base: ff::Rational,
-    /// What the container counts time in (the muxer's choice).
-    stream_time_base: ff::Rational,
     next_pts: i64,
     width: u32,
     height: u32,
 }
 
-impl Encoder {
-    /// Creates `path` for `width` x `height` frames (both even) at `fps`, encoded with
-    /// x264 `preset`, tagged with `matrix` so that players do not guess the colours.
-    pub fn create(
-        path: &Path,
-        (width, height): (u32, u32),
-        fps: f64,
-        preset: &str,
-        matrix: ColorMatrix,
-    ) -> Result<Encoder, String> {
+/// How x264 is opened.
+struct X264Options<'a> {
+    fps: f64,
+    preset: &'a str,
+    matrix: ColorMatrix,
+    /// The stream headers once, for the container (MP4), instead of before every
+    /// key frame.
+    global_header: bool,
+    /// Frames between key frames, and no B-frames (each packet one frame, in
+    /// order); `None`: x264's own choice.
+    gop: Option<u32>,
+}
+
+impl X264 {
+    fn open((width, height): (u32, u32), o: &X264Options) -> Result<(X264, ff::Codec), String> {
         super::init()?;
         Yuv420Image::require_even_size(width, height)?;
         let codec = ff::encoder::find_by_name("libx264")
             .ok_or_else(|| "this ffmpeg has no x264 encoder (libx264)".to_string())?;
-        let mut output = ff::format::output(path).map_err(|e| e.to_string())?;
-        let global_header = output.format().flags().contains(ff::format::Flags::GLOBAL_HEADER);
-        let rate = frame_rate(fps);
+        let rate = frame_rate(o.fps);
         let time_base = ff::Rational::new(rate.denominator(), rate.numerator());
         let mut encoder = ff::codec::context::Context::new_with_codec(codec)
             .encoder()
@@ -57,41 +58,38 @@ impl Encoder {
         encoder.set_format(ff::format::Pixel::YUV420P);
         encoder.set_time_base(time_base);
         encoder.set_frame_rate(Some(rate));
-        encoder.set_colorspace(color_space(matrix));
+        encoder.set_colorspace(color_space(o.matrix));
         encoder.set_threading(ff::threading::Config {
             kind: ff::threading::Type::Frame,
             count: ENCODE_THREADS,
             ..Default::default()
         });
-        if global_header {
+        if o.global_header {
             encoder.set_flags(ff::codec::Flags::GLOBAL_HEADER);
         }
+        if let Some(gop) = o.gop {
+            encoder.set_gop(gop.max(1));
+            encoder.set_max_b_frames(0);
+        }
         let mut options = ff::Dictionary::new();
-        options.set("preset", preset);
+        options.set("preset", o.preset);
         let encoder = encoder
             .open_as_with(codec, options)
-            .map_err(|e| format!("x264 did not start with preset {preset:?} ({e})"))?;
-        let mut stream = output.add_stream(codec).map_err(|e| e.to_string())?;
-        stream.set_parameters(&encoder);
-        stream.set_time_base(time_base);
-        stream.set_avg_frame_rate(rate);
-        output.write_header().map_err(|e| format!("writing the header: {e}"))?;
-        let stream_time_base = output.stream(0).map_or(time_base, |s| s.time_base());
-        Ok(Encoder {
-            output,
+            .map_err(|e| format!("x264 did not start with preset {:?} ({e})", o.preset))?;
+        let x264 = X264 {
             encoder,
             frame: ff::frame::Video::new(ff::format::Pixel::YUV420P, width, height),
             packet: ff::Packet::empty(),
             time_base,
-            stream_time_base,
             next_pts: 0,
             width,
             height,
-        })
+        };
+        Ok((x264, codec))
     }
 
-    /// Encodes one frame: `planes` packed as [`Yuv420Image::as_raw`] lays them out.
-    pub fn write(&mut self, planes: &[u8]) -> Result<(), String> {
+    /// Hands one frame to x264: `planes` packed as [`Yuv420Image::as_raw`] lays them out.
+    fn send(&mut self, planes: &[u8]) -> Result<(), String> {
         if planes.len() != Yuv420Image::byte_len(self.width, self.height) {
             return Err(format!(
                 "a frame of {} bytes for a {}x{} video",
@@ -101,7 +99,7 @@ impl Encoder {
             ));
         }
         // The encoder has let go of this frame's buffer: every packet it made was
-        // taken below, so it consumed the last frame inside `send_frame`.
+        // taken, so it consumed the last frame inside `send_frame`.
         let mut rest = planes;
         for (plane, (w, h)) in Yuv420Image::plane_dims(self.width, self.height).into_iter().enumerate() {
             let (src, tail) = rest.split_at(w * h);
@@ -116,13 +114,74 @@ impl Encoder {
         self.next_pts += 1;
         self.encoder
             .send_frame(&self.frame)
-            .map_err(|e| format!("encoding: {e}"))?;
+            .map_err(|e| format!("encoding: {e}"))
+    }
+
+    /// Gives `each` every packet x264 has ready.
+    fn drain(&mut self, mut each: impl FnMut(&mut ff::Packet) -> Result<(), String>) -> Result<(), String> {
+        loop {
+            match self.encoder.receive_packet(&mut self.packet) {
+                Ok(()) => each(&mut self.packet)?,
+                Err(ff::Error::Other { errno }) if errno == EAGAIN => return Ok(()),
+                Err(ff::Error::Eof) => return Ok(()),
+                Err(e) => return Err(format!("encoding: {e}")),
+            }
+        }
+    }
+}
+
+/// An open H.264 file.
+pub struct Encoder {
+    output: ff::format::context::Output,
+    x264: X264,
+    /// What the container counts time in (the muxer's choice).
+    stream_time_base: ff::Rational,
+}
+
+impl Encoder {
+    /// Creates `path` for `width` x `height` frames (both even) at `fps`, encoded with
+    /// x264 `preset`, tagged with `matrix` so that players do not guess the colours.
+    pub fn create(
+        path: &Path,
+        size: (u32, u32),
+        fps: f64,
+        preset: &str,
+        matrix: ColorMatrix,
+    ) -> Result<Encoder, String> {
+        super::init()?;
+        Yuv420Image::require_even_size(size.0, size.1)?;
+        let mut output = ff::format::output(path).map_err(|e| e.to_string())?;
+        let global_header = output.format().flags().contains(ff::format::Flags::GLOBAL_HEADER);
+        let options = X264Options {
+            fps,
+            preset,
+            matrix,
+            global_header,
+            gop: None,
+        };
+        let (x264, codec) = X264::open(size, &options)?;
+        let mut stream = output.add_stream(codec).map_err(|e| e.to_string())?;
+        stream.set_parameters(&x264.encoder);
+        stream.set_time_base(x264.time_base);
+        stream.set_avg_frame_rate(frame_rate(fps));
+        output.write_header().map_err(|e| format!("writing the header: {e}"))?;
+        let stream_time_base = output.stream(0).map_or(x264.time_base, |s| s.time_base());
+        Ok(Encoder {
+            output,
+            x264,
+            stream_time_base,
+        })
+    }
+
+    /// Encodes one frame: `planes` packed as [`Yuv420Image::as_raw`] lays them out.
+    pub fn write(&mut self, planes: &[u8]) -> Result<(), String> {
+        self.x264.send(planes)?;
         self.drain()
     }
 
     /// Flushes the encoder and writes the container's index.
     pub fn finish(mut self) -> Result<(), String> {
-        self.encoder.send_eof().map_err(|e| format!("encoding: {e}"))?;
+        self.x264.encoder.send_eof().map_err(|e| format!("encoding: {e}"))?;
         self.drain()?;
         self.output
             .write_trailer()
@@ -131,20 +190,60 @@ impl Encoder {
 
     /// Writes every packet the encoder has ready.
     fn drain(&mut self) -> Result<(), String> {
-        loop {
-            match self.encoder.receive_packet(&mut self.packet) {
-                Ok(()) => {
-                    self.packet.set_stream(0);
-                    self.packet.rescale_ts(self.time_base, self.stream_time_base);
-                    self.packet
-                        .write_interleaved(&mut self.output)
-                        .map_err(|e| format!("writing: {e}"))?;
-                }
-                Err(ff::Error::Other { errno }) if errno == EAGAIN => return Ok(()),
-                Err(ff::Error::Eof) => return Ok(()),
-                Err(e) => return Err(format!("encoding: {e}")),
-            }
-        }
+        let (from, to, output) = (self.x264.time_base, self.stream_time_base, &mut self.output);
+        self.x264.drain(|packet| {
+            packet.set_stream(0);
+            packet.rescale_ts(from, to);
+            packet.write_interleaved(output).map_err(|e| format!("writing: {e}"))
+        })
+    }
+}
+
+/// H.264 encoded into memory, one access unit a frame in the order given (no
+/// B-frames), a key frame every `gop` frames, each key frame led by the stream's
+/// headers (Annex B): any stretch from a key frame on is a stream a player opens.
+pub struct PacketEncoder {
+    x264: X264,
+}
+
+impl PacketEncoder {
+    /// x264 for `width` x `height` frames (both even) at `fps`, with `preset`, tagged
+    /// with `matrix`, a key frame every `gop` frames.
+    pub fn create(size: (u32, u32), fps: f64, preset: &str, matrix: ColorMatrix, gop: u32) -> Result<Self, String> {
+        let options = X264Options {
+            fps,
+            preset,
+            matrix,
+            global_header: false,
+            gop: Some(gop),
+        };
+        Ok(PacketEncoder {
+            x264: X264::open(size, &options)?.0,
+        })
+    }
+
+    /// Encodes one frame; the access units ready so far come back.
+    pub fn write(&mut self, planes: &[u8]) -> Result<Vec<AccessUnit>, String> {
+        self.x264.send(planes)?;
+        self.ready()
+    }
+
+    /// Flushes x264: the access units it still held.
+    pub fn finish(mut self) -> Result<Vec<AccessUnit>, String> {
+        self.x264.encoder.send_eof().map_err(|e| format!("encoding: {e}"))?;
+        self.ready()
+    }
+
+    fn ready(&mut self) -> Result<Vec<AccessUnit>, String> {
+        let mut units = Vec::new();
+        self.x264.drain(|packet| {
+            units.push(AccessUnit {
+                data: packet.data().map(<[u8]>::to_vec).unwrap_or_default(),
+                key: packet.is_key(),
+            });
+            Ok(())
+        })?;
+        Ok(units)
     }
 }
 

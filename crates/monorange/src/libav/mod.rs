@@ -12,7 +12,7 @@ mod decode;
 mod encode;
 
 pub use decode::Decoder;
-pub use encode::Encoder;
+pub use encode::{Encoder, PacketEncoder};
 
 use ffmpeg_next as ff;
 

@@ -21,7 +21,7 @@ use crate::road::LaneStage;
 use crate::settings::{
     CameraSettings, DescribeSettings, DetectorSettings, OutputSettings, RoadCalibrate, Settings, TrackingSettings,
 };
-use crate::sink::{AnnotatedDir, JsonLines, McapRecorder, Outputs, Sink, VideoEncoder};
+use crate::sink::{AnnotatedDir, EventClips, JsonLines, McapRecorder, Outputs, Sink, VideoEncoder};
 use crate::source::Input;
 use crate::track::{ByteTracker, EgoSpeed, TrackerConfig, TrackingStage, WarningConfig};
 use crate::units::kmh_to_mps;
@@ -276,6 +276,10 @@ fn output_sinks(s: &OutputSettings, camera: &CameraChoice, sizes: &ClassSizes) -
     if let Some(mcap) = &s.mcap {
         let recorder = McapRecorder::create(mcap, camera.clone(), sizes.clone());
         opened.push((mcap.clone(), recorder.map(|r| Box::new(r) as Box<dyn Sink + Send>)));
+    }
+    if let Some((dir, config)) = s.event_clips() {
+        let clips = EventClips::create(&dir, config);
+        opened.push((dir, clips.map(|c| Box::new(c) as Box<dyn Sink + Send>)));
     }
     if !opened.is_empty() && opened.iter().all(|(_, o)| o.is_err()) {
         if let Some((_, Err(e))) = opened.into_iter().next() {

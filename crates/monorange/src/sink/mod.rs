@@ -3,18 +3,21 @@
 mod alerts_overlay;
 mod annotate;
 mod canvas;
+mod events;
 mod font;
 mod fresh;
 mod images;
 mod json;
 mod mcap;
 mod outputs;
+mod planes;
 mod road_overlay;
 mod routed;
 mod video;
 
 pub use annotate::{draw_frame, label_text};
 pub use canvas::Canvas;
+pub use events::{enforce_cap, is_clip_file_name, list_clips, ClipInfo, EventClips, EventConfig, CLIP_EXTENSIONS};
 pub use fresh::{fresh_path, utc_stamp};
 pub use images::AnnotatedImages;
 pub use json::{FrameRecord, JsonLines, ObjectRecord};

@@ -5,14 +5,16 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{draw_frame, FrameResult, Sink};
+use super::planes::DrawnPlanes;
+use super::{FrameResult, Sink};
 use crate::error::{Error, Result};
 #[cfg(not(feature = "libav"))]
 use crate::ffmpeg::Encoder as FileEncoder;
 use crate::frame::{Frame, SourceKind};
 #[cfg(feature = "libav")]
 use crate::libav::Encoder as FileEncoder;
-use crate::picture::{rgb_to_yuv420p, ColorMatrix, RgbImage, Yuv420Image};
+#[cfg(test)]
+use crate::picture::{ColorMatrix, RgbImage, Yuv420Image};
 
 /// Frame rate of a video made from still images.
 pub const IMAGE_SEQUENCE_FPS: f64 = 10.0;
@@ -44,15 +46,7 @@ struct Encoding {
     source: String,
     path: PathBuf,
     encoder: FileEncoder,
-    width: u32,
-    height: u32,
-    /// The frame drawn on, as YUV planes, and its even-sized part when it is odd.
-    drawn: Yuv420Image,
-    even: Yuv420Image,
-    /// The frame drawn on as RGB, for frames that came as RGB (made when first needed).
-    scratch: Option<RgbImage>,
-    /// The planes that go to the encoder, for those frames.
-    yuv: Vec<u8>,
+    planes: DrawnPlanes,
 }
 
 impl VideoEncoder {
@@ -95,28 +89,19 @@ impl VideoEncoder {
         if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
             std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
         }
-        let (w, h) = (frame.width(), frame.height());
-        // yuv420p needs even dimensions: the odd pixel, if any, is cut.
-        let (even_w, even_h) = (w & !1, h & !1);
-        // The planes keep the source's colours (RGB frames are converted in BT.601):
-        // the file says which, so that players do not guess from the frame size.
-        let matrix = frame.image.yuv().map_or(ColorMatrix::Bt601, Yuv420Image::matrix);
-        let encoder = FileEncoder::create(&path, (even_w, even_h), fps, &self.preset, matrix).map_err(|reason| {
-            Error::Output {
-                path: path.clone(),
-                reason: format!("ffmpeg could not encode the video: {reason}"),
-            }
-        })?;
+        let planes = DrawnPlanes::for_frame(frame);
+        let encoder =
+            FileEncoder::create(&path, planes.even_size(), fps, &self.preset, planes.matrix()).map_err(|reason| {
+                Error::Output {
+                    path: path.clone(),
+                    reason: format!("ffmpeg could not encode the video: {reason}"),
+                }
+            })?;
         Ok(Encoding {
             source: frame.source.clone(),
             path,
             encoder,
-            width: w,
-            height: h,
-            drawn: Yuv420Image::from_pixel(w, h, [0, 0, 0], matrix),
-            even: Yuv420Image::from_pixel(even_w, even_h, [0, 0, 0], matrix),
-            scratch: None,
-            yuv: Vec::new(),
+            planes,
         })
     }
 
@@ -131,19 +116,6 @@ impl VideoEncoder {
         self.written.push(enc.path);
         Ok(())
     }
-}
-
-/// Scales `src` to fit inside `dst`, keeping its aspect ratio, centred on black.
-fn letterbox_into(src: &RgbImage, dst: &mut RgbImage) {
-    let scale = (dst.width() as f64 / src.width() as f64).min(dst.height() as f64 / src.height() as f64);
-    let w = ((src.width() as f64 * scale).round() as u32).clamp(1, dst.width());
-    let h = ((src.height() as f64 * scale).round() as u32).clamp(1, dst.height());
-    let scaled = image::imageops::resize(src, w, h, image::imageops::FilterType::Triangle);
-    for p in dst.pixels_mut() {
-        *p = image::Rgb([0, 0, 0]);
-    }
-    let (x0, y0) = ((dst.width() - w) / 2, (dst.height() - h) / 2);
-    image::imageops::replace(dst, &scaled, i64::from(x0), i64::from(y0));
 }
 
 impl Sink for VideoEncoder {
@@ -163,35 +135,7 @@ impl Sink for VideoEncoder {
         let Some(enc) = self.current.as_mut() else {
             return Ok(());
         };
-        let (w, h) = (enc.width, enc.height);
-        let same_size = (frame.width(), frame.height()) == (w, h);
-        let bytes: &[u8] = match frame.image.yuv() {
-            Some(yuv) if same_size => {
-                yuv.crop_into(w, h, &mut enc.drawn);
-                draw_frame(&mut enc.drawn, result);
-                if w % 2 == 0 && h % 2 == 0 {
-                    enc.drawn.as_raw()
-                } else {
-                    enc.drawn.crop_into(w & !1, h & !1, &mut enc.even);
-                    enc.even.as_raw()
-                }
-            }
-            _ => {
-                let scratch = enc.scratch.get_or_insert_with(|| RgbImage::new(w, h));
-                if same_size {
-                    scratch.copy_from_slice(frame.image.rgb().as_raw());
-                    draw_frame(scratch, result);
-                } else {
-                    // A frame of another size (another input into the same file): drawn
-                    // at its own size, then letterboxed into the video's.
-                    let mut drawn = frame.image.rgb().clone();
-                    draw_frame(&mut drawn, result);
-                    letterbox_into(&drawn, scratch);
-                }
-                rgb_to_yuv420p(scratch.as_raw(), w, h, &mut enc.yuv);
-                &enc.yuv
-            }
-        };
+        let bytes = enc.planes.draw(frame, result);
         if let Err(reason) = enc.encoder.write(bytes) {
             let path = enc.path.clone();
             self.current = None;

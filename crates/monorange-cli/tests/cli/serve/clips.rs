@@ -1,0 +1,110 @@
+//! The live source's event clips over HTTP: listed and sent by name only, behind
+//! the token.
+
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+use super::{agent, start};
+use crate::common::fixture;
+
+const TOKEN: &str = "clips-token-0123456789abcdef";
+
+fn get(url: &str, token: Option<&str>) -> (u16, Vec<u8>, String) {
+    let mut req = agent().get(url);
+    if let Some(t) = token {
+        req = req.header("Authorization", &format!("Bearer {t}"));
+    }
+    let mut r = req.call().unwrap();
+    let kind = r
+        .headers()
+        .get("content-type")
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or_default()
+        .to_string();
+    let status = r.status().as_u16();
+    let body = r.body_mut().read_to_vec().unwrap();
+    (status, body, kind)
+}
+
+#[test]
+fn the_live_sources_clips_are_listed_and_sent_by_name_only_behind_the_token() {
+    let dir = tempfile::tempdir().unwrap();
+    let events = dir.path().join("clips");
+    let corridor = dir.path().join("corridor.toml");
+    std::fs::write(&corridor, "[road]\ncamera_estimate = \"off\"\n").unwrap();
+    let server = start(
+        &[
+            "--source",
+            &fixture("udacity/test_video.mp4"),
+            "--loop",
+            "--config",
+            corridor.to_str().unwrap(),
+            "--ego-speed-kmh",
+            "100",
+            "--lane-width-m",
+            "12",
+            "--hmw-alert-s",
+            "1.2",
+            "--events",
+            events.to_str().unwrap(),
+            "--post-s",
+            "1",
+        ],
+        Some(TOKEN),
+    );
+    let list_url = format!("{}/v1/clips", server.url);
+    let t0 = Instant::now();
+    let clips = loop {
+        let (status, body, _) = get(&list_url, Some(TOKEN));
+        assert_eq!(status, 200, "{}", String::from_utf8_lossy(&body));
+        let v: Value = serde_json::from_slice(&body).unwrap();
+        if !v["clips"].as_array().unwrap().is_empty() {
+            break v["clips"].as_array().unwrap().clone();
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(90),
+            "no clip: {:?}",
+            server.log.lock().unwrap()
+        );
+        std::thread::sleep(Duration::from_millis(300));
+    };
+    let clip = &clips[0];
+    assert_eq!(clip["kind"], "headway", "{clip}");
+    let name = clip["name"].as_str().unwrap();
+    let (status, video, kind) = get(&format!("{list_url}/{name}"), Some(TOKEN));
+    assert_eq!((status, kind.as_str()), (200, "video/mp4"));
+    assert_eq!(video, std::fs::read(events.join(name)).unwrap(), "the file as it is");
+    assert_eq!(clip["bytes"].as_u64(), Some(video.len() as u64));
+    let sidecar = clip["sidecar"].as_str().unwrap();
+    let (status, body, _) = get(&format!("{list_url}/{sidecar}"), Some(TOKEN));
+    let v: Value = serde_json::from_slice(&body).unwrap();
+    assert_eq!((status, v["clip"].as_str()), (200, Some(name)));
+    let thumbnail = clip["thumbnail"].as_str().unwrap();
+    assert_eq!(get(&format!("{list_url}/{thumbnail}"), Some(TOKEN)).2, "image/jpeg");
+
+    // Without the token nothing is listed or sent; a path is no name; a name not
+    // there is 404.
+    assert_eq!(get(&list_url, None).0, 401);
+    assert_eq!(get(&format!("{list_url}/{name}"), None).0, 401);
+    for bad in [
+        "..%2F..%2Fetc%2Fpasswd",
+        "corridor.toml",
+        "..%2Fcorridor.toml",
+        &format!("{name}.part"),
+    ] {
+        let (status, body, _) = get(&format!("{list_url}/{bad}"), Some(TOKEN));
+        let v: Value = serde_json::from_slice(&body).unwrap();
+        assert_eq!((status, v["error"].as_str()), (400, Some("bad_parameter")), "{bad}");
+    }
+    let (status, _, _) = get(&format!("{list_url}/20200101T000000Z-headway-track1.mp4"), Some(TOKEN));
+    assert_eq!(status, 404);
+}
+
+#[test]
+fn a_server_without_clips_says_so() {
+    let server = start(&[], None);
+    let (status, body, _) = get(&format!("{}/v1/clips", server.url), None);
+    let v: Value = serde_json::from_slice(&body).unwrap();
+    assert_eq!((status, v["error"].as_str()), (404, Some("no_clips")));
+}
