@@ -186,16 +186,20 @@ impl PyRanger {
 
     /// Runs a file, folder or camera through its own pipeline on a thread of its
     /// own; the iterator yields each frame record as JSON. With `mcap` (or the
-    /// settings' `output.mcap`) the run is also recorded there; the other outputs
-    /// are the caller's to write from the records.
-    #[pyo3(signature = (path, mcap=None))]
-    fn run(&self, path: &str, mcap: Option<std::path::PathBuf>) -> PyResult<PyRun> {
+    /// settings' `output.mcap`) the run is also recorded there, and with `events`
+    /// (or `output.events`) the seconds around each alert are kept as clips there;
+    /// the other outputs are the caller's to write from the records.
+    #[pyo3(signature = (path, mcap=None, events=None))]
+    fn run(&self, path: &str, mcap: Option<std::path::PathBuf>, events: Option<std::path::PathBuf>) -> PyResult<PyRun> {
         let input = Input::from_path(path.as_ref()).map_err(to_py)?;
         let mut settings = self.settings.clone();
         settings.output = monorange::settings::OutputSettings {
-            mcap: mcap.or(settings.output.mcap),
-            ..Default::default()
+            mcap: mcap.or(settings.output.mcap.take()),
+            events: events.or(settings.output.events.take()),
+            ..settings.output.clone()
         };
+        settings.output.out = None;
+        settings.output.json = None;
         let (tx, rx) = mpsc::sync_channel::<Result<String, monorange::Error>>(16);
         std::thread::spawn(move || {
             let built = Pipeline::builder(&settings)

@@ -127,6 +127,29 @@ def test_a_run_is_recorded_as_mcap_with_one_image_and_record_per_frame(ranger, t
     assert [m.log_time for _, m in by_topic["/camera/image"]] == [round(r["ts_ms"] * 1e6) for r in records]
 
 
+def test_a_headway_alert_keeps_a_clip_as_run_events_does(tmp_path):
+    import subprocess
+
+    video = FIXTURES / "udacity" / "test_video.mp4"
+    corridor = tmp_path / "corridor.toml"
+    corridor.write_text('[road]\ncamera_estimate = "off"\n')
+    clips = tmp_path / "clips"
+    r = monorange.Ranger(config=str(corridor), track=True, ego_speed_kmh=100, lane_width_m=12, hmw_alert_s=1.2,
+                         events_post_s=2.0)
+    records = list(r.run(str(video), events=str(clips)))
+    assert len(records) == 38
+    alerts = [e for rec in records for e in rec["alert_events"] if e["level"] == "alert"]
+    (video_clip,) = sorted(clips.glob("*.mp4"))
+    sidecar = json.loads(video_clip.with_suffix(".json").read_text())
+    assert sidecar["alerts"][0] == alerts[0] and sidecar["post_s"] == 2.0
+    frames = subprocess.run(["ffprobe", "-v", "error", "-count_frames", "-show_entries", "stream=nb_read_frames",
+                             "-of", "csv=p=0", str(video_clip)], capture_output=True, text=True, check=True)
+    assert int(frames.stdout.strip()) == 38
+    assert video_clip.with_suffix(".jpg").stat().st_size > 0
+    with pytest.raises(monorange.InputError, match="track"):
+        list(monorange.Ranger().run(str(video), events=str(tmp_path / "none")))
+
+
 def test_a_network_stream_is_read_live_and_named_without_its_credentials():
     import socket
     import subprocess

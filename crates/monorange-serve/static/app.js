@@ -391,6 +391,75 @@ function connectVideo() {
   img.src = "/v1/video.mjpg";
 }
 
+// ---- The event clips the server keeps (serve --events): listed, played here.
+
+const CLIP_WORDS = { headway: "headway", forward_collision: "forward collision", lane_departure: "lane departure" };
+let clipNames = "";
+
+function clipTime(utc) {
+  // 20261222T165643Z -> 2026-12-22 16:56:43 UTC
+  const m = /^(\d{4})(\d{2})(\d{2})T(\d{2})(\d{2})(\d{2})Z$/.exec(utc);
+  return m ? `${m[1]}-${m[2]}-${m[3]} ${m[4]}:${m[5]}:${m[6]} UTC` : utc;
+}
+
+function playClip(name) {
+  const player = document.getElementById("clip-player");
+  player.hidden = false;
+  player.src = "/v1/clips/" + encodeURIComponent(name);
+  player.play().catch(() => {});
+}
+
+function showClips(clips) {
+  const names = clips.map((c) => c.name).join(",");
+  if (names === clipNames) return;
+  clipNames = names;
+  const list = document.getElementById("clips");
+  list.replaceChildren();
+  for (const c of clips) {
+    const li = document.createElement("li");
+    const button = document.createElement("button");
+    button.type = "button";
+    button.className = "clip";
+    button.dataset.name = c.name;
+    if (c.thumbnail) {
+      const img = document.createElement("img");
+      img.src = "/v1/clips/" + encodeURIComponent(c.thumbnail);
+      img.alt = "";
+      img.loading = "lazy";
+      button.append(img);
+    }
+    const words = document.createElement("span");
+    words.textContent = `${CLIP_WORDS[c.kind] || c.kind} · ${clipTime(c.utc)} · ${(c.bytes / 1048576).toFixed(1)} MB`;
+    button.append(words);
+    button.addEventListener("click", () => playClip(c.name));
+    li.append(button);
+    list.append(li);
+  }
+}
+
+async function loadClips() {
+  const section = document.getElementById("clips-section");
+  try {
+    const r = await fetch("/v1/clips", { credentials: "same-origin" });
+    if (r.status === 404) {
+      section.hidden = true;
+      return false;
+    }
+    if (r.ok) {
+      section.hidden = false;
+      showClips((await r.json()).clips);
+    }
+  } catch (e) {
+    // The server is away for a moment: the next poll tries again.
+  }
+  return true;
+}
+
+async function watchClips() {
+  if (await loadClips()) setInterval(loadClips, 5000);
+}
+
 setUpSound();
 connectEvents();
 connectVideo();
+watchClips();

@@ -494,14 +494,14 @@ fn the_dashboard_in_a_real_browser_lists_objects_with_distances_and_charts_them_
     let (_server, mut browser) = dashboard_in_a_browser(None, "dashboard.png");
     // A laptop's width and a phone's: nothing scrolls sideways, no column of the
     // objects table, no header item, chart or label is cut off.
-    fits_at(&mut browser, 1280, 720);
-    fits_at(&mut browser, 390, 844);
+    fits_at(&mut browser, 1280, 720, "dashboard");
+    fits_at(&mut browser, 390, 844, "dashboard");
     dashboard_in_a_browser(Some("a+b/c=d"), "dashboard-token.png");
 }
 
 /// The dashboard in a window of `width` x `height`: it must fit, within a bound on
 /// the wait for the page to lay itself out again; a screenshot is kept.
-fn fits_at(browser: &mut Browser, width: u32, height: u32) {
+fn fits_at(browser: &mut Browser, width: u32, height: u32, shot_prefix: &str) {
     browser.call(
         "Emulation.setDeviceMetricsOverride",
         serde_json::json!({"width": width, "height": height, "deviceScaleFactor": 1, "mobile": width < 600}),
@@ -511,7 +511,7 @@ fn fits_at(browser: &mut Browser, width: u32, height: u32) {
         inner: window.innerWidth,
         rows: document.querySelectorAll('#objects tr.object').length,
         clipped: Number(document.getElementById('birdseye').dataset.clippedLabels || 0),
-        cut: [...document.querySelectorAll('header > *, #objects th, #objects td, canvas, #video, .charts > div')]
+        cut: [...document.querySelectorAll('header > *, #objects th, #objects td, canvas, #video, .charts > div, #clips .clip, #clip-player')]
             .filter(e => { const r = e.getBoundingClientRect(); return r.width > 0 && (r.right > window.innerWidth + 0.5 || r.left < -0.5); })
             .map(e => e.id || (e.tagName + ' ' + e.textContent.slice(0, 24)))
     })"#;
@@ -539,7 +539,7 @@ fn fits_at(browser: &mut Browser, width: u32, height: u32) {
     let artefacts = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("artefacts");
     std::fs::create_dir_all(&artefacts).unwrap();
     std::fs::write(
-        artefacts.join(format!("dashboard-{width}.png")),
+        artefacts.join(format!("{shot_prefix}-{width}.png")),
         base64_decode(shot["data"].as_str().unwrap()),
     )
     .unwrap();

@@ -104,12 +104,16 @@ class Ranger:
         pixels = np.ascontiguousarray(array)  # no copy when it already is
         return json.loads(self._native.measure_rgb(pixels, array.shape[0], array.shape[1], ts_ms, source))
 
-    def run(self, path: str, mcap: Optional[str] = None) -> Iterator[Dict[str, Any]]:
+    def run(self, path: str, mcap: Optional[str] = None, events: Optional[str] = None) -> Iterator[Dict[str, Any]]:
         """Every frame record of a file, folder or camera, as it is processed. An
         input or item that cannot be read raises InputError (after the good frames).
         ``mcap="run.mcap"`` (or the ``mcap`` setting) also records the run there, as
-        `run --mcap` does; the file is complete once the iterator is exhausted."""
-        for line in self._native.run(str(path), None if mcap is None else str(mcap)):
+        `run --mcap` does; ``events="clips"`` (or the ``events`` setting, with
+        ``track=True``) keeps the seconds around each alert there, as `run --events`
+        does (``events_pre_s``, ``events_post_s`` and ``events_max_mb`` are settings
+        too). Both are complete once the iterator is exhausted."""
+        for line in self._native.run(str(path), None if mcap is None else str(mcap),
+                                     None if events is None else str(events)):
             yield json.loads(line)
 
     def reset(self) -> None:

@@ -17,6 +17,16 @@ pub(super) struct DrawnPlanes {
     scratch: Option<RgbImage>,
     /// The planes that go to the encoder, for those frames.
     yuv: Vec<u8>,
+    /// Which buffer holds the last frame drawn.
+    last: Option<Drawn>,
+}
+
+/// The buffer a drawn frame ended in.
+#[derive(Debug, Clone, Copy)]
+enum Drawn {
+    Yuv,
+    EvenYuv,
+    FromRgb,
 }
 
 impl DrawnPlanes {
@@ -34,7 +44,17 @@ impl DrawnPlanes {
             even: Yuv420Image::from_pixel(w & !1, h & !1, [0, 0, 0], matrix),
             scratch: None,
             yuv: Vec::new(),
+            last: None,
         }
+    }
+
+    /// The last frame drawn, as [`Self::draw`] gave it.
+    pub(super) fn last(&self) -> Option<&[u8]> {
+        Some(match self.last? {
+            Drawn::Yuv => self.drawn.as_raw(),
+            Drawn::EvenYuv => self.even.as_raw(),
+            Drawn::FromRgb => &self.yuv,
+        })
     }
 
     /// The encoded size: yuv420p needs even dimensions, so the odd pixel, if any, is cut.
@@ -58,9 +78,11 @@ impl DrawnPlanes {
                 yuv.crop_into(w, h, &mut enc.drawn);
                 draw_frame(&mut enc.drawn, result);
                 if w % 2 == 0 && h % 2 == 0 {
+                    enc.last = Some(Drawn::Yuv);
                     enc.drawn.as_raw()
                 } else {
                     enc.drawn.crop_into(w & !1, h & !1, &mut enc.even);
+                    enc.last = Some(Drawn::EvenYuv);
                     enc.even.as_raw()
                 }
             }
@@ -77,6 +99,7 @@ impl DrawnPlanes {
                     letterbox_into(&drawn, scratch);
                 }
                 rgb_to_yuv420p(scratch.as_raw(), w, h, &mut enc.yuv);
+                enc.last = Some(Drawn::FromRgb);
                 &enc.yuv
             }
         }

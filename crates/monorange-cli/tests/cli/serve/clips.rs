@@ -1,11 +1,11 @@
-//! The live source's event clips over HTTP: listed and sent by name only, behind
-//! the token.
+//! The live source's event clips over HTTP, listed and sent by name only, behind
+//! the token, and on the dashboard in a real browser.
 
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-use super::{agent, start};
+use super::{agent, fits_at, start, Browser};
 use crate::common::fixture;
 
 const TOKEN: &str = "clips-token-0123456789abcdef";
@@ -78,8 +78,8 @@ fn the_live_sources_clips_are_listed_and_sent_by_name_only_behind_the_token() {
     assert_eq!(clip["bytes"].as_u64(), Some(video.len() as u64));
     let sidecar = clip["sidecar"].as_str().unwrap();
     let (status, body, _) = get(&format!("{list_url}/{sidecar}"), Some(TOKEN));
-    let v: Value = serde_json::from_slice(&body).unwrap();
-    assert_eq!((status, v["clip"].as_str()), (200, Some(name)));
+    let side: Value = serde_json::from_slice(&body).unwrap();
+    assert_eq!((status, side["clip"].as_str()), (200, Some(name)));
     let thumbnail = clip["thumbnail"].as_str().unwrap();
     assert_eq!(get(&format!("{list_url}/{thumbnail}"), Some(TOKEN)).2, "image/jpeg");
 
@@ -99,6 +99,66 @@ fn the_live_sources_clips_are_listed_and_sent_by_name_only_behind_the_token() {
     }
     let (status, _, _) = get(&format!("{list_url}/20200101T000000Z-headway-track1.mp4"), Some(TOKEN));
     assert_eq!(status, 404);
+
+    // The dashboard lists the clips with their thumbnails and plays one, in a real
+    // browser, and still fits a phone.
+    let mut browser = Browser::open("about:blank");
+    browser.call(
+        "Page.navigate",
+        serde_json::json!({ "url": format!("{}/?token={TOKEN}", server.url) }),
+    );
+    let listed = wait_in(
+        &mut browser,
+        r#"JSON.stringify({
+        clips: document.querySelectorAll('#clips button.clip').length,
+        thumbs: [...document.querySelectorAll('#clips img')].filter(i => i.naturalWidth > 0).length,
+        words: (document.querySelector('#clips button.clip') || {}).textContent || ''
+    })"#,
+        |v| v["clips"].as_u64() >= Some(1) && v["thumbs"].as_u64() >= Some(1),
+    );
+    assert!(listed["words"].as_str().unwrap().starts_with("headway · "), "{listed}");
+    browser.eval("document.querySelector('#clips button.clip').click()");
+    let played = wait_in(
+        &mut browser,
+        r#"JSON.stringify((p => ({
+        ready: p.readyState, width: p.videoWidth, duration: p.duration, error: p.error && p.error.code,
+        hidden: p.hidden }))(document.getElementById('clip-player')))"#,
+        |v| v["ready"].as_u64() >= Some(1) || !v["error"].is_null(),
+    );
+    assert_eq!(played["error"], Value::Null, "{played}");
+    assert_eq!(
+        (played["width"].as_u64(), played["hidden"].as_bool()),
+        (Some(1280), Some(false)),
+        "{played}"
+    );
+    // The source's time: a live source's dropped frames are filled, not skipped.
+    let span_s = (side["end_ts_ms"].as_f64().unwrap() - side["start_ts_ms"].as_f64().unwrap()) / 1000.0 + 0.04;
+    let duration = played["duration"].as_f64().unwrap();
+    assert!(
+        span_s > 1.0 && (duration - span_s).abs() < 0.1,
+        "{duration} s for {span_s} s: {side}"
+    );
+    fits_at(&mut browser, 390, 844, "dashboard-clips");
+    browser.eval("document.getElementById('clips-section').scrollIntoView()");
+    let shot = browser.call("Page.captureScreenshot", serde_json::json!({"format": "png"}));
+    let artefacts = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("artefacts");
+    std::fs::write(
+        artefacts.join("dashboard-clips-list.png"),
+        super::base64_decode(shot["data"].as_str().unwrap()),
+    )
+    .unwrap();
+}
+
+/// `probe`'s JSON once `done` says so, or after a bound on the wait.
+fn wait_in(browser: &mut Browser, probe: &str, done: impl Fn(&Value) -> bool) -> Value {
+    let t0 = Instant::now();
+    loop {
+        let v: Value = serde_json::from_str(browser.eval(probe).as_str().unwrap_or("{}")).unwrap_or(Value::Null);
+        if done(&v) || t0.elapsed() > Duration::from_secs(30) {
+            return v;
+        }
+        std::thread::sleep(Duration::from_millis(250));
+    }
 }
 
 #[test]

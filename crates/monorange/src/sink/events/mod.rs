@@ -58,6 +58,9 @@ struct Moment {
     triggers: Vec<AlertEvent>,
     /// This frame drawn, as JPEG, when it has a trigger.
     thumbnail: Option<Vec<u8>>,
+    /// A frame the pipeline dropped (a live source it could not keep up with),
+    /// shown as the last one processed so that the clip keeps the source's time.
+    repeated: bool,
 }
 
 impl Moment {
@@ -90,9 +93,24 @@ impl Moment {
             camera: result.camera_estimate,
             triggers,
             thumbnail,
+            repeated: false,
+        }
+    }
+
+    /// The frame slot at `ts_ms` that the pipeline dropped.
+    fn repeated(frame: u64, ts_ms: f64) -> Self {
+        Moment {
+            frame,
+            ts_ms,
+            repeated: true,
+            ..Moment::default()
         }
     }
 }
+
+/// The most dropped frame slots filled at once, seconds: a longer gap is a pause
+/// (a stream that came back), not frames to show.
+const MAX_FILL_S: f64 = 2.0;
 
 /// A headway alert (not the advisory before it), a forward collision or a lane
 /// departure coming on.
@@ -150,6 +168,8 @@ struct Stream {
     encoder: Option<PacketEncoder>,
     /// Frames given to x264 whose access unit has not come back yet, in order.
     pending: VecDeque<Moment>,
+    /// The frame slot (source time × frame rate) of the last frame encoded.
+    last_slot: Option<i64>,
     ring: Ring,
     clip: Option<OpenClip>,
 }
@@ -213,6 +233,7 @@ impl EventClips {
             planes,
             encoder: Some(encoder),
             pending: VecDeque::new(),
+            last_slot: None,
             ring: Ring::new(max_frames),
             clip: None,
         })
@@ -406,12 +427,33 @@ impl Sink for EventClips {
         let Some(stream) = self.stream.as_mut() else {
             return Ok(());
         };
+        // The slots of frames dropped since the last one get the last one again: a
+        // clip plays in the source's time, not faster where frames were dropped.
+        let slot = (frame.ts_ms * stream.fps / 1000.0).round() as i64;
+        let max_fill = (MAX_FILL_S * stream.fps).ceil() as i64;
+        let mut units = Vec::new();
+        if let (Some(last_slot), Some(encoder)) = (stream.last_slot, stream.encoder.as_mut()) {
+            let gap = slot - last_slot - 1;
+            if (1..=max_fill).contains(&gap) {
+                for missed in last_slot + 1..slot {
+                    let Some(planes) = stream.planes.last() else { break };
+                    let encoded = encoder.write(planes).map_err(|r| Error::Output {
+                        path: self.dir.clone(),
+                        reason: format!("ffmpeg could not encode the frames: {r}"),
+                    })?;
+                    units.extend(encoded);
+                    let ts_ms = missed as f64 * 1000.0 / stream.fps;
+                    stream.pending.push_back(Moment::repeated(frame.index, ts_ms));
+                }
+            }
+        }
+        stream.last_slot = Some(slot);
         let planes = stream.planes.draw(frame, result);
-        let units = match stream.encoder.as_mut().map(|e| e.write(planes)) {
-            Some(Ok(units)) => units,
+        match stream.encoder.as_mut().map(|e| e.write(planes)) {
+            Some(Ok(encoded)) => units.extend(encoded),
             Some(Err(reason)) => return Err(self.failed(format!("ffmpeg could not encode the frames: {reason}"))),
-            None => Vec::new(),
-        };
+            None => {}
+        }
         stream.pending.push_back(moment);
         self.pair(units)
     }

@@ -47,7 +47,10 @@ pub(super) struct Sidecar {
     /// The first and last frames' indices in the input.
     first_frame: u64,
     last_frame: u64,
+    /// The clip's frames, and of them those the pipeline measured (the others are
+    /// frames of a live source it dropped, shown as the one before).
     frames: usize,
+    measured_frames: usize,
     fps: f64,
     pre_s: f64,
     post_s: f64,
@@ -90,6 +93,7 @@ impl Sidecar {
             first_frame: moments.first().map_or(0, |m| m.frame),
             last_frame: moments.last().map_or(0, |m| m.frame),
             frames: moments.len(),
+            measured_frames: moments.iter().filter(|m| !m.repeated).count(),
             fps,
             pre_s: config.pre_s,
             post_s: config.post_s,

@@ -192,3 +192,42 @@ fn a_folder_that_cannot_be_written_is_one_error_naming_it() {
     let err = EventClips::create(&file.join("clips"), config(5.0, 5.0)).err().unwrap();
     assert!(err.to_string().contains("taken/clips"), "{err}");
 }
+
+#[test]
+fn frames_a_live_source_dropped_are_filled_so_that_the_clip_keeps_the_sources_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut clips = EventClips::create(dir.path(), config(1.0, 1.0)).unwrap();
+    // Every third frame of 10 FPS processed (the others dropped), for 6 s.
+    for i in (0..60).step_by(3) {
+        let f = frame(i);
+        let result = FrameResult {
+            alert_events: if i == 30 {
+                vec![event(
+                    AlertKind::ForwardCollision,
+                    EventKind::Start,
+                    AlertLevel::Alert,
+                    f.ts_ms,
+                )]
+            } else {
+                vec![]
+            },
+            ..FrameResult::default()
+        };
+        clips.write(&f, &result).unwrap();
+    }
+    clips.finish().unwrap();
+    let (frames, duration) = probe(&clips.written[0]);
+    let side = sidecar(&clips.written[0]);
+    let span_s = (side["end_ts_ms"].as_f64().unwrap() - side["start_ts_ms"].as_f64().unwrap()) / 1000.0;
+    // A frame every 100 ms of source time, a third of them measured.
+    assert_eq!(side["frames"].as_u64(), Some(frames));
+    assert!(
+        (duration - (span_s + 0.1)).abs() < 0.051,
+        "{duration} s for {span_s} s of source"
+    );
+    let measured = side["measured_frames"].as_u64().unwrap();
+    assert!(
+        measured * 3 <= frames + 2 && measured * 3 + 3 >= frames,
+        "{measured} of {frames}"
+    );
+}
