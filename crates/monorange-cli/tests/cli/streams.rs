@@ -231,4 +231,22 @@ fn a_lost_stream_is_read_again_when_it_comes_back() {
     // Both passes, frame numbers counting on across the gap.
     let records = check_live(&out, &url, 76, true);
     assert!(records.last().unwrap()["frame"].as_u64() >= Some(38), "{err}");
+    // The loss and the return are in the JSON too: one warning, on the first frame
+    // back, saying how long the stream was away and why it was lost.
+    let back: Vec<&Value> = records
+        .iter()
+        .filter(|r| {
+            r["warnings"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|w| w["kind"] == "stream_interrupted")
+        })
+        .collect();
+    assert_eq!(back.len(), 1, "{err}");
+    let warning = &back[0]["warnings"][0];
+    assert!(back[0]["frame"].as_u64() >= Some(38), "{warning}");
+    assert!(warning["lost_s"].as_f64().is_some_and(|s| s >= 0.5), "{warning}");
+    assert!(warning["message"].as_str().unwrap().contains(&url), "{warning}");
+    assert!(warning.get("track_id").is_none(), "{warning}");
 }

@@ -12,6 +12,8 @@ pub enum WarningKind {
     ForwardCollision,
     /// Time headway below the threshold.
     FollowingDistance,
+    /// A live stream was lost and is back: on its first frame after the return.
+    StreamInterrupted,
 }
 
 /// A warning in the JSON `warnings` array.
@@ -19,18 +21,38 @@ pub enum WarningKind {
 pub struct Warning {
     /// What the warning is about.
     pub kind: WarningKind,
-    /// The track it concerns.
-    pub track_id: TrackId,
-    /// Its distance, metres.
-    pub distance_m: f64,
+    /// The track it concerns (absent for a stream's interruption).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub track_id: Option<TrackId>,
+    /// Its distance, metres (absent for a stream's interruption).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distance_m: Option<f64>,
     /// Time to collision, seconds, for collision warnings.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ttc_s: Option<f64>,
     /// Time headway, seconds, for following-distance warnings.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub headway_s: Option<f64>,
+    /// For a stream's interruption: how long it was away, seconds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lost_s: Option<f64>,
     /// The warning in words.
     pub message: String,
+}
+
+impl Warning {
+    /// A live stream back after `lost_s` seconds away, lost for `reason`.
+    pub fn stream_back(reason: &str, lost_s: f64) -> Self {
+        Warning {
+            kind: WarningKind::StreamInterrupted,
+            track_id: None,
+            distance_m: None,
+            ttc_s: None,
+            headway_s: None,
+            lost_s: Some(lost_s),
+            message: format!("the stream is back after {lost_s:.1} s away: {reason}"),
+        }
+    }
 }
 
 /// How urgent an alert is; the JSON `level`.

@@ -26,7 +26,7 @@ use std::time::Instant;
 use super::{Event, RunStats, Stages};
 use crate::detect::{LetterboxTransform, Letterboxer};
 use crate::error::{Error, Result};
-use crate::frame::{Frame, FrameResult};
+use crate::frame::{Frame, FrameResult, Warning};
 use crate::latency::LatencyHistogram;
 use crate::picture::Pixels;
 use crate::sink::Outputs;
@@ -35,7 +35,9 @@ use crate::source::FrameSource;
 /// One item of a source: a frame, or why it could not be read.
 enum Item<T> {
     Ready(T),
-    SourceError(Error),
+    /// The error, and whether it is a live source's (a lost stream, whose next frame
+    /// says it is back).
+    SourceError(Error, bool),
 }
 
 /// A source as the loop reads it: at most `limit` items, and none once the run has
@@ -57,7 +59,33 @@ impl Reading<'_> {
         match self.source.next_frame() {
             Ok(Some(frame)) => Some(Item::Ready(frame)),
             Ok(None) => None,
-            Err(e) => Some(Item::SourceError(e)),
+            Err(e) => Some(Item::SourceError(e, self.source.is_live())),
+        }
+    }
+}
+
+/// A live source's loss, kept until its next frame says it is back.
+struct Interruption {
+    since: Instant,
+    reason: String,
+}
+
+impl Interruption {
+    /// The first error of a loss starts it; the retries after it do not.
+    fn note(slot: &mut Option<Interruption>, live: bool, e: &Error) {
+        if live && slot.is_none() {
+            *slot = Some(Interruption {
+                since: Instant::now(),
+                reason: e.to_string(),
+            });
+        }
+    }
+
+    /// The warning on the frame that came back.
+    fn warn(slot: Option<Interruption>, result: &mut FrameResult) {
+        if let Some(i) = slot {
+            let lost_s = (i.since.elapsed().as_secs_f64() * 10.0).round() / 10.0;
+            result.warnings.push(Warning::stream_back(&i.reason, lost_s));
         }
     }
 }
@@ -78,6 +106,7 @@ pub(super) fn sequential(
     on_event: &mut dyn FnMut(Event),
     stats: &mut RunStats,
 ) -> Result<()> {
+    let mut interrupted = None;
     loop {
         let t0 = Instant::now();
         let Some(item) = reading.next_item() else {
@@ -86,8 +115,9 @@ pub(super) fn sequential(
         stats.stages.decode.record(t0.elapsed());
         let frame = match item {
             Item::Ready(frame) => frame,
-            Item::SourceError(e) => {
+            Item::SourceError(e, live) => {
                 stats.source_errors += 1;
+                Interruption::note(&mut interrupted, live, &e);
                 on_event(Event::SourceError(&e));
                 continue;
             }
@@ -102,7 +132,8 @@ pub(super) fn sequential(
             }
         };
         stats.stages.preprocess.record(t0.elapsed());
-        let result = stages.process_frame(&frame, &letterboxer.tensor, &transform, &mut stats.stages)?;
+        let mut result = stages.process_frame(&frame, &letterboxer.tensor, &transform, &mut stats.stages)?;
+        Interruption::warn(interrupted.take(), &mut result);
         stages.report(on_event, stats);
         stats.count(&frame, &result);
         on_event(Event::Frame {
@@ -187,17 +218,20 @@ fn measure_stage(
     on_event: &mut dyn FnMut(Event),
     stats: &mut RunStats,
 ) -> Result<()> {
-    // Frames whose boxes are still in flight, oldest first.
-    let mut waiting: VecDeque<Frame> = VecDeque::new();
+    // Frames whose boxes are still in flight, oldest first, each with the loss of
+    // the live source before it, if there was one.
+    let mut waiting: VecDeque<(Frame, Option<Interruption>)> = VecDeque::new();
+    let mut interrupted = None;
     // The oldest waiting frame with its boxes, through the rest of the stages and on
     // to the sinks; false once the sinks have gone.
     let finish = |stages: &mut Stages,
-                  waiting: &mut VecDeque<Frame>,
+                  waiting: &mut VecDeque<(Frame, Option<Interruption>)>,
                   detections,
                   on_event: &mut dyn FnMut(Event),
                   stats: &mut RunStats| {
-        let frame = waiting.pop_front().ok_or_else(lost_frame)?;
-        let result = stages.process_detections(&frame, detections, &mut stats.stages)?;
+        let (frame, interruption) = waiting.pop_front().ok_or_else(lost_frame)?;
+        let mut result = stages.process_detections(&frame, detections, &mut stats.stages)?;
+        Interruption::warn(interruption, &mut result);
         stages.report(on_event, stats);
         stats.count(&frame, &result);
         on_event(Event::Frame {
@@ -230,8 +264,9 @@ fn measure_stage(
         report_outputs(output_failures.try_iter().collect(), on_event, stats);
         let p = match item {
             Item::Ready(p) => p,
-            Item::SourceError(e) => {
+            Item::SourceError(e, live) => {
                 stats.source_errors += 1;
+                Interruption::note(&mut interrupted, live, &e);
                 on_event(Event::SourceError(&e));
                 continue;
             }
@@ -241,7 +276,7 @@ fn measure_stage(
         stats.stages.inference.record(t0.elapsed());
         // The pool is sized for every buffer in flight; a full pool just frees it.
         let _ = free_inputs.try_send(p.input);
-        waiting.push_back(p.frame);
+        waiting.push_back((p.frame, interrupted.take()));
         if let Some(detections) = done {
             if !finish(stages, &mut waiting, detections, on_event, stats)? {
                 return Ok(());
@@ -322,10 +357,10 @@ fn prepare_stage(
                             input,
                         })
                     }
-                    Err(e) => Item::SourceError(e),
+                    Err(e) => Item::SourceError(e, false),
                 }
             }
-            Item::SourceError(e) => Item::SourceError(e),
+            Item::SourceError(e, live) => Item::SourceError(e, live),
         };
         if out.send(next).is_err() {
             break;

@@ -3,7 +3,7 @@
 use std::sync::{Arc, Condvar, Mutex};
 
 use super::*;
-use crate::frame::SourceKind;
+use crate::frame::{SourceKind, Warning, WarningKind};
 use crate::geometry::BBox;
 use crate::picture::RgbImage;
 use crate::sink::Sink;
@@ -315,6 +315,80 @@ fn a_live_source_drops_frames_but_never_its_errors() {
     opener.join().unwrap();
     assert_eq!((reported, stats.source_errors), (1, 1), "{stats:?}");
     assert_eq!(stats.frames + stats.dropped_frames, 199, "{stats:?}");
+}
+
+/// A stream lost once: frames 0..`count` paced 5 ms apart, item 3 the loss.
+struct Flaky {
+    next: u64,
+    count: u64,
+    live: bool,
+}
+
+impl FrameSource for Flaky {
+    fn next_frame(&mut self) -> Result<Option<Frame>> {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+        let i = self.next;
+        self.next += 1;
+        match i {
+            3 => Err(Error::InvalidArgument("the stream stopped".into())),
+            i if i >= self.count => Ok(None),
+            i => {
+                let mut image = RgbImage::new(64, 48);
+                image.get_pixel_mut(0, 0).0[0] = (i % 256) as u8;
+                Ok(Some(Frame {
+                    image: image.into(),
+                    source: "flaky".into(),
+                    index: i,
+                    ts_ms: i as f64 * 40.0,
+                    kind: SourceKind::Video { fps: 25.0 },
+                }))
+            }
+        }
+    }
+    fn is_live(&self) -> bool {
+        self.live
+    }
+}
+
+#[test]
+fn a_live_sources_loss_is_a_warning_on_its_first_frame_back_and_a_recordings_is_not() {
+    for schedule in BOTH {
+        for live in [true, false] {
+            let mut h = harness(schedule, None, None);
+            let source = Flaky {
+                next: 0,
+                count: 12,
+                live,
+            };
+            let mut frames: Vec<(u64, Vec<Warning>)> = Vec::new();
+            h.pipeline
+                .run_sources([Ok(Box::new(source) as Box<dyn FrameSource + Send>)], &mut |e| {
+                    if let Event::Frame { frame, result } = e {
+                        frames.push((frame.index, result.warnings.clone()));
+                    }
+                })
+                .unwrap();
+            let warned: Vec<&(u64, Vec<Warning>)> = frames.iter().filter(|(_, w)| !w.is_empty()).collect();
+            if !live {
+                assert!(warned.is_empty(), "{schedule}: {warned:?}");
+                continue;
+            }
+            // A live source may drop a frame when a stage is busy: the warning is on
+            // the first frame that came through after the loss.
+            let first_back = frames
+                .iter()
+                .map(|(i, _)| *i)
+                .find(|&i| i > 3)
+                .expect("frames after the loss");
+            assert_eq!(warned.len(), 1, "{schedule}: {warned:?}");
+            let (index, warnings) = warned[0];
+            assert_eq!(*index, first_back, "{schedule}");
+            let w = &warnings[0];
+            assert_eq!(w.kind, WarningKind::StreamInterrupted);
+            assert!(w.message.contains("the stream stopped") && w.lost_s.is_some(), "{w:?}");
+            assert_eq!((w.track_id, w.distance_m), (None, None));
+        }
+    }
 }
 
 #[test]

@@ -51,7 +51,7 @@ pub struct TrackingStage {
     ego: EgoSpeed,
     min_untracked_score: f32,
     /// Consecutive frames each warning kind has held, per track.
-    streaks: Vec<(TrackId, WarningKind, u32)>,
+    streaks: Vec<(Option<TrackId>, WarningKind, u32)>,
     alerts: AlertMonitor,
 }
 
@@ -94,7 +94,7 @@ impl AlertMonitor {
         let headway = result.headway;
         // Who each alert concerns: the latest known, kept while it holds.
         self.headway_track = headway.map(|h| h.track_id).or(self.headway_track);
-        self.collision_track = collision.map(|w| w.track_id).or(self.collision_track);
+        self.collision_track = collision.and_then(|w| w.track_id).or(self.collision_track);
         self.departure_side = side.or(self.departure_side);
         let times = self.times;
         // Each alert: its condition now, its state, and whom or which side it concerns.
@@ -189,7 +189,7 @@ impl TrackingStage {
     /// The warnings whose condition has held long enough. Each kind keeps its own
     /// count; a frame without the condition (or another track) restarts it.
     fn persistent(&mut self, candidates: Vec<Warning>) -> Vec<Warning> {
-        let mut streaks: Vec<(TrackId, WarningKind, u32)> = Vec::new();
+        let mut streaks: Vec<(Option<TrackId>, WarningKind, u32)> = Vec::new();
         let mut out = Vec::new();
         for w in candidates {
             let before = self

@@ -67,10 +67,11 @@ impl WarningConfig {
         if let Some(ttc) = range.ttc_s.filter(|t| *t < self.fcw_ttc_s) {
             out.push(Warning {
                 kind: WarningKind::ForwardCollision,
-                track_id: id,
-                distance_m: range.distance_m,
+                track_id: Some(id),
+                distance_m: Some(range.distance_m),
                 ttc_s: Some(ttc),
                 headway_s: None,
+                lost_s: None,
                 message: format!("brake: collision in {ttc:.1} s at {:.1} m", range.distance_m),
             });
         }
@@ -81,10 +82,11 @@ impl WarningConfig {
             let headway = h.headway_s;
             out.push(Warning {
                 kind: WarningKind::FollowingDistance,
-                track_id: id,
-                distance_m: range.distance_m,
+                track_id: Some(id),
+                distance_m: Some(range.distance_m),
                 ttc_s: None,
                 headway_s: Some(headway),
+                lost_s: None,
                 message: format!(
                     "too close: {headway:.1} s behind at {:.0} km/h; keep {:.0} s ({:.0} m)",
                     crate::units::mps_to_kmh(v),

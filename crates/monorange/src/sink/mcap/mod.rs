@@ -158,10 +158,11 @@ mod tests {
             }],
             warnings: vec![Warning {
                 kind: WarningKind::ForwardCollision,
-                track_id: TrackId(7),
-                distance_m: 12.0,
+                track_id: Some(TrackId(7)),
+                distance_m: Some(12.0),
                 ttc_s: Some(1.5),
                 headway_s: None,
+                lost_s: None,
                 message: "collision in 1.5 s".into(),
             }],
             ..Default::default()
