@@ -1,7 +1,7 @@
 //! Packed 4:2:0 frames written to the ffmpeg program on a pipe, which encodes them to
 //! H.264 with x264: the same interface and settings as [`crate::libav::Encoder`].
 
-use std::io::{Read, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Stdio};
 
@@ -91,24 +91,7 @@ impl Encoder {
     /// Waits for ffmpeg; what it said, when it failed, without the file's name (the
     /// error names it once).
     fn said(&mut self) -> Option<String> {
-        let mut stderr = String::new();
-        if let Some(mut e) = self.child.stderr.take() {
-            let _ = e.read_to_string(&mut stderr);
-        }
-        match self.child.wait() {
-            Ok(status) if status.success() => None,
-            Err(e) => Some(e.to_string()),
-            Ok(_) => {
-                let path_text = self.path.to_string_lossy().to_string();
-                let said = stderr
-                    .lines()
-                    .map(|l| l.trim().trim_start_matches(&*path_text).trim_start_matches(':').trim())
-                    .collect::<Vec<_>>()
-                    .join("\n")
-                    .replace(&*path_text, "the file");
-                Some(crate::error::one_line(&said))
-            }
-        }
+        super::failure(&mut self.child, &self.path, "the file")
     }
 }
 

@@ -1,7 +1,7 @@
 //! H.264 as access units (one frame's NAL units, Annex B), and clips made of them by
 //! the ffmpeg program without a second encode: what an event clip is cut from.
 
-use std::io::{Read, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Stdio};
 
@@ -129,6 +129,7 @@ impl PacketEncoder {
         let mut stdout = child.stdout.take().ok_or("ffmpeg gave no output pipe")?;
         let (tx, units) = std::sync::mpsc::channel();
         let reader = std::thread::spawn(move || {
+            use std::io::Read;
             let mut splitter = AnnexBSplitter::default();
             let mut chunk = vec![0u8; 1 << 16];
             while let Ok(n) = stdout.read(&mut chunk) {
@@ -247,23 +248,7 @@ impl ClipWriter {
 
     /// Waits for ffmpeg; what it said, when it failed, on one line.
     fn said(&mut self) -> Option<String> {
-        let mut stderr = String::new();
-        if let Some(mut e) = self.child.stderr.take() {
-            let _ = e.read_to_string(&mut stderr);
-        }
-        match self.child.wait() {
-            Ok(status) if status.success() => None,
-            Ok(status) => {
-                let said = if stderr.trim().is_empty() {
-                    "ffmpeg failed"
-                } else {
-                    stderr.trim()
-                };
-                let said = crate::error::one_line(said).replace(&*self.part.to_string_lossy(), "the clip");
-                Some(format!("{said} ({status})"))
-            }
-            Err(e) => Some(e.to_string()),
-        }
+        super::failure(&mut self.child, &self.part, "the clip")
     }
 }
 

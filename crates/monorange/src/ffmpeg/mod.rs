@@ -48,6 +48,34 @@ pub fn command(program: &str) -> Command {
     cmd
 }
 
+/// Waits for `child` (its stdin closed by the caller); what it said on stderr when
+/// it failed, on one line, with `path` (the file it wrote, which the caller's error
+/// names once) said as `instead`.
+pub(crate) fn failure(child: &mut std::process::Child, path: &std::path::Path, instead: &str) -> Option<String> {
+    use std::io::Read;
+    let mut stderr = String::new();
+    if let Some(mut e) = child.stderr.take() {
+        let _ = e.read_to_string(&mut stderr);
+    }
+    match child.wait() {
+        Ok(status) if status.success() => None,
+        Err(e) => Some(e.to_string()),
+        Ok(status) => {
+            let path_text = path.to_string_lossy();
+            let said = stderr
+                .lines()
+                .map(|l| l.trim().trim_start_matches(&*path_text).trim_start_matches(':').trim())
+                .collect::<Vec<_>>()
+                .join("\n")
+                .replace(&*path_text, instead);
+            Some(match said.trim() {
+                "" => format!("ffmpeg failed ({status})"),
+                said => crate::error::one_line(said),
+            })
+        }
+    }
+}
+
 /// Grows a pipe to carry `bytes` (a frame) at once, as far as the system allows: a
 /// 720p frame through the default 64 KiB pipe wakes reader and writer some twenty
 /// times each. A pipe that stays small only costs those wake-ups.

@@ -231,3 +231,38 @@ fn frames_a_live_source_dropped_are_filled_so_that_the_clip_keeps_the_sources_ti
         "{measured} of {frames}"
     );
 }
+
+#[test]
+fn a_clip_that_cannot_be_written_is_an_error_naming_it_and_leaves_no_part_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let events = dir.path().join("clips");
+    let mut clips = EventClips::create(&events, config(0.5, 0.5)).unwrap();
+    // The folder goes away after the start (a card pulled out, say).
+    std::fs::remove_dir(&events).unwrap();
+    std::fs::write(&events, b"not a folder").unwrap();
+    let mut failed = None;
+    for i in 0..40 {
+        let f = frame(i);
+        let result = FrameResult {
+            alert_events: if i == 10 {
+                vec![event(
+                    AlertKind::ForwardCollision,
+                    EventKind::Start,
+                    AlertLevel::Alert,
+                    f.ts_ms,
+                )]
+            } else {
+                vec![]
+            },
+            ..FrameResult::default()
+        };
+        if let Err(e) = clips.write(&f, &result) {
+            failed = Some(e);
+            break;
+        }
+    }
+    let err = failed.or_else(|| clips.finish().err()).expect("an error");
+    let text = err.to_string();
+    assert!(text.contains("clips") && text.contains("forward_collision"), "{text}");
+    assert!(clips.written.is_empty());
+}
