@@ -4,17 +4,41 @@
 use std::convert::Infallible;
 use std::io::Read;
 
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
 use axum::body::{Body, Bytes};
 use axum::extract::{Path, State};
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
-use axum::{Extension, Json};
+use axum::routing::get;
+use axum::{Extension, Json, Router};
+use tokio::sync::Semaphore;
 use tokio_stream::wrappers::ReceiverStream;
 use tokio_stream::StreamExt;
 
 use crate::api_error::ApiError;
-use crate::routes::AppState;
 use crate::stall::Hangup;
+
+/// What the clip endpoints need.
+#[derive(Clone)]
+pub struct Clips {
+    /// The live source's event clips, when it keeps them.
+    pub dir: Option<PathBuf>,
+    /// Places for downloads at once.
+    pub downloads: Arc<Semaphore>,
+    /// A client that takes nothing for this long while data waits is hung up.
+    pub write_timeout: Duration,
+}
+
+/// `GET /v1/clips` and `GET /v1/clips/NAME`, for a router of any state.
+pub fn routes<S: Clone + Send + Sync + 'static>(clips: Clips) -> Router<S> {
+    Router::new()
+        .route("/v1/clips", get(list))
+        .route("/v1/clips/{name}", get(download))
+        .with_state(clips)
+}
 
 /// Bytes read from a clip at a time.
 const CHUNK_BYTES: usize = 64 * 1024;
@@ -28,8 +52,8 @@ fn no_clips() -> ApiError {
 }
 
 /// The clips, newest first.
-pub async fn list(State(state): State<AppState>) -> Result<Json<serde_json::Value>, ApiError> {
-    let dir = state.clips_dir.clone().ok_or_else(no_clips)?;
+async fn list(State(state): State<Clips>) -> Result<Json<serde_json::Value>, ApiError> {
+    let dir = state.dir.clone().ok_or_else(no_clips)?;
     let clips = tokio::task::spawn_blocking(move || monorange::sink::list_clips(&dir))
         .await
         .unwrap_or_default();
@@ -37,19 +61,19 @@ pub async fn list(State(state): State<AppState>) -> Result<Json<serde_json::Valu
 }
 
 /// One clip's video, sidecar or thumbnail, by its file name.
-pub async fn download(
-    State(state): State<AppState>,
+async fn download(
+    State(state): State<Clips>,
     Path(name): Path<String>,
     hangup: Option<Extension<Hangup>>,
 ) -> Result<Response, ApiError> {
-    let dir = state.clips_dir.clone().ok_or_else(no_clips)?;
+    let dir = state.dir.clone().ok_or_else(no_clips)?;
     if !monorange::sink::is_clip_file_name(&name) {
         return Err(ApiError::bad_request(
             "bad_parameter",
             "give a clip's file name as GET /v1/clips lists it, not a path",
         ));
     }
-    let place = state.clip_downloads.clone().try_acquire_owned().map_err(|_| {
+    let place = state.downloads.clone().try_acquire_owned().map_err(|_| {
         ApiError::new(
             StatusCode::SERVICE_UNAVAILABLE,
             "too_many_downloads",

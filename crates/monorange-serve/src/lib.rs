@@ -162,8 +162,11 @@ pub async fn serve(
         video_clients: Arc::new(Semaphore::new(s.max_stream_clients)),
         shutdown: down_rx.clone(),
         write_timeout: seconds(s.write_timeout_s),
-        clips_dir: live.as_ref().and(config.settings.output.events.clone()),
-        clip_downloads: Arc::new(Semaphore::new(s.max_stream_clients)),
+        clips: clips::Clips {
+            dir: live.as_ref().and(config.settings.output.events.clone()),
+            downloads: Arc::new(Semaphore::new(s.max_stream_clients)),
+            write_timeout: seconds(s.write_timeout_s),
+        },
     };
     let limits = routes::RouterLimits {
         auth: auth::Auth::new(token, seconds(s.session_lifetime_h * 3600.0)).secure(tls.is_some()),

@@ -48,10 +48,8 @@ pub struct AppState {
     pub shutdown: watch::Receiver<bool>,
     /// A stream client that takes nothing for this long while data waits is hung up.
     pub write_timeout: Duration,
-    /// The live source's event clips, when it keeps them.
-    pub clips_dir: Option<PathBuf>,
-    /// Places for clip downloads.
-    pub clip_downloads: Arc<Semaphore>,
+    /// The live source's event clips and their downloads.
+    pub clips: crate::clips::Clips,
 }
 
 /// What the router is built with besides the state.
@@ -86,8 +84,7 @@ pub fn router(state: AppState, limits: RouterLimits) -> Router {
         .route("/v1/measure", measure_route)
         .route("/v1/events", get(events))
         .route("/v1/video.mjpg", get(video))
-        .route("/v1/clips", get(crate::clips::list))
-        .route("/v1/clips/{name}", get(crate::clips::download))
+        .merge(crate::clips::routes(state.clips.clone()))
         .fallback(not_found)
         .layer(axum::middleware::from_fn_with_state(
             limits.auth.clone(),
