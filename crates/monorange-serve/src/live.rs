@@ -89,7 +89,9 @@ impl Live {
         let (frames, _) = broadcast::channel(BACKLOG);
         let (stats, _) = broadcast::channel(BACKLOG);
         let latest = Arc::new(Mutex::new(None));
+        let interrupted = Interrupted::default();
         let sink = Broadcast {
+            interrupted: interrupted.clone(),
             frames: frames.clone(),
             stats: stats.clone(),
             latest: latest.clone(),
@@ -118,6 +120,7 @@ impl Live {
         // replugged camera, a restarted server); a single pass of a file does not.
         let retry = loop_source || input.is_live();
         let supervisor = Supervisor {
+            interrupted,
             pipeline,
             input,
             loop_source,
@@ -156,6 +159,7 @@ impl Live {
 }
 
 struct Supervisor {
+    interrupted: Interrupted,
     pipeline: Pipeline,
     input: Input,
     loop_source: bool,
@@ -233,6 +237,13 @@ impl Supervisor {
                     return;
                 }
                 (Some(e), true) => {
+                    // A stream or camera lost (not a file played again): its first
+                    // record back says so, with how long it was away.
+                    if self.input.is_live() {
+                        if let Ok(mut i) = self.interrupted.lock() {
+                            i.get_or_insert_with(|| (Instant::now(), e.clone()));
+                        }
+                    }
                     let wait = backoff.wait();
                     eprintln!(
                         "monorange: error: live source: {e}; trying again in {} s",
@@ -303,7 +314,13 @@ fn part(jpeg: &[u8]) -> Bytes {
     Bytes::from(out)
 }
 
+/// A live input's loss, from its first failed pass, until a frame says it is back.
+type Interrupted = Arc<Mutex<Option<(Instant, String)>>>;
+
 struct Broadcast {
+    /// Set by the supervisor while a stream or camera is lost: the first record
+    /// back carries the `stream_interrupted` warning.
+    interrupted: Interrupted,
     frames: broadcast::Sender<Arc<LiveFrame>>,
     stats: broadcast::Sender<LiveStats>,
     latest: Arc<Mutex<Option<Arc<LiveFrame>>>>,
@@ -317,6 +334,18 @@ struct Broadcast {
 
 impl Sink for Broadcast {
     fn write(&mut self, frame: &Frame, result: &FrameResult) -> monorange::Result<()> {
+        let back = self.interrupted.lock().ok().and_then(|mut i| i.take());
+        let with_warning;
+        let result = match back {
+            Some((since, reason)) => {
+                let mut r = result.clone();
+                let lost_s = (since.elapsed().as_secs_f64() * 10.0).round() / 10.0;
+                r.warnings.push(monorange::frame::Warning::stream_back(&reason, lost_s));
+                with_warning = r;
+                &with_warning
+            }
+            None => result,
+        };
         let record = serde_json::to_string(&FrameRecord::new(frame, result))
             .map_err(|e| monorange::Error::InvalidArgument(format!("a frame record: {e}")))?;
         let mut image = frame.image.rgb().clone();
@@ -393,6 +422,7 @@ mod tests {
         let (status, watched) = watch::channel(SourceStatus::new(SourceState::Starting, None));
         let stop = Arc::new(StopFlag::default());
         let supervisor = Supervisor {
+            interrupted: Interrupted::default(),
             pipeline,
             input: Input::from_path(&clip).unwrap(),
             // A single pass, which a failure would leave failed: a panic is retried.

@@ -2,7 +2,11 @@
 //! with the backoff), live again when it is back, and never named with its
 //! credentials.
 
+use std::io::{BufRead, BufReader};
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
+
+use serde_json::Value;
 
 use super::network::wait_for_health;
 use super::start;
@@ -16,6 +20,28 @@ fn a_stream_source_that_stops_is_retried_and_live_again_when_its_server_is_back(
     let url = format!("tcp://viewer:hunter2secret@127.0.0.1:{port}");
     let server = start(&["--source", &url, "--stream-timeout-s", "3"], None);
     let live = wait_for_health(&server, Duration::from_secs(30), |h| h["live_source"] == true);
+    // The dashboard's records, read all along: the first one back says the stream
+    // was lost, for how long and why.
+    let warned = Arc::new(Mutex::new(Vec::<Value>::new()));
+    let events_url = format!("{}/v1/events", server.url);
+    let seen = warned.clone();
+    std::thread::spawn(move || {
+        let agent: ureq::Agent = ureq::Agent::config_builder().http_status_as_error(false).build().into();
+        let Ok(mut r) = agent.get(&events_url).call() else {
+            return;
+        };
+        for line in BufReader::new(r.body_mut().as_reader()).lines().map_while(Result::ok) {
+            let Some(record) = line
+                .strip_prefix("data: ")
+                .and_then(|d| serde_json::from_str::<Value>(d).ok())
+            else {
+                continue;
+            };
+            for w in record["warnings"].as_array().into_iter().flatten() {
+                seen.lock().unwrap().push(w.clone());
+            }
+        }
+    });
     assert_eq!(live["source"]["state"], "live", "{live}");
     drop(server_side);
     let down = wait_for_health(&server, Duration::from_secs(30), |h| h["source"]["state"] == "retrying");
@@ -29,8 +55,26 @@ fn a_stream_source_that_stops_is_retried_and_live_again_when_its_server_is_back(
         (Some("live"), Some("ok")),
         "{back}"
     );
+    let t0 = std::time::Instant::now();
+    while warned.lock().unwrap().is_empty() && t0.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let warnings = warned.lock().unwrap().clone();
+    let interrupted: Vec<&Value> = warnings.iter().filter(|w| w["kind"] == "stream_interrupted").collect();
+    assert_eq!(interrupted.len(), 1, "{warnings:?}");
+    assert!(
+        interrupted[0]["lost_s"].as_f64().is_some_and(|s| s > 0.0),
+        "{warnings:?}"
+    );
     let log = server.log.lock().unwrap().join("\n");
-    for text in [log.as_str(), &live.to_string(), &down.to_string(), &back.to_string()] {
+    let said = serde_json::to_string(&warnings).unwrap();
+    for text in [
+        log.as_str(),
+        &live.to_string(),
+        &down.to_string(),
+        &back.to_string(),
+        &said,
+    ] {
         assert!(!text.contains("hunter2secret"), "{text}");
     }
 }
