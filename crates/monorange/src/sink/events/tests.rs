@@ -46,6 +46,20 @@ fn run(dir: &Path, config: EventConfig, frames: u64, events: impl Fn(u64, f64) -
     clips
 }
 
+/// `frame`'s result: a forward collision starting when it is frame `at`.
+fn collision_at(frame: &Frame, at: u64) -> FrameResult {
+    let start = event(
+        AlertKind::ForwardCollision,
+        EventKind::Start,
+        AlertLevel::Alert,
+        frame.ts_ms,
+    );
+    FrameResult {
+        alert_events: if frame.index == at { vec![start] } else { vec![] },
+        ..FrameResult::default()
+    }
+}
+
 fn config(pre_s: f64, post_s: f64) -> EventConfig {
     EventConfig {
         pre_s,
@@ -200,19 +214,7 @@ fn frames_a_live_source_dropped_are_filled_so_that_the_clip_keeps_the_sources_ti
     // Every third frame of 10 FPS processed (the others dropped), for 6 s.
     for i in (0..60).step_by(3) {
         let f = frame(i);
-        let result = FrameResult {
-            alert_events: if i == 30 {
-                vec![event(
-                    AlertKind::ForwardCollision,
-                    EventKind::Start,
-                    AlertLevel::Alert,
-                    f.ts_ms,
-                )]
-            } else {
-                vec![]
-            },
-            ..FrameResult::default()
-        };
+        let result = collision_at(&f, 30);
         clips.write(&f, &result).unwrap();
     }
     clips.finish().unwrap();
@@ -233,7 +235,7 @@ fn frames_a_live_source_dropped_are_filled_so_that_the_clip_keeps_the_sources_ti
 }
 
 #[test]
-fn a_clip_that_cannot_be_written_is_an_error_naming_it_and_leaves_no_part_file() {
+fn a_clip_that_cannot_be_written_is_an_error_naming_it() {
     let dir = tempfile::tempdir().unwrap();
     let events = dir.path().join("clips");
     let mut clips = EventClips::create(&events, config(0.5, 0.5)).unwrap();
@@ -243,19 +245,7 @@ fn a_clip_that_cannot_be_written_is_an_error_naming_it_and_leaves_no_part_file()
     let mut failed = None;
     for i in 0..40 {
         let f = frame(i);
-        let result = FrameResult {
-            alert_events: if i == 10 {
-                vec![event(
-                    AlertKind::ForwardCollision,
-                    EventKind::Start,
-                    AlertLevel::Alert,
-                    f.ts_ms,
-                )]
-            } else {
-                vec![]
-            },
-            ..FrameResult::default()
-        };
+        let result = collision_at(&f, 10);
         if let Err(e) = clips.write(&f, &result) {
             failed = Some(e);
             break;
