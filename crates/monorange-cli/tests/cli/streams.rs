@@ -249,4 +249,15 @@ fn a_lost_stream_is_read_again_when_it_comes_back() {
     assert!(warning["lost_s"].as_f64().is_some_and(|s| s >= 0.5), "{warning}");
     assert!(warning["message"].as_str().unwrap().contains(&url), "{warning}");
     assert!(warning.get("track_id").is_none(), "{warning}");
+    // The time after the return keeps the wall clock's pace: the gap in `ts_ms` is
+    // the time the stream was away, not one frame.
+    let at = records.iter().position(|r| std::ptr::eq(r, back[0])).unwrap();
+    let gap_s = (records[at]["ts_ms"].as_f64().unwrap() - records[at - 1]["ts_ms"].as_f64().unwrap()) / 1000.0;
+    let lost_s = warning["lost_s"].as_f64().unwrap();
+    // (The server was away a second at least; `lost_s` is timed up to the frame's
+    // result, a little later than its decoding.)
+    assert!(
+        gap_s >= 0.5 && gap_s + 0.5 >= lost_s,
+        "{gap_s} s in ts_ms for {lost_s} s away"
+    );
 }

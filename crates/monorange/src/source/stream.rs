@@ -127,6 +127,10 @@ pub struct Reconnecting {
     wait: Duration,
     /// Frames before the current connection.
     index_base: u64,
+    /// When the stream was lost: the frames it would have sent meanwhile count in
+    /// the frame numbers, so that `ts_ms` after its return keeps the wall clock's
+    /// pace (tracking sees the time that passed, not a jump of its cars in no time).
+    lost_at: Option<std::time::Instant>,
     given_up: bool,
 }
 
@@ -140,6 +144,7 @@ impl Reconnecting {
             failures: 0,
             wait: Duration::from_secs(1),
             index_base: 0,
+            lost_at: None,
             given_up: false,
         })
     }
@@ -148,6 +153,7 @@ impl Reconnecting {
         if let Some(source) = self.current.take() {
             self.index_base += source.next_index;
         }
+        self.lost_at.get_or_insert_with(std::time::Instant::now);
         self.failures += 1;
         if self.failures > self.options.reconnect {
             self.given_up = true;
@@ -184,6 +190,9 @@ impl FrameSource for Reconnecting {
         match source.next_frame() {
             Ok(Some(mut frame)) => {
                 (self.failures, self.wait) = (0, Duration::from_secs(1));
+                if let Some(lost_at) = self.lost_at.take() {
+                    self.index_base += (lost_at.elapsed().as_secs_f64() * source.fps).round() as u64;
+                }
                 frame.index += self.index_base;
                 frame.ts_ms = frame.index as f64 * 1000.0 / source.fps;
                 Ok(Some(frame))
