@@ -339,8 +339,8 @@ impl Sink for Broadcast {
         let result = match back {
             Some((since, reason)) => {
                 let mut r = result.clone();
-                let lost_s = (since.elapsed().as_secs_f64() * 10.0).round() / 10.0;
-                r.warnings.push(monorange::frame::Warning::stream_back(&reason, lost_s));
+                r.warnings
+                    .push(monorange::frame::Warning::stream_back(&reason, since.elapsed()));
                 with_warning = r;
                 &with_warning
             }

@@ -41,8 +41,10 @@ pub struct Warning {
 }
 
 impl Warning {
-    /// A live stream back after `lost_s` seconds away, lost for `reason`.
-    pub fn stream_back(reason: &str, lost_s: f64) -> Self {
+    /// A live stream back after `lost` away (said to a tenth of a second), lost for
+    /// `reason`.
+    pub fn stream_back(reason: &str, lost: std::time::Duration) -> Self {
+        let lost_s = (lost.as_secs_f64() * 10.0).round() / 10.0;
         Warning {
             kind: WarningKind::StreamInterrupted,
             track_id: None,

@@ -84,8 +84,7 @@ impl Interruption {
     /// The warning on the frame that came back.
     fn warn(slot: Option<Interruption>, result: &mut FrameResult) {
         if let Some(i) = slot {
-            let lost_s = (i.since.elapsed().as_secs_f64() * 10.0).round() / 10.0;
-            result.warnings.push(Warning::stream_back(&i.reason, lost_s));
+            result.warnings.push(Warning::stream_back(&i.reason, i.since.elapsed()));
         }
     }
 }

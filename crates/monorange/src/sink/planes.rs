@@ -70,24 +70,23 @@ impl DrawnPlanes {
     /// `frame` with `result` drawn on it, as packed planes of [`Self::even_size`]; a
     /// frame of another size is letterboxed into it.
     pub(super) fn draw(&mut self, frame: &Frame, result: &FrameResult) -> &[u8] {
-        let enc = self;
-        let (w, h) = (enc.width, enc.height);
+        let (w, h) = (self.width, self.height);
         let same_size = (frame.width(), frame.height()) == (w, h);
         match frame.image.yuv() {
             Some(yuv) if same_size => {
-                yuv.crop_into(w, h, &mut enc.drawn);
-                draw_frame(&mut enc.drawn, result);
+                yuv.crop_into(w, h, &mut self.drawn);
+                draw_frame(&mut self.drawn, result);
                 if w % 2 == 0 && h % 2 == 0 {
-                    enc.last = Some(Drawn::Yuv);
-                    enc.drawn.as_raw()
+                    self.last = Some(Drawn::Yuv);
+                    self.drawn.as_raw()
                 } else {
-                    enc.drawn.crop_into(w & !1, h & !1, &mut enc.even);
-                    enc.last = Some(Drawn::EvenYuv);
-                    enc.even.as_raw()
+                    self.drawn.crop_into(w & !1, h & !1, &mut self.even);
+                    self.last = Some(Drawn::EvenYuv);
+                    self.even.as_raw()
                 }
             }
             _ => {
-                let scratch = enc.scratch.get_or_insert_with(|| RgbImage::new(w, h));
+                let scratch = self.scratch.get_or_insert_with(|| RgbImage::new(w, h));
                 if same_size {
                     scratch.copy_from_slice(frame.image.rgb().as_raw());
                     draw_frame(scratch, result);
@@ -98,9 +97,9 @@ impl DrawnPlanes {
                     draw_frame(&mut drawn, result);
                     letterbox_into(&drawn, scratch);
                 }
-                rgb_to_yuv420p(scratch.as_raw(), w, h, &mut enc.yuv);
-                enc.last = Some(Drawn::FromRgb);
-                &enc.yuv
+                rgb_to_yuv420p(scratch.as_raw(), w, h, &mut self.yuv);
+                self.last = Some(Drawn::FromRgb);
+                &self.yuv
             }
         }
     }

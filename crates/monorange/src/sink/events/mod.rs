@@ -224,7 +224,7 @@ impl EventClips {
         // A key frame a second: a clip starts at most a second before its pre-roll.
         let gop = fps.round().max(1.0) as u32;
         let encoder = PacketEncoder::create(planes.even_size(), fps, DEFAULT_X264_PRESET, planes.matrix(), gop)
-            .map_err(|reason| self.failed(format!("ffmpeg could not encode the frames: {reason}")))?;
+            .map_err(encode_error(&self.dir))?;
         // The pre-roll, a second for the key frame, and a margin.
         let max_frames = ((self.config.pre_s + 2.0) * fps).ceil() as usize + 2 * gop as usize;
         Ok(Stream {
@@ -240,10 +240,7 @@ impl EventClips {
     }
 
     fn failed(&self, reason: String) -> Error {
-        Error::Output {
-            path: self.dir.clone(),
-            reason,
-        }
+        output_error(&self.dir, reason)
     }
 
     /// One encoded frame with its moment: into the ring, into the clip being written
@@ -270,10 +267,9 @@ impl EventClips {
             let Some(writer) = clip.writer.as_mut() else {
                 return Ok(());
             };
-            writer.write(unit).map_err(|r| Error::Output {
-                path: self.dir.join(format!("{}.mp4", clip.stem)),
-                reason: format!("ffmpeg could not write the clip: {r}"),
-            })?;
+            writer
+                .write(unit)
+                .map_err(clip_write_error(&self.dir.join(format!("{}.mp4", clip.stem))))?;
             clip.moments.push(moment.clone());
             if let Some(last) = triggers.last() {
                 clip.end_ms = clip.end_ms.max(last.ts_ms + post_ms);
@@ -287,16 +283,10 @@ impl EventClips {
         let utc = SystemTime::now();
         let stem = fresh_stem(&self.dir, &utc_stamp(utc), &first);
         let path = self.dir.join(format!("{stem}.mp4"));
-        let mut writer = ClipWriter::create(&path, stream.fps).map_err(|r| Error::Output {
-            path: path.clone(),
-            reason: format!("ffmpeg could not write the clip: {r}"),
-        })?;
+        let mut writer = ClipWriter::create(&path, stream.fps).map_err(clip_write_error(&path))?;
         let mut moments = Vec::new();
         for (moment, unit) in stream.ring.startable() {
-            writer.write(unit).map_err(|r| Error::Output {
-                path: path.clone(),
-                reason: format!("ffmpeg could not write the clip: {r}"),
-            })?;
+            writer.write(unit).map_err(clip_write_error(&path))?;
             moments.push(moment.clone());
         }
         let (thumbnail, camera) = stream
@@ -361,9 +351,7 @@ impl EventClips {
             return Ok(());
         };
         let units = match stream.encoder.take() {
-            Some(encoder) => encoder
-                .finish()
-                .map_err(|r| self.failed(format!("ffmpeg could not encode the frames: {r}")))?,
+            Some(encoder) => encoder.finish().map_err(encode_error(&self.dir))?,
             None => Vec::new(),
         };
         self.pair(units)?;
@@ -383,6 +371,23 @@ impl EventClips {
         }
         Ok(())
     }
+}
+
+fn output_error(path: &Path, reason: String) -> Error {
+    Error::Output {
+        path: path.to_path_buf(),
+        reason,
+    }
+}
+
+/// What ffmpeg said while a clip at `path` was written.
+fn clip_write_error(path: &Path) -> impl Fn(String) -> Error + '_ {
+    move |r| output_error(path, format!("ffmpeg could not write the clip: {r}"))
+}
+
+/// What ffmpeg said while the frames were encoded.
+fn encode_error(dir: &Path) -> impl Fn(String) -> Error + '_ {
+    move |r| output_error(dir, format!("ffmpeg could not encode the frames: {r}"))
 }
 
 /// `<stamp>-<kind>-track<N>` (or `-left`/`-right`), with `-2`, `-3`, ... when a clip
@@ -437,10 +442,7 @@ impl Sink for EventClips {
             if (1..=max_fill).contains(&gap) {
                 for missed in last_slot + 1..slot {
                     let Some(planes) = stream.planes.last() else { break };
-                    let encoded = encoder.write(planes).map_err(|r| Error::Output {
-                        path: self.dir.clone(),
-                        reason: format!("ffmpeg could not encode the frames: {r}"),
-                    })?;
+                    let encoded = encoder.write(planes).map_err(encode_error(&self.dir))?;
                     units.extend(encoded);
                     let ts_ms = missed as f64 * 1000.0 / stream.fps;
                     stream.pending.push_back(Moment::repeated(frame.index, ts_ms));
@@ -451,7 +453,7 @@ impl Sink for EventClips {
         let planes = stream.planes.draw(frame, result);
         match stream.encoder.as_mut().map(|e| e.write(planes)) {
             Some(Ok(encoded)) => units.extend(encoded),
-            Some(Err(reason)) => return Err(self.failed(format!("ffmpeg could not encode the frames: {reason}"))),
+            Some(Err(reason)) => return Err(encode_error(&self.dir)(reason)),
             None => {}
         }
         stream.pending.push_back(moment);
