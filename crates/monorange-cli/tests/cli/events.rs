@@ -7,29 +7,39 @@ use serde_json::Value;
 
 use super::common::{assert_clear_failure, count_video_frames, fixture, json_lines, monorange, stderr};
 
-/// The lead 0.7 s ahead at 100 km/h: a headway alert (under 1.2 s) from its first
-/// seconds. The corridor, as the tracking test has it, takes the cars ahead.
-fn run_with_events(dir: &Path, events: &Path, extra: &[&str]) -> std::process::Output {
+/// The flags under which the bundled drive raises a headway alert from its first
+/// seconds: the lead 0.7 s ahead at 100 km/h, under an alert level of 1.2 s, found
+/// in the corridor (as the tracking test has it), whose settings go into `dir`.
+pub(crate) fn headway_alert_flags(dir: &Path) -> Vec<String> {
     let corridor = dir.join("corridor.toml");
     std::fs::write(&corridor, "[road]\ncamera_estimate = \"off\"\n").unwrap();
-    let json = dir.join("run.jsonl");
-    let mut args = vec![
-        "run",
+    let corridor = corridor.to_str().unwrap();
+    [
         "--config",
-        corridor.to_str().unwrap(),
-        "--track",
+        corridor,
         "--ego-speed-kmh",
         "100",
         "--lane-width-m",
         "12",
         "--hmw-alert-s",
         "1.2",
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+fn run_with_events(dir: &Path, events: &Path, extra: &[&str]) -> std::process::Output {
+    let json = dir.join("run.jsonl");
+    let flags = headway_alert_flags(dir);
+    let mut args = vec!["run", "--track"];
+    args.extend(flags.iter().map(String::as_str));
+    args.extend([
         "--events",
         events.to_str().unwrap(),
         "--json",
         json.to_str().unwrap(),
         "--quiet",
-    ];
+    ]);
     args.extend_from_slice(extra);
     monorange(&args)
 }

@@ -31,28 +31,12 @@ fn get(url: &str, token: Option<&str>) -> (u16, Vec<u8>, String) {
 fn the_live_sources_clips_are_listed_and_sent_by_name_only_behind_the_token() {
     let dir = tempfile::tempdir().unwrap();
     let events = dir.path().join("clips");
-    let corridor = dir.path().join("corridor.toml");
-    std::fs::write(&corridor, "[road]\ncamera_estimate = \"off\"\n").unwrap();
-    let server = start(
-        &[
-            "--source",
-            &fixture("udacity/test_video.mp4"),
-            "--loop",
-            "--config",
-            corridor.to_str().unwrap(),
-            "--ego-speed-kmh",
-            "100",
-            "--lane-width-m",
-            "12",
-            "--hmw-alert-s",
-            "1.2",
-            "--events",
-            events.to_str().unwrap(),
-            "--post-s",
-            "1",
-        ],
-        Some(TOKEN),
-    );
+    let video = fixture("udacity/test_video.mp4");
+    let flags = crate::events::headway_alert_flags(dir.path());
+    let mut args = vec!["--source", &video, "--loop"];
+    args.extend(flags.iter().map(String::as_str));
+    args.extend(["--events", events.to_str().unwrap(), "--post-s", "1"]);
+    let server = start(&args, Some(TOKEN));
     let list_url = format!("{}/v1/clips", server.url);
     let t0 = Instant::now();
     let clips = loop {
